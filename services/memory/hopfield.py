@@ -1,0 +1,134 @@
+"""High-order Hopfield auto-associative memory: the robot's visual recall and its energy.
+
+``recall(patterns, state)`` runs the asynchronous dynamics of the study (Eq. 1-2,
+order 3 by default, order 2 available) from a perceived bipolar pattern to a fixed
+point. The *energy* of the perception is the number of unit flips on the way.
+
+For repeated recalls against one set of patterns build a :class:`HopfieldMemory`
+once: it validates and lays the patterns out for the kernel a single time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from services.common.http import Invalid
+
+from .kernels import BAD_VALUE, recall2, recall3
+from .permutation import splitmix64
+
+ORDERS = (2, 3)
+DEFAULT_MAX_SWEEPS = 100
+
+
+class PatternError(Invalid):
+    """Patterns or a state that the memory cannot take (shape, values)."""
+
+
+@dataclass(frozen=True)
+class RecallResult:
+    state: np.ndarray  #: the fixed point reached (or the last state), int8 (N,)
+    energy: int  #: unit flips performed: the cost of the recall
+    sweeps: int  #: sweeps run, the last one flipping nothing when converged
+    converged: bool  #: whether a fixed point was reached within max_sweeps
+    overlaps: np.ndarray = field(repr=False)  #: m_p = xi^p . state at the end, int64 (P,)
+
+    def relation(self, names: list[str] | None = None) -> tuple[str, str | None, float, str | None]:
+        """What the state settled on: (relation, recalled name or None, overlap, nearest name).
+
+        ``stored`` when it equals a stored pattern, ``inverse`` when it equals one's
+        negation, else ``mixture``. The overlap is the signed normalised overlap
+        ``m_p / N`` with the nearest pattern (largest |m_p|).
+        """
+        n = self.state.shape[0]
+        nearest = int(np.argmax(np.abs(self.overlaps)))
+        m = int(self.overlaps[nearest])
+        name = names[nearest] if names else str(nearest)
+        if m == n:
+            return "stored", name, 1.0, name
+        if m == -n:
+            return "inverse", name, -1.0, name
+        return "mixture", None, m / n, name
+
+
+def _as_bipolar(array, what: str, ndim: int) -> np.ndarray:
+    a = np.asarray(array)
+    if a.ndim != ndim:
+        raise PatternError(f"{what} must be {ndim}-dimensional, got shape {a.shape}")
+    if a.size == 0:
+        raise PatternError(f"{what} is empty")
+    if not np.all((a == 1) | (a == -1)):
+        raise PatternError(f"{what} must hold only +1 and -1")
+    return a.astype(np.int8, copy=False)
+
+
+class HopfieldMemory:
+    """Stored patterns prepared once for the kernel."""
+
+    def __init__(self, patterns, *, order: int = 3, names: list[str] | None = None) -> None:
+        if order not in ORDERS:
+            raise PatternError(f"order must be one of {ORDERS}, got {order}")
+        xi = _as_bipolar(patterns, "patterns", 2)
+        if names is not None and len(names) != xi.shape[0]:
+            raise PatternError(f"{len(names)} names for {xi.shape[0]} patterns")
+        self.order = order
+        self.patterns = xi.copy()
+        self.patterns.flags.writeable = False
+        self.names = list(names) if names is not None else [str(i) for i in range(xi.shape[0])]
+        # int32 whenever the largest field, P * N^2, cannot overflow it
+        dtype = np.int32 if xi.shape[0] * xi.shape[1] ** 2 < 2**31 else np.int64
+        self._xi = np.ascontiguousarray(xi.T, dtype=dtype)  # (N, P), unit-major
+        self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)
+
+    @property
+    def n(self) -> int:
+        return self.patterns.shape[1]
+
+    @property
+    def count(self) -> int:
+        return self.patterns.shape[0]
+
+    def recall(self, state, *, seed: int = 0, max_sweeps: int = DEFAULT_MAX_SWEEPS) -> RecallResult:
+        work = np.array(state, dtype=np.int8)  # a copy: the caller's state is never touched
+        if work.ndim != 1 or work.shape[0] != self.n:
+            raise PatternError(f"state must have shape ({self.n},), got {np.shape(state)}")
+        if max_sweeps < 1:
+            raise PatternError("max_sweeps must be at least 1")
+        overlaps = np.empty(self.count, dtype=np.int64)
+        kernel = recall3 if self.order == 3 else recall2
+        flips, sweeps, converged = kernel(
+            self._xi, self._xi_pn, work, overlaps, np.uint64(splitmix64(int(seed))), int(max_sweeps)
+        )
+        if flips == BAD_VALUE:
+            raise PatternError("state must hold only +1 and -1")
+        return RecallResult(work, int(flips), int(sweeps), bool(converged), overlaps)
+
+    def overlap_matrix(self) -> np.ndarray:
+        xi = self.patterns.astype(np.int64)
+        return xi @ xi.T
+
+    def fixed_points(self) -> np.ndarray:
+        """Whether each stored pattern is a fixed point under this memory's order."""
+        m = self.overlap_matrix()  # m[q, p] = xi^q . xi^p
+        xi = self.patterns.astype(np.int64)
+        out = np.empty(self.count, dtype=bool)
+        for q in range(self.count):
+            s = xi[q]
+            if self.order == 3:
+                h = xi.T @ (m[q] ** 2)
+            else:
+                h = xi.T @ m[q] - self.count * s
+            out[q] = np.array_equal(np.where(h >= 0, 1, -1), s)
+        return out
+
+
+def recall(patterns, state, *, order: int = 3, seed: int = 0,
+           max_sweeps: int = DEFAULT_MAX_SWEEPS) -> RecallResult:
+    """Recall ``state`` (int8 (N,) of +-1) against ``patterns`` (int8 (P, N) of +-1).
+
+    Asynchronous updates in a fresh seeded random order each sweep, until a sweep
+    flips nothing or ``max_sweeps``. Neither input is modified.
+    """
+    return HopfieldMemory(patterns, order=order).recall(state, seed=seed, max_sweeps=max_sweeps)
