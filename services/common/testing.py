@@ -42,3 +42,17 @@ def running_server(app, port: int | None = None, timeout: float = 30.0) -> Itera
     finally:
         server.should_exit = True
         thread.join(timeout=10)
+
+
+@contextlib.asynccontextmanager
+async def inprocess_client(app, base_url: str = "http://inprocess"):
+    """An httpx.AsyncClient wired to ``app`` through the ASGI transport, lifespan run.
+
+    No sockets: the same app, routes and schemas as over HTTP, for fast runs and tests.
+    """
+    import httpx
+
+    async with app.router.lifespan_context(app):
+        transport = httpx.ASGITransport(app=app)
+        async with httpx.AsyncClient(transport=transport, base_url=base_url) as client:
+            yield client

@@ -1,0 +1,151 @@
+"""SQLite persistence of sessions, their steps and experiments (the embedded default).
+
+WAL mode and one transaction per step: a crash loses at most the step in flight,
+and a session resumes from its last recorded step. Steps are keyed by
+(session, step), so a step can never be recorded twice.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (
+    id TEXT PRIMARY KEY,
+    config TEXT NOT NULL,
+    status TEXT NOT NULL,
+    steps_done INTEGER NOT NULL DEFAULT 0,
+    cumulative_reward INTEGER NOT NULL DEFAULT 0,
+    interactions INTEGER NOT NULL DEFAULT 0,
+    start TEXT,
+    final TEXT,
+    error TEXT,
+    experiment_id TEXT,
+    created REAL NOT NULL,
+    updated REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS steps (
+    session_id TEXT NOT NULL REFERENCES sessions(id),
+    step INTEGER NOT NULL,
+    record TEXT NOT NULL,
+    PRIMARY KEY (session_id, step)
+) WITHOUT ROWID;
+CREATE TABLE IF NOT EXISTS experiments (
+    id TEXT PRIMARY KEY,
+    config TEXT NOT NULL,
+    sessions TEXT NOT NULL,
+    created REAL NOT NULL
+);
+"""
+
+
+class StoreError(Exception):
+    pass
+
+
+class Store:
+    """One connection, used from the event loop's thread (calls are short)."""
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = str(path)
+        if self.path != ":memory:":
+            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
+            self.db.execute("PRAGMA journal_mode=WAL")
+            self.db.execute("PRAGMA synchronous=NORMAL")
+            self.db.execute("PRAGMA foreign_keys=ON")
+            self.db.executescript(SCHEMA)
+        except sqlite3.Error as exc:
+            raise StoreError(f"cannot open the agent's database {self.path}: {exc}") from exc
+        self.db.row_factory = sqlite3.Row
+        self._lock = threading.Lock()
+
+    def close(self) -> None:
+        self.db.close()
+
+    def _write(self, statements: list[tuple[str, tuple]]) -> None:
+        with self._lock:
+            try:
+                self.db.execute("BEGIN IMMEDIATE")
+                for sql, args in statements:
+                    self.db.execute(sql, args)
+                self.db.execute("COMMIT")
+            except sqlite3.Error as exc:
+                if self.db.in_transaction:
+                    self.db.execute("ROLLBACK")
+                raise StoreError(f"cannot write to {self.path}: {exc}") from exc
+
+    # sessions -----------------------------------------------------------------
+    def create_session(self, session_id: str, config: dict, experiment_id: str | None = None) -> None:
+        now = time.time()
+        self._write([("INSERT INTO sessions (id, config, status, experiment_id, created, updated) "
+                      "VALUES (?, ?, 'running', ?, ?, ?)",
+                      (session_id, json.dumps(config), experiment_id, now, now))])
+
+    def set_start(self, session_id: str, start: dict) -> None:
+        self._write([("UPDATE sessions SET start = ?, updated = ? WHERE id = ?",
+                      (json.dumps(start), time.time(), session_id))])
+
+    def set_status(self, session_id: str, status: str, error: str | None = None,
+                   final: dict | None = None) -> None:
+        sql = "UPDATE sessions SET status = ?, error = ?, updated = ?"
+        args: list[Any] = [status, error, time.time()]
+        if final is not None:
+            sql += ", final = ?"
+            args.append(json.dumps(final))
+        self._write([(sql + " WHERE id = ?", (*args, session_id))])
+
+    def record_step(self, session_id: str, record: dict) -> None:
+        """The step and the session's counters, in one transaction."""
+        self._write([
+            ("INSERT INTO steps (session_id, step, record) VALUES (?, ?, ?)",
+             (session_id, record["step"], json.dumps(record))),
+            ("UPDATE sessions SET steps_done = ?, cumulative_reward = ?, interactions = "
+             "interactions + ?, updated = ? WHERE id = ?",
+             (record["step"], record["cumulative_reward"], int(record["asked"]), time.time(), session_id)),
+        ])
+
+    def session(self, session_id: str) -> dict | None:
+        row = self.db.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
+        return _session_dict(row) if row else None
+
+    def sessions(self, status: str | None = None, experiment_id: str | None = None) -> list[dict]:
+        sql, args = "SELECT * FROM sessions WHERE 1=1", []
+        if status:
+            sql += " AND status = ?"
+            args.append(status)
+        if experiment_id:
+            sql += " AND experiment_id = ?"
+            args.append(experiment_id)
+        return [_session_dict(r) for r in self.db.execute(sql + " ORDER BY created", args)]
+
+    def steps(self, session_id: str, offset: int = 0, limit: int | None = None) -> list[dict]:
+        rows = self.db.execute(
+            "SELECT record FROM steps WHERE session_id = ? AND step > ? ORDER BY step LIMIT ?",
+            (session_id, offset, -1 if limit is None else limit))
+        return [json.loads(r[0]) for r in rows]
+
+    # experiments --------------------------------------------------------------
+    def create_experiment(self, experiment_id: str, config: dict, session_ids: list[str]) -> None:
+        self._write([("INSERT INTO experiments (id, config, sessions, created) VALUES (?, ?, ?, ?)",
+                      (experiment_id, json.dumps(config), json.dumps(session_ids), time.time()))])
+
+    def experiment(self, experiment_id: str) -> dict | None:
+        row = self.db.execute("SELECT * FROM experiments WHERE id = ?", (experiment_id,)).fetchone()
+        if not row:
+            return None
+        return {"id": row["id"], "config": json.loads(row["config"]),
+                "sessions": json.loads(row["sessions"]), "created": row["created"]}
+
+
+def _session_dict(row: sqlite3.Row) -> dict:
+    d = dict(row)
+    for key in ("config", "start", "final"):
+        d[key] = json.loads(d[key]) if d[key] else None
+    return d

@@ -1,0 +1,83 @@
+"""The base of every service's typed async client: one pooled httpx client, our errors.
+
+Each service's ``client.py`` subclasses :class:`ServiceClient` and adds typed methods
+over its own pydantic schemas; this class owns the connection pool, the timeouts and
+the translation of transport failures and error answers into :class:`ServiceError`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import httpx
+
+DEFAULT_TIMEOUT = httpx.Timeout(10.0, connect=3.0)
+
+
+class ServiceError(Exception):
+    """A call to a TrustLab service failed; ``status`` is None when nothing answered."""
+
+    def __init__(self, message: str, *, url: str, status: int | None = None, detail: Any = None):
+        super().__init__(message)
+        self.url = url
+        self.status = status
+        self.detail = detail
+
+    @property
+    def unreachable(self) -> bool:
+        return self.status is None
+
+
+class ServiceClient:
+    """Pooled keep-alive client for one service at ``base_url``.
+
+    ``transport`` may be an ``httpx.ASGITransport`` to call the app in-process;
+    ``http`` an existing ``httpx.AsyncClient`` to share (then it is not closed here).
+    """
+
+    service = "service"
+
+    def __init__(self, base_url: str, *, transport: httpx.AsyncBaseTransport | None = None,
+                 timeout: httpx.Timeout | float = DEFAULT_TIMEOUT,
+                 headers: dict[str, str] | None = None,
+                 http: httpx.AsyncClient | None = None) -> None:
+        self.base_url = base_url.rstrip("/")
+        self._own = http is None
+        self.http = http or httpx.AsyncClient(
+            base_url=self.base_url, transport=transport, timeout=timeout, headers=headers,
+            limits=httpx.Limits(max_keepalive_connections=32, max_connections=64),
+        )
+
+    async def request(self, method: str, path: str, **kwargs) -> httpx.Response:
+        url = f"{self.base_url}{path}"
+        try:
+            response = await self.http.request(method, url, **kwargs)
+        except httpx.TransportError as exc:
+            raise ServiceError(f"{self.service} at {self.base_url} unreachable: {exc!r}",
+                               url=url) from exc
+        if response.status_code >= 400:
+            try:
+                detail = response.json().get("detail")
+            except ValueError:
+                detail = response.text[:500]
+            raise ServiceError(
+                f"{self.service} answered {response.status_code} to {method} {path}: {detail}",
+                url=url, status=response.status_code, detail=detail,
+            )
+        return response
+
+    async def get_json(self, path: str, **kwargs) -> Any:
+        return (await self.request("GET", path, **kwargs)).json()
+
+    async def healthz(self) -> dict:
+        return await self.get_json("/healthz")
+
+    async def aclose(self) -> None:
+        if self._own:
+            await self.http.aclose()
+
+    async def __aenter__(self):
+        return self
+
+    async def __aexit__(self, *exc) -> None:
+        await self.aclose()

@@ -1,0 +1,81 @@
+"""The memory bank: stored patterns + preprocessing, answering recalls (no HTTP here)."""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import logging
+
+import numpy as np
+
+from services.common.http import Invalid
+from services.common.imaging import decode_image
+from services.common.scene import Scene
+
+from .hopfield import HopfieldMemory, PatternError
+from .preprocess import Preprocessing, pattern_vectors, to_bipolar
+from .schemas import MemoriesInfo, RecallResponse, StoredPattern
+
+log = logging.getLogger("trustlab.memory")
+
+
+def decode_b64(data: str, what: str) -> bytes:
+    try:
+        return base64.b64decode(data, validate=True)
+    except (binascii.Error, ValueError) as exc:
+        raise Invalid(f"{what} is not valid base64: {exc}") from exc
+
+
+class MemoryBank:
+    def __init__(self, names: list[str], patterns: np.ndarray, *, order: int,
+                 prep: Preprocessing, max_sweeps: int) -> None:
+        if len(set(names)) != len(names):
+            raise PatternError("stored pattern names must be unique")
+        self.memory = HopfieldMemory(patterns, order=order, names=names)
+        self.prep = prep
+        self.max_sweeps = max_sweeps
+        self.info = self._describe()
+        for warning in self.info.warnings:
+            log.warning(warning)
+
+    @classmethod
+    def from_scene(cls, scene: Scene, *, order: int, prep: Preprocessing, max_sweeps: int) -> "MemoryBank":
+        names, vectors = pattern_vectors(scene, prep)
+        return cls(names, vectors, order=order, prep=prep, max_sweeps=max_sweeps)
+
+    def vector_from_image(self, data: bytes) -> np.ndarray:
+        return to_bipolar(decode_image(data), self.prep)
+
+    def recall(self, vector, *, seed: int = 0, max_sweeps: int | None = None) -> RecallResponse:
+        start = np.asarray(vector)
+        result = self.memory.recall(start, seed=seed, max_sweeps=max_sweeps or self.max_sweeps)
+        relation, recalled, overlap, nearest = result.relation(self.memory.names)
+        return RecallResponse(
+            energy=result.energy, sweeps=result.sweeps, converged=result.converged,
+            recalled=recalled, relation=relation, overlap=overlap, nearest=nearest,
+            changed_bits=int(np.count_nonzero(result.state != start)), n=self.memory.n,
+        )
+
+    def recall_image(self, data: bytes, *, seed: int = 0, max_sweeps: int | None = None) -> RecallResponse:
+        return self.recall(self.vector_from_image(data), seed=seed, max_sweeps=max_sweeps)
+
+    def _describe(self) -> MemoriesInfo:
+        mem = self.memory
+        fixed = mem.fixed_points()
+        m = np.abs(mem.overlap_matrix())
+        np.fill_diagonal(m, -1)
+        patterns, warnings = [], []
+        for q, name in enumerate(mem.names):
+            other = int(np.argmax(m[q])) if mem.count > 1 else None
+            patterns.append(StoredPattern(
+                name=name, fixed_point=bool(fixed[q]),
+                max_overlap=int(m[q, other]) if other is not None else 0,
+                most_similar=mem.names[other] if other is not None else None,
+            ))
+            if not fixed[q]:
+                warnings.append(
+                    f"stored pattern {name!r} is not a fixed point under order {mem.order}: "
+                    f"recalling it costs energy (largest overlap {patterns[-1].max_overlap} of "
+                    f"{mem.n} with {patterns[-1].most_similar!r})")
+        return MemoriesInfo(names=mem.names, n=mem.n, order=mem.order, count=mem.count,
+                            patterns=patterns, warnings=warnings)

@@ -1,0 +1,67 @@
+"""Request and answer models of the memory-energy service, shared with its client."""
+
+from __future__ import annotations
+
+from typing import Literal
+
+from pydantic import BaseModel, Field, model_validator
+
+
+class RecallRequest(BaseModel):
+    """A perceived pattern: a bipolar vector, or an image to preprocess first."""
+
+    pattern: list[int] | None = Field(None, description="N values of +1/-1 (N = 1024 for 32x32)")
+    image_png_b64: str | None = Field(None, description="a PNG or JPEG image, base64")
+    seed: int = Field(0, description="seeds the order units are visited in")
+    max_sweeps: int | None = Field(None, ge=1, le=100_000)
+
+    @model_validator(mode="after")
+    def _one_input(self):
+        if (self.pattern is None) == (self.image_png_b64 is None):
+            raise ValueError("give exactly one of 'pattern' or 'image_png_b64'")
+        return self
+
+
+class RecallResponse(BaseModel):
+    energy: int = Field(description="unit flips until the network settled: the cost of recall")
+    sweeps: int
+    converged: bool
+    recalled: str | None = Field(description="the stored pattern reached (or whose inverse), else null")
+    relation: Literal["stored", "inverse", "mixture"]
+    overlap: float = Field(description="signed normalised overlap with the nearest stored pattern")
+    nearest: str = Field(description="the stored pattern with the largest |overlap|")
+    changed_bits: int = Field(description="Hamming distance between the input and the fixed point")
+    n: int
+
+
+class StoredPattern(BaseModel):
+    name: str
+    fixed_point: bool = Field(description="whether it is a fixed point under the configured order")
+    max_overlap: int = Field(description="largest |overlap| with another stored pattern")
+    most_similar: str | None
+
+
+class MemoriesInfo(BaseModel):
+    names: list[str]
+    n: int
+    order: int
+    count: int
+    patterns: list[StoredPattern]
+    warnings: list[str]
+
+
+class NamedPattern(BaseModel):
+    name: str = Field(min_length=1, max_length=200)
+    pattern: list[int] | None = None
+    image_png_b64: str | None = None
+
+    @model_validator(mode="after")
+    def _one_input(self):
+        if (self.pattern is None) == (self.image_png_b64 is None):
+            raise ValueError(f"pattern {self.name!r}: give exactly one of 'pattern' or 'image_png_b64'")
+        return self
+
+
+class MemoriesUpdate(BaseModel):
+    patterns: list[NamedPattern] = Field(min_length=1, max_length=1000)
+    order: Literal[2, 3] | None = None

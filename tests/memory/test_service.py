@@ -1,0 +1,119 @@
+"""The memory-energy service over real loopback HTTP and in-process."""
+
+import base64
+
+import httpx
+import numpy as np
+import pytest
+
+from services.common.imaging import encode_png
+from services.common.scene import default_scene
+from services.common.testing import inprocess_client, running_server
+from services.memory.app import create_app
+from services.memory.client import MemoryClient
+from services.memory.preprocess import pattern_vectors
+from services.memory.settings import MemorySettings
+from services.common.client import ServiceError
+
+
+@pytest.fixture(scope="module")
+def server():
+    with running_server(create_app(MemorySettings(max_body_bytes=2 * 1024 * 1024))) as url:
+        yield url
+
+
+@pytest.fixture(scope="module")
+def http(server):
+    with httpx.Client(base_url=server, timeout=10) as client:
+        yield client
+
+
+@pytest.fixture(scope="module")
+def stored():
+    return pattern_vectors(default_scene())
+
+
+def test_health_and_memories(http, stored):
+    assert http.get("/healthz").json()["status"] == "ok"
+    info = http.get("/memories").json()
+    names, vectors = stored
+    assert info["names"] == names and info["n"] == 1024 and info["order"] == 3 and info["count"] == 5
+    assert all(p["fixed_point"] for p in info["patterns"]), info
+    assert info["warnings"] == []
+
+
+def test_recall_of_stored_and_noisy_patterns(http, stored):
+    names, vectors = stored
+    rng = np.random.default_rng(0)
+    for name, v in zip(names, vectors):
+        answer = http.post("/recall", json={"pattern": v.tolist()}).json()
+        assert answer | {"overlap": 1.0} == {
+            "energy": 0, "sweeps": 1, "converged": True, "recalled": name, "relation": "stored",
+            "overlap": 1.0, "nearest": name, "changed_bits": 0, "n": 1024}
+        noisy = v.copy()
+        flipped = rng.choice(1024, size=150, replace=False)
+        noisy[flipped] *= -1
+        answer = http.post("/recall", json={"pattern": noisy.tolist(), "seed": 3}).json()
+        assert answer["recalled"] == name and answer["energy"] == answer["changed_bits"] == 150
+
+
+def test_recall_image_costs_more_for_variants(http):
+    scene = default_scene()
+    energies = {}
+    for cell in scene.cells:
+        png = encode_png(scene.images[cell.id])
+        a = http.post("/recall/image", content=png, headers={"content-type": "image/png"}).json()
+        b = http.post("/recall", json={"image_png_b64": base64.b64encode(png).decode()}).json()
+        assert a == b
+        energies[cell.id] = a["energy"]
+    clean = [energies[i] for i in scene.stored_cells()]
+    variants = [energies[i] for i in scene.variant_cells()]
+    assert max(clean) == 0
+    assert min(variants) > 0 and len(set(variants)) > 5
+
+
+@pytest.mark.parametrize("body,fragment", [
+    ({"pattern": [1] * 1023}, "shape"),
+    ({"pattern": [0] * 1024}, "+1 and -1"),
+    ({"pattern": [1] * 1024, "image_png_b64": "aGk="}, "exactly one"),
+    ({}, "exactly one"),
+    ({"image_png_b64": "not base64!!"}, "base64"),
+    ({"image_png_b64": base64.b64encode(b"hello").decode()}, "PNG"),
+    ({"pattern": "ones"}, "pattern"),
+])
+def test_bad_recall_requests_get_422_with_a_message(http, body, fragment):
+    r = http.post("/recall", json=body)
+    assert r.status_code == 422, r.text
+    assert fragment.lower() in r.json()["detail"].lower()
+    assert http.get("/healthz").status_code == 200
+
+
+def test_image_endpoint_refusals(http):
+    r = http.post("/recall/image", content=b"abc", headers={"content-type": "text/plain"})
+    assert r.status_code == 415 and "image/png" in r.json()["detail"]
+    r = http.post("/recall/image", content=b"", headers={"content-type": "image/png"})
+    assert r.status_code == 422 and "empty" in r.json()["detail"]
+    r = http.post("/recall/image", content=b"\x89PNG\r\n\x1a\n garbage", headers={"content-type": "image/png"})
+    assert r.status_code in (413, 422) and r.json()["detail"]
+    r = http.post("/recall/image", content=b"\0" * (3 * 1024 * 1024), headers={"content-type": "image/png"})
+    assert r.status_code == 413 and "too large" in r.json()["detail"]
+    assert http.get("/healthz").status_code == 200
+
+
+async def test_put_memories_in_process(stored):
+    names, vectors = stored
+    app = create_app()
+    async with inprocess_client(app) as http:
+        client = MemoryClient("http://inprocess", http=http)
+        assert (await client.memories()).count == 5
+        r = await http.put("/memories", json={"patterns": [
+            {"name": n, "pattern": v.tolist()} for n, v in zip(names[:2], vectors[:2])], "order": 2})
+        assert r.status_code == 200 and r.json()["count"] == 2 and r.json()["order"] == 2
+        answer = await client.recall_pattern(vectors[1])
+        assert answer.recalled == names[1] and answer.energy == 0
+        r = await http.put("/memories", json={"patterns": [
+            {"name": "a", "pattern": [1, -1]}, {"name": "b", "pattern": [1, -1, 1]}]})
+        assert r.status_code == 422 and "same length" in r.json()["detail"]
+        with pytest.raises(ServiceError) as err:
+            await client.recall_pattern(vectors[0][:10])
+        assert err.value.status == 422
