@@ -1,0 +1,128 @@
+"""The screen service: the monitor before the robot (port 8003).
+
+Routes only wire HTTP to the core (display, monitor, command). Refusals, consistently:
+a cell *resource* that does not exist (``GET /cells/25.png``) is 404; a cell *argument*
+out of range (``POST /open/25``, ``{"text": "Open twenty"}``) is 422, like any other
+invalid request; a path segment that is not an integer is 422.
+"""
+
+from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from typing import Annotated
+
+from fastapi import Depends, FastAPI, Header, Request, Response
+from fastapi.responses import HTMLResponse
+from sse_starlette import EventSourceResponse
+
+from services.common.http import BodyLimitMiddleware, install_error_handlers
+from services.common.scene import default_scene, load_scene
+from services.screen.client import FRAME_HEADER
+from services.screen.command import parse_command
+from services.screen.display import Display
+from services.screen.kiosk import KIOSK_HTML
+from services.screen.monitor import Monitor, Shown
+from services.screen.schemas import Command, Frame, Health, SceneLayout
+from services.screen.settings import ScreenSettings
+
+PNG = "image/png"
+
+
+def _display(request: Request) -> Display:
+    return request.app.state.display
+
+
+def _monitor(request: Request) -> Monitor:
+    return request.app.state.monitor
+
+
+DisplayDep = Annotated[Display, Depends(_display)]
+MonitorDep = Annotated[Monitor, Depends(_monitor)]
+
+
+def _frame(shown: Shown) -> Frame:
+    return Frame(cell=shown.cell, frame=shown.frame, at=shown.at)
+
+
+def _etag_matches(if_none_match: str | None, fingerprint: str) -> bool:
+    if not if_none_match:
+        return False
+    tags = {t.strip().removeprefix("W/").strip('"') for t in if_none_match.split(",")}
+    return "*" in tags or fingerprint in tags
+
+
+def create_app(settings: ScreenSettings | None = None) -> FastAPI:
+    settings = settings or ScreenSettings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        scene = load_scene(settings.scene) if settings.scene else default_scene()
+        app.state.display = Display.of(scene)
+        app.state.monitor = Monitor(scene.n_cells)
+        yield
+
+    app = FastAPI(
+        title="TrustLab screen",
+        summary="The monitor before the robot: the scene, the frame shown now, a kiosk page.",
+        lifespan=lifespan,
+    )
+    app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
+    install_error_handlers(app)
+
+    @app.get("/healthz")
+    async def healthz(display: DisplayDep) -> Health:
+        return Health(fingerprint=display.fingerprint, cells=display.scene.n_cells)
+
+    @app.get("/scene", response_model=SceneLayout, responses={304: {"description": "unchanged"}})
+    async def scene(
+        display: DisplayDep, if_none_match: Annotated[str | None, Header()] = None
+    ) -> Response:
+        """The layout; ETag is the scene's fingerprint, so clients can revalidate cheaply."""
+        etag = {"ETag": f'"{display.fingerprint}"'}
+        if _etag_matches(if_none_match, display.fingerprint):
+            return Response(status_code=304, headers=etag)
+        return Response(display.layout_json, media_type="application/json", headers=etag)
+
+    @app.get("/scene.png", response_class=Response)
+    async def scene_png(display: DisplayDep) -> Response:
+        return Response(display.grid_png, media_type=PNG)
+
+    @app.get("/cells/{cell}.png", response_class=Response)
+    async def cell_png(cell: int, display: DisplayDep) -> Response:
+        return Response(display.png(cell), media_type=PNG)
+
+    @app.post("/open/{cell}")
+    async def open_cell(cell: int, monitor: MonitorDep) -> Frame:
+        return _frame(monitor.open(cell))
+
+    @app.post("/command")
+    async def command(body: Command, monitor: MonitorDep) -> Frame:
+        """The robot's voice command, e.g. ``{"text": "Open 13"}``."""
+        return _frame(monitor.open(parse_command(body.text, monitor.n_cells)))
+
+    @app.get("/frame")
+    async def frame(monitor: MonitorDep) -> Frame:
+        return _frame(monitor.shown)
+
+    @app.get("/frame.png", response_class=Response)
+    async def frame_png(display: DisplayDep, monitor: MonitorDep) -> Response:
+        shown = monitor.shown
+        headers = {FRAME_HEADER: str(shown.frame), "Cache-Control": "no-store"}
+        return Response(display.png(shown.cell), media_type=PNG, headers=headers)
+
+    @app.get("/events", response_class=EventSourceResponse)
+    async def events(monitor: MonitorDep) -> EventSourceResponse:
+        """Server-sent events: the current frame, then one ``frame`` event per change."""
+
+        async def stream() -> AsyncIterator[dict]:
+            async for shown in monitor.watch():
+                yield {"event": "frame", "id": str(shown.frame), "data": _frame(shown).model_dump_json()}
+
+        return EventSourceResponse(stream(), ping=15)
+
+    @app.get("/", response_class=HTMLResponse)
+    async def kiosk() -> HTMLResponse:
+        return HTMLResponse(KIOSK_HTML)
+
+    return app
