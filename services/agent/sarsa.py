@@ -55,9 +55,14 @@ def epsilon_greedy(q_row: np.ndarray, epsilon: float, explore_draw: float, rando
     return int(np.argmax(q_row)), False
 
 
+def td_error(q: np.ndarray, s: int, a: int, r: float, s_next: int, a_next: int, gamma: float) -> float:
+    """r + gamma Q(s',a') - Q(s,a)."""
+    return float(r + gamma * q[s_next, a_next] - q[s, a])
+
+
 def sarsa_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, a_next: int,
                  params: LearnerParams) -> float:
-    """Eq. 3 in place on ``q``; returns the TD error r + gamma Q(s',a') - Q(s,a)."""
-    td = r + params.gamma * q[s_next, a_next] - q[s, a]
+    """Eq. 3 in place on ``q``; returns the TD error."""
+    td = td_error(q, s, a, r, s_next, a_next, params.gamma)
     q[s, a] += params.mu * td
-    return float(td)
+    return td

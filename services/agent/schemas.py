@@ -1,0 +1,82 @@
+"""The agent's control API models, shared with its client."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field, field_validator
+
+Status = Literal["running", "paused", "done", "failed"]
+
+
+class Learner(BaseModel):
+    epsilon: float = Field(0.3, ge=0, le=1, description="exploration rate")
+    mu: float = Field(0.7, gt=0, le=1, description="learning rate")
+    gamma: float = Field(0.4, ge=0, le=1, description="discount")
+    q_low: float = Field(-0.5, description="Q starts uniform in [q_low, q_high)")
+    q_high: float = -0.4
+
+
+class SessionCreate(BaseModel):
+    instructor: str = Field("reliable", min_length=1, max_length=100,
+                            examples=["reliable", "less-reliable", "random"])
+    iterations: int = Field(500, ge=1, le=1_000_000)
+    seed: int = Field(1, ge=0, lt=2**63)
+    robot: str | None = Field(None, description='"sim" or "tcp://HOST:PORT"; default: the agent\'s')
+    learner: Learner = Field(default_factory=Learner)
+    instructor_params: dict[str, float | int | str] = Field(
+        default_factory=dict, description='extra query parameters, e.g. {"reliability": 0.7} for mixed')
+    epsilon: float | None = Field(None, ge=0, le=1, description="shortcut for learner.epsilon")
+    mu: float | None = Field(None, gt=0, le=1, description="shortcut for learner.mu")
+    gamma: float | None = Field(None, ge=0, le=1, description="shortcut for learner.gamma")
+
+    def learner_params(self) -> dict:
+        overrides = {k: v for k, v in (("epsilon", self.epsilon), ("mu", self.mu), ("gamma", self.gamma))
+                     if v is not None}
+        return self.learner.model_dump() | overrides
+
+    @field_validator("robot")
+    @classmethod
+    def _robot(cls, v: str | None) -> str | None:
+        if v is not None and v != "sim" and not v.startswith(("tcp://", "tcps://")):
+            raise ValueError('robot must be "sim" or a NAOqi URL tcp://HOST:PORT (or tcps://)')
+        return v
+
+
+class SessionCreated(BaseModel):
+    id: str
+    status: Status
+
+
+class SessionInfo(BaseModel):
+    id: str
+    status: Status
+    steps_done: int
+    iterations: int
+    cumulative_reward: int
+    interactions: int
+    instructor: str
+    seed: int
+    robot: str
+    experiment_id: str | None = None
+    error: str | None = None
+    config: dict[str, Any]
+
+
+class ExperimentCreate(BaseModel):
+    instructors: list[str] = Field(["reliable", "less-reliable", "random"], min_length=1, max_length=50)
+    runs: int = Field(5, ge=1, le=1000)
+    iterations: int = Field(500, ge=1, le=1_000_000)
+    seed: int = Field(1, ge=0, lt=2**63)
+    robot: str | None = None
+    learner: Learner = Field(default_factory=Learner)
+    instructor_params: dict[str, float | int | str] = Field(default_factory=dict)
+
+
+class ExperimentInfo(BaseModel):
+    id: str
+    status: Literal["running", "done", "failed"]
+    steps_done: int
+    steps_total: int
+    sessions: list[SessionInfo]
+    summary: dict[str, Any] | None = Field(None, description="summary.json once every session is done")

@@ -1,0 +1,28 @@
+"""Settings of the agent (environment prefix ``TRUSTLAB_AGENT_``; service URLs as in DESIGN)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import AliasChoices, Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def _url(name: str, port: int):
+    return Field(f"http://127.0.0.1:{port}",
+                 validation_alias=AliasChoices(f"TRUSTLAB_{name}_URL", f"{name.lower()}_url"),
+                 description=f"the {name.lower()} service (env TRUSTLAB_{name}_URL)")
+
+
+class AgentSettings(BaseSettings):
+    model_config = SettingsConfigDict(env_prefix="TRUSTLAB_AGENT_", populate_by_name=True)
+
+    db: Path = Field(Path("trustlab-agent.sqlite"), description="SQLite file of sessions and steps")
+    memory_url: str = _url("MEMORY", 8001)
+    instructors_url: str = _url("INSTRUCTORS", 8002)
+    screen_url: str = _url("SCREEN", 8003)
+    robot: str = Field("sim", description='default robot: "sim" or "tcp://HOST:PORT" of a NAOqi robot')
+    max_concurrent: int = Field(16, ge=1, description="sessions stepping at the same time")
+    retry_for: float = Field(60.0, gt=0, description="seconds a session waits for a lost service")
+    request_timeout: float = Field(10.0, gt=0)
+    resume_on_start: bool = Field(True, description="resume the sessions found running at start")
