@@ -1,0 +1,96 @@
+"""The one robot interface the agent drives, its errors, and the factory from a spec string.
+
+Two implementations: :class:`clients.pepper.sim.SimulatedPepper` (``"sim"``: films the
+screen service's monitor frame through a camera model) and
+:class:`clients.pepper.naoqi.NaoqiPepper` (``"tcp://HOST:PORT"`` / ``"tcps://HOST:PORT"``:
+a real Pepper, or ``trustlab robot-sim``, over NAOqi with ``qi``). The robot only speaks
+and sees; telling the screen which cell to open is the agent's job (it relays the spoken
+command to the screen's ``POST /command`` as a speech recogniser would).
+"""
+
+from __future__ import annotations
+
+import os
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
+from urllib.parse import urlsplit
+
+if TYPE_CHECKING:
+    import httpx
+    import numpy as np
+
+USER_ENV = "TRUSTLAB_ROBOT_USER"
+PASSWORD_ENV = "TRUSTLAB_ROBOT_PASSWORD"
+NAOQI_SCHEMES = ("tcp", "tcps")
+
+
+class RobotError(Exception):
+    """The robot could not do what was asked; the message says what and where."""
+
+
+class RobotUnavailable(RobotError):
+    """No robot answers at the address (not started, wrong address, or gone for good)."""
+
+
+@runtime_checkable
+class Robot(Protocol):
+    async def say(self, text: str) -> None:
+        """Speak ``text`` (returns when the robot has said it)."""
+
+    async def capture(self) -> np.ndarray:
+        """One camera image: uint8 BGR, (480, 640, 3) for the top camera at kVGA."""
+
+    async def close(self) -> None:
+        """Release the camera and connections; the robot object is not used afterwards."""
+
+
+def check_robot_spec(spec: str) -> str:
+    """``spec`` normalised (``"sim"`` or ``"tcp[s]://HOST:PORT"``), or ValueError saying why not.
+
+    Lets an API validate a request's ``robot`` field before anything connects.
+    """
+    if not isinstance(spec, str) or not spec.strip():
+        raise ValueError("robot must be 'sim' or a NAOqi URL such as tcp://192.168.1.10:9559")
+    spec = spec.strip()
+    if spec == "sim":
+        return spec
+    parts = urlsplit(spec)
+    if parts.scheme not in NAOQI_SCHEMES:
+        raise ValueError(
+            f"unknown robot {spec!r}: use 'sim' or tcp://HOST:PORT "
+            "(tcps://HOST:PORT with a user and password for NAOqi 2.9)"
+        )
+    try:
+        port = parts.port
+    except ValueError:
+        port = None
+    if not parts.hostname or port is None or (parts.path not in ("", "/")):
+        raise ValueError(f"robot URL {spec!r} needs a host and a port, e.g. {parts.scheme}://10.0.0.5:9559")
+    return f"{parts.scheme}://{parts.hostname}:{port}"
+
+
+def make_robot(
+    spec: str,
+    *,
+    screen_url: str,
+    seed: int,
+    http: httpx.AsyncClient | None = None,
+    **kw,
+) -> Robot:
+    """The robot named by ``spec``; nothing connects until its first call.
+
+    ``"sim"``: a :class:`SimulatedPepper` filming ``screen_url``'s monitor frame with a
+    camera seeded by ``seed`` (``http`` is shared if given; ``camera=`` may be passed).
+    ``"tcp://HOST:PORT"`` / ``"tcps://HOST:PORT"``: a :class:`NaoqiPepper`; ``user`` and
+    ``password`` come from ``kw`` or the environment (``TRUSTLAB_ROBOT_USER``,
+    ``TRUSTLAB_ROBOT_PASSWORD``); the other NaoqiPepper options pass through ``kw``.
+    """
+    spec = check_robot_spec(spec)
+    if spec == "sim":
+        from clients.pepper.sim import SimulatedPepper
+
+        return SimulatedPepper(screen_url, seed=seed, http=http, **kw)
+    from clients.pepper.naoqi import NaoqiPepper
+
+    kw.setdefault("user", os.environ.get(USER_ENV) or None)
+    kw.setdefault("password", os.environ.get(PASSWORD_ENV) or None)
+    return NaoqiPepper(spec, **kw)

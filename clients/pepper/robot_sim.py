@@ -1,0 +1,265 @@
+"""``trustlab robot-sim``: a simulated Pepper served as real NAOqi services over ``qi``.
+
+A ``qi`` session listens standalone on ``tcp://host:port`` (it is its own service
+directory, as NAOqi on the robot is) and registers
+
+- ``ALTextToSpeech``: ``say(text)``; the last utterances are kept (``lastUtterances()``,
+  a simulator extension) and logged;
+- ``ALVideoDevice``: ``subscribeCamera(name, cameraIndex, resolution, colorSpace, fps)``
+  -> handle, ``getImageRemote(handle)`` -> ALImage, ``unsubscribe(handle)`` -> bool,
+  ``getSubscribers()``. As on NAOqi a name can be subscribed six times at once: the
+  handle is the name with the lowest free suffix ``_0`` .. ``_5``; a seventh is refused.
+
+The ALImage is NAOqi's 12-field array ``[width, height, layers, colorSpace, ts_sec,
+ts_usec, data, cameraId, leftAngle, topAngle, rightAngle, bottomAngle]``. Its return
+signature is declared with ``data`` as a raw buffer (``'r'``): returned through a dynamic
+value, libqi-python would send the bytes as a string and mangle them.
+
+The camera films the screen service's ``GET /frame.png`` through the same
+:class:`~clients.pepper.camera.CameraModel` as the in-process simulated robot, so
+``--robot tcp://127.0.0.1:9559`` exercises the real-robot client on the same pictures.
+Run it with ``python -m clients.pepper.robot_sim`` or through the CLI.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import logging
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable
+
+import cv2
+import httpx
+import numpy as np
+
+from clients.pepper.camera import HFOV_DEG, VFOV_DEG, CameraModel
+from services.common.imaging import ImageError
+
+try:
+    import qi
+except ImportError as exc:  # pragma: no cover - qi is in the dev and robot extras
+    raise ImportError("trustlab robot-sim needs the 'qi' package: pip install 'trustlab[robot]'") from exc
+
+log = logging.getLogger("trustlab.robot.sim")
+
+DEFAULT_PORT = 9559
+#: how many times one name may be subscribed at once (NAOqi's limit)
+MAX_SUBSCRIPTIONS_PER_NAME = 6
+UTTERANCES_KEPT = 100
+
+#: NAOqi resolution ids -> (width, height)
+RESOLUTIONS = {8: (40, 30), 7: (80, 60), 0: (160, 120), 1: (320, 240), 2: (640, 480), 3: (1280, 960)}
+#: NAOqi colour space ids simulated here -> number of layers
+COLOR_SPACES = {0: 1, 11: 3, 13: 3}  # kYuv (Y only), kRGB, kBGR
+TOP_CAMERA = 0
+
+#: the ALImage signature: 6 ints, the raw buffer, the camera id, 4 angles
+ALIMAGE_SIGNATURE = "(iiiiiiriffff)"
+
+FrameSource = Callable[[], np.ndarray]
+
+
+class ScreenFrames:
+    """The monitor frame, fetched from ``{screen_url}/frame.png`` over one pooled client."""
+
+    def __init__(self, screen_url: str, *, timeout: float = 5.0) -> None:
+        from clients.pepper.sim import decode_frame
+
+        self.url = f"{screen_url.rstrip('/')}/frame.png"
+        self._decode = decode_frame
+        self._http = httpx.Client(timeout=timeout)
+
+    def __call__(self) -> np.ndarray:
+        try:
+            response = self._http.get(self.url)
+        except httpx.TransportError as exc:
+            raise RuntimeError(f"the camera cannot see the monitor: no screen service answers at {self.url} ({exc!r})") from exc
+        if response.status_code != 200:
+            raise RuntimeError(f"the screen service answered {response.status_code} to GET {self.url}")
+        try:
+            return self._decode(response.content)
+        except ImageError as exc:
+            raise RuntimeError(f"GET {self.url} did not return a usable image: {exc.message}") from exc
+
+    def close(self) -> None:
+        self._http.close()
+
+
+@dataclasses.dataclass(frozen=True)
+class _Subscription:
+    camera: int
+    resolution: int
+    color_space: int
+    fps: int
+
+
+class TextToSpeech:
+    """ALTextToSpeech: speaking is logging; the last utterances are kept."""
+
+    def __init__(self) -> None:
+        self._said: collections.deque[str] = collections.deque(maxlen=UTTERANCES_KEPT)
+
+    @qi.bind(qi.Void, [qi.String])
+    def say(self, text):
+        self._said.append(text)
+        log.info("robot says %r", text)
+
+    @qi.bind(qi.List(qi.String), [])
+    def lastUtterances(self):  # noqa: N802 - NAOqi's naming
+        return list(self._said)
+
+
+class VideoDevice:
+    """ALVideoDevice with one simulated top camera filming the monitor."""
+
+    def __init__(self, frame_source: FrameSource, camera: CameraModel, seed: int) -> None:
+        self._frames = frame_source
+        self._camera = camera
+        self._rng = np.random.default_rng(seed)
+        self._subscriptions: dict[str, _Subscription] = {}
+
+    @qi.bind(qi.String, [qi.String, qi.Int32, qi.Int32, qi.Int32, qi.Int32])
+    def subscribeCamera(self, name, cameraIndex, resolution, colorSpace, fps):  # noqa: N802,N803
+        if not name:
+            raise ValueError("subscribeCamera: the subscriber name is empty")
+        if cameraIndex != TOP_CAMERA:
+            raise ValueError(f"subscribeCamera: camera {cameraIndex} is not simulated; use 0 (top)")
+        if resolution not in RESOLUTIONS:
+            raise ValueError(f"subscribeCamera: unknown resolution {resolution}; use one of {sorted(RESOLUTIONS)}")
+        if colorSpace not in COLOR_SPACES:
+            raise ValueError(
+                f"subscribeCamera: colour space {colorSpace} is not simulated; use 0 (kYuv), 11 (kRGB) or 13 (kBGR)"
+            )
+        if not 1 <= fps <= 30:
+            raise ValueError(f"subscribeCamera: fps must be 1..30, got {fps}")
+        for n in range(MAX_SUBSCRIPTIONS_PER_NAME):
+            handle = f"{name}_{n}"
+            if handle not in self._subscriptions:
+                self._subscriptions[handle] = _Subscription(cameraIndex, resolution, colorSpace, fps)
+                log.info("camera subscribed: %s", handle)
+                return handle
+        raise RuntimeError(
+            f"subscribeCamera: {name!r} is already subscribed {MAX_SUBSCRIPTIONS_PER_NAME} times "
+            f"({name}_0 .. {name}_{MAX_SUBSCRIPTIONS_PER_NAME - 1}); unsubscribe one first"
+        )
+
+    @qi.bind(qi.Bool, [qi.String])
+    def unsubscribe(self, handle):
+        found = self._subscriptions.pop(handle, None) is not None
+        if found:
+            log.info("camera unsubscribed: %s", handle)
+        return found
+
+    @qi.bind(qi.List(qi.String), [])
+    def getSubscribers(self):  # noqa: N802
+        return sorted(self._subscriptions)
+
+    @qi.bind(ALIMAGE_SIGNATURE, [qi.String])
+    def getImageRemote(self, handle):  # noqa: N802
+        sub = self._subscriptions.get(handle)
+        if sub is None:
+            raise RuntimeError(f"getImageRemote: no subscriber {handle!r}; call subscribeCamera first")
+        width, height = RESOLUTIONS[sub.resolution]
+        image = _film(self._camera, self._frames(), self._rng, width, height, sub.color_space)
+        now = time.time()
+        sec = int(now)
+        half_h, half_v = math.radians(HFOV_DEG) / 2, math.radians(VFOV_DEG) / 2
+        return [
+            width,
+            height,
+            COLOR_SPACES[sub.color_space],
+            sub.color_space,
+            sec,
+            int((now - sec) * 1e6),
+            image.tobytes(),
+            sub.camera,
+            half_h,
+            half_v,
+            -half_h,
+            -half_v,
+        ]
+
+
+def _film(camera: CameraModel, frame: np.ndarray, rng: np.random.Generator, width: int, height: int,
+          color_space: int) -> np.ndarray:
+    if (camera.width, camera.height) != (width, height):
+        camera = dataclasses.replace(camera, width=width, height=height)
+    image = camera.film(frame, rng)
+    if color_space == 0:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    if color_space == 11:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    return image
+
+
+def run(
+    port: int = DEFAULT_PORT,
+    screen_url: str = "http://127.0.0.1:8003",
+    seed: int = 0,
+    host: str = "127.0.0.1",
+    *,
+    frame_source: FrameSource | None = None,
+    camera: CameraModel = CameraModel(),
+    stop: threading.Event | None = None,
+) -> None:
+    """Serve the simulated Pepper on ``tcp://host:port`` until Ctrl-C, SIGTERM or ``stop`` is set.
+
+    ``frame_source`` replaces the screen service as what the camera films (tests).
+    """
+    stop = stop or threading.Event()
+    url = f"tcp://{host}:{port}"
+    frames = frame_source or ScreenFrames(screen_url)
+    qi.logging.setLevel(qi.logging.WARNING)
+    session = qi.Session()
+    restore = _stop_on_signals(stop)
+    try:
+        try:
+            session.listenStandalone(url)
+        except RuntimeError as exc:
+            raise OSError(f"robot-sim cannot listen on {url}: {exc}") from exc
+        session.registerService("ALTextToSpeech", TextToSpeech())
+        session.registerService("ALVideoDevice", VideoDevice(frames, camera, seed))
+        source = "a test frame source" if frame_source else f"{screen_url.rstrip('/')}/frame.png"
+        print(f"robot-sim: ALTextToSpeech and ALVideoDevice on {url}; the camera films {source}", flush=True)
+        while not stop.wait(0.2):
+            pass
+    finally:
+        restore()
+        session.close()
+        if isinstance(frames, ScreenFrames):
+            frames.close()
+
+
+def _stop_on_signals(stop: threading.Event) -> Callable[[], None]:
+    """Set ``stop`` on SIGINT/SIGTERM (main thread only); returns a function restoring the old handlers."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig in previous:
+        signal.signal(sig, lambda *_: stop.set())
+
+    def restore() -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+    return restore
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m clients.pepper.robot_sim", description=__doc__.split("\n")[0])
+    parser.add_argument("--port", type=int, default=DEFAULT_PORT)
+    parser.add_argument("--host", default="127.0.0.1")
+    parser.add_argument("--screen", default="http://127.0.0.1:8003", help="the screen service's URL")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
+    run(port=args.port, screen_url=args.screen, seed=args.seed, host=args.host)
+
+
+if __name__ == "__main__":
+    main()
