@@ -14,10 +14,27 @@ from sse_starlette.sse import EventSourceResponse
 from services.common.http import BodyLimitMiddleware, NotFound, install_error_handlers
 
 from .manager import SessionManager
-from .results import experiment_info, session_info
+from .results import experiment_info, run_record, session_info
 from .schemas import (ExperimentCreate, ExperimentInfo, SessionCreate, SessionCreated, SessionInfo)
 from .settings import AgentSettings
 from .store import Store
+
+
+def _manager(request: Request) -> SessionManager:
+    return request.app.state.manager
+
+
+Manager = Annotated[SessionManager, Depends(_manager)]
+
+
+def _known_session(session_id: str, m: Manager) -> dict:
+    row = m.store.session(session_id)
+    if row is None:
+        raise NotFound(f"no session {session_id!r}")
+    return row
+
+
+Session = Annotated[dict, Depends(_known_session)]
 
 
 def create_app(settings: AgentSettings | None = None,
@@ -42,19 +59,6 @@ def create_app(settings: AgentSettings | None = None,
     app.add_middleware(BodyLimitMiddleware, max_bytes=1024 * 1024)
     install_error_handlers(app)
 
-    def manager(request: Request) -> SessionManager:
-        return request.app.state.manager
-
-    Manager = Annotated[SessionManager, Depends(manager)]
-
-    def known_session(session_id: str, m: Manager) -> dict:
-        row = m.store.session(session_id)
-        if row is None:
-            raise NotFound(f"no session {session_id!r}")
-        return row
-
-    Session = Annotated[dict, Depends(known_session)]
-
     @app.get("/healthz")
     async def healthz(m: Manager) -> dict:
         running = sum(1 for t in m.tasks.values() if not t.done())
@@ -77,6 +81,11 @@ def create_app(settings: AgentSettings | None = None,
                         offset: Annotated[int, Query(ge=0, description="steps after this one")] = 0,
                         limit: Annotated[int | None, Query(ge=1, le=1_000_000)] = None) -> list[dict]:
         return m.store.steps(row["id"], offset=offset, limit=limit)
+
+    @app.get("/sessions/{session_id}/record")
+    async def get_record(row: Session, m: Manager) -> dict:
+        """The finished session as a run record: what `trustlab analyze` reads."""
+        return run_record(row, m.store.steps(row["id"])).to_dict()
 
     @app.post("/sessions/{session_id}/resume", response_model=SessionInfo)
     async def resume(row: Session, m: Manager) -> SessionInfo:

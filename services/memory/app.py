@@ -19,6 +19,13 @@ from .settings import MemorySettings
 IMAGE_TYPES = ("image/png", "image/jpeg")
 
 
+def _bank(request: Request) -> MemoryBank:
+    return request.app.state.bank
+
+
+Bank = Annotated[MemoryBank, Depends(_bank)]
+
+
 def _preprocessing(settings: MemorySettings) -> Preprocessing:
     return Preprocessing(threshold=settings.threshold, region=settings.region, locate=settings.locate)
 
@@ -37,11 +44,6 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
                   description="High-order Hopfield memory: the cost of recall is the robot's energy.")
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_error_handlers(app)
-
-    def bank(request: Request) -> MemoryBank:
-        return request.app.state.bank
-
-    Bank = Annotated[MemoryBank, Depends(bank)]
 
     @app.get("/healthz")
     async def healthz(b: Bank) -> dict:

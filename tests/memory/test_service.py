@@ -72,18 +72,18 @@ def test_recall_image_costs_more_for_variants(http):
     assert min(variants) > 0 and len(set(variants)) > 5
 
 
-@pytest.mark.parametrize("body,fragment", [
-    ({"pattern": [1] * 1023}, "shape"),
-    ({"pattern": [0] * 1024}, "+1 and -1"),
-    ({"pattern": [1] * 1024, "image_png_b64": "aGk="}, "exactly one"),
-    ({}, "exactly one"),
-    ({"image_png_b64": "not base64!!"}, "base64"),
-    ({"image_png_b64": base64.b64encode(b"hello").decode()}, "PNG"),
-    ({"pattern": "ones"}, "pattern"),
+@pytest.mark.parametrize("body,status,fragment", [
+    ({"pattern": [1] * 1023}, 422, "shape"),
+    ({"pattern": [0] * 1024}, 422, "+1 and -1"),
+    ({"pattern": [1] * 1024, "image_png_b64": "aGk="}, 422, "exactly one"),
+    ({}, 422, "exactly one"),
+    ({"image_png_b64": "not base64!!"}, 422, "base64"),
+    ({"image_png_b64": base64.b64encode(b"hello").decode()}, 415, "PNG"),
+    ({"pattern": "ones"}, 422, "pattern"),
 ])
-def test_bad_recall_requests_get_422_with_a_message(http, body, fragment):
+def test_bad_recall_requests_are_refused_with_a_message(http, body, status, fragment):
     r = http.post("/recall", json=body)
-    assert r.status_code == 422, r.text
+    assert r.status_code == status, r.text
     assert fragment.lower() in r.json()["detail"].lower()
     assert http.get("/healthz").status_code == 200
 

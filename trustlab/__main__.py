@@ -1,0 +1,3 @@
+from trustlab.cli import app
+
+app()
