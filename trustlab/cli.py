@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import asyncio
+from pathlib import Path
+
 import typer
 
 from services.common.serve import DEFAULT_HOST, SERVICES
@@ -12,6 +15,11 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
 @app.callback()
 def main() -> None:
     """TrustLab: robot trust from the cost of visual recall (ICDL 2021, reimplemented)."""
+
+
+def _fail(message: str, code: int = 1) -> None:
+    typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
+    raise typer.Exit(code)
 
 
 @app.command()
@@ -25,8 +33,135 @@ def serve(
     from services.common.serve import serve as run
 
     if name not in SERVICES:
-        raise typer.BadParameter(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}")
+        _fail(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}", 2)
     run(name, host=host, port=port, log_level=log_level)
+
+
+@app.command()
+def up(
+    host: str = typer.Option(DEFAULT_HOST, help="address the services bind (loopback by default)"),
+    scene: Path = typer.Option(None, help="scene folder (memory/, cells/, layout.json)", exists=True,
+                               file_okay=False),
+) -> None:
+    """Start all four services on their ports, print their URLs, stop them all on Ctrl-C."""
+    import signal
+    import time
+
+    from trustlab.launcher import LaunchError, Launcher
+
+    def on_sigterm(*_) -> None:
+        raise KeyboardInterrupt
+
+    env = {"TRUSTLAB_SCREEN_SCENE": str(scene), "TRUSTLAB_MEMORY_SCENE": str(scene)} if scene else {}
+    launcher = Launcher(host=host, env=env)
+    signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        urls = launcher.start()
+        typer.echo("TrustLab is up:")
+        for name, url in urls.items():
+            typer.echo(f"  {name:<12} {url}   (API docs {url}/docs)")
+        typer.echo(f"  kiosk page   {urls['screen']}/")
+        typer.echo(f"  instructors  curl '{urls['instructors']}/instructors/reliable/suggest?state=3'")
+        typer.echo("Ctrl-C stops them all.")
+        while all(p.poll() is None for p in launcher.processes.values()):
+            time.sleep(0.5)
+        dead = [n for n, p in launcher.processes.items() if p.poll() is not None]
+        _fail(f"service(s) {', '.join(dead)} stopped; stopping the others")
+    except LaunchError as exc:
+        _fail(str(exc))
+    except KeyboardInterrupt:
+        typer.echo("stopping...")
+    finally:
+        launcher.stop()
+
+
+@app.command()
+def experiment(
+    runs: int = typer.Option(5, min=1, help="runs per instructor"),
+    iterations: int = typer.Option(500, min=1, help="learning steps per run"),
+    seed: int = typer.Option(1, min=0, help="seed of the whole experiment (each run's seed derives from it)"),
+    out: Path = typer.Option(None, help="results folder (default results/<timestamp>)"),
+    instructors: str = typer.Option("reliable,less-reliable,random", help="comma-separated instructor names"),
+    scene: Path = typer.Option(None, help="scene folder", exists=True, file_okay=False),
+    robot: str = typer.Option("sim", help='"sim", or tcp://HOST:PORT of a NAOqi robot (or trustlab robot-sim)'),
+    transport: str = typer.Option("http", help='"http" (services over HTTP) or "inprocess" (no sockets)'),
+    epsilon: float = typer.Option(0.3, min=0, max=1, help="exploration rate"),
+    mu: float = typer.Option(0.7, min=0, max=1, help="learning rate"),
+    gamma: float = typer.Option(0.4, min=0, max=1, help="discount"),
+    reliability: float = typer.Option(None, min=0, max=1, help="for the 'mixed' instructor"),
+) -> None:
+    """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts."""
+    from rich.console import Console
+
+    from services.agent.schemas import Learner
+    from trustlab.analysis import AnalysisError
+    from trustlab.experiment import ExperimentError, ExperimentOptions, print_decision, run_experiment
+
+    if transport not in ("http", "inprocess"):
+        _fail(f"--transport must be http or inprocess, not {transport!r}", 2)
+    names = tuple(n.strip() for n in instructors.split(",") if n.strip())
+    if not names:
+        _fail("--instructors names no instructor", 2)
+    opts = ExperimentOptions(
+        runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene, robot=robot,
+        transport=transport, learner=Learner(epsilon=epsilon, mu=mu, gamma=gamma),
+        instructor_params={"reliability": reliability} if reliability is not None else {},
+    )
+    console = Console()
+    out_dir = opts.out_dir()
+    opts.out = out_dir
+    try:
+        summary = asyncio.run(run_experiment(opts, console))
+    except KeyboardInterrupt:
+        console.print(f"[yellow]interrupted: finished runs are kept in {out_dir}[/yellow]")
+        raise typer.Exit(130)
+    except (ExperimentError, AnalysisError) as exc:
+        _fail(str(exc))
+    except Exception as exc:  # a service error surfaces as a message, not a traceback
+        from services.common.client import ServiceError
+
+        if isinstance(exc, ServiceError):
+            _fail(str(exc))
+        raise
+    print_decision(summary, out_dir, console)
+
+
+@app.command()
+def analyze(
+    path: Path = typer.Argument(..., help="a results folder, or the study's Data/ folder of pickles"),
+    out: Path = typer.Option(None, help="where to write (default: PATH itself for a results folder, "
+                                        "else results/analysis-<name>)"),
+) -> None:
+    """The summary, report and figures from recorded sessions."""
+    from rich.console import Console
+
+    from trustlab.analysis import AnalysisError, analyze as run_analysis
+    from trustlab.analysis.records import is_results_dir
+    from trustlab.experiment import print_decision
+
+    out = out or (path if is_results_dir(path) else Path("results") / f"analysis-{path.resolve().name}")
+    try:
+        summary = run_analysis(path, out)
+    except AnalysisError as exc:
+        _fail(exc.message)
+    print_decision(summary, out, Console())
+
+
+@app.command("robot-sim")
+def robot_sim(
+    port: int = typer.Option(9559, help="NAOqi port to listen on"),
+    screen: str = typer.Option(None, help="the screen service (default TRUSTLAB_SCREEN_URL or :8003)"),
+    host: str = typer.Option(DEFAULT_HOST, help="address to listen on"),
+    seed: int = typer.Option(0, help="seed of the camera model"),
+) -> None:
+    """A simulated Pepper served as NAOqi services over qi (ALTextToSpeech, ALVideoDevice)."""
+    import os
+
+    from clients.pepper.robot_sim import run
+    from services.common.serve import URL_ENV, default_url
+
+    run(port=port, screen_url=screen or os.environ.get(URL_ENV["screen"], default_url("screen")), seed=seed,
+        host=host)
 
 
 if __name__ == "__main__":  # pragma: no cover

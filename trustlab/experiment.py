@@ -1,0 +1,178 @@
+"""The study's protocol end to end: every instructor x runs x iterations, then the analysis.
+
+Runs over HTTP against the services at their URLs (``TRUSTLAB_*_URL``), starting them
+on loopback itself when none answer, or inside this process (``transport="inprocess"``).
+Writes the results folder that `trustlab analyze` reads, plus summary.json, report.md
+and the figures. Interrupted (Ctrl-C), it keeps what has finished and says how to resume.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import os
+from dataclasses import dataclass, field
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import httpx
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+from services.agent.client import AgentClient
+from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner
+from services.common.serve import URL_ENV, default_url
+from services.screen.client import ScreenClient
+from trustlab.analysis import RunRecord, analyze, run_path
+from trustlab.launcher import ORDER, LaunchError, Launcher, healthy
+
+STUDY_INSTRUCTORS = ("reliable", "less-reliable", "random")
+
+
+@dataclass
+class ExperimentOptions:
+    runs: int = 5
+    iterations: int = 500
+    seed: int = 1
+    out: Path | None = None
+    instructors: tuple[str, ...] = STUDY_INSTRUCTORS
+    scene: Path | None = None
+    robot: str = "sim"
+    transport: str = "http"  #: "http" (loopback or remote services) or "inprocess"
+    learner: Learner = field(default_factory=Learner)
+    instructor_params: dict[str, Any] = field(default_factory=dict)
+    poll: float = 0.25
+
+    def out_dir(self) -> Path:
+        return self.out or Path("results") / datetime.now().strftime("%Y%m%d-%H%M%S")
+
+    def request(self) -> ExperimentCreate:
+        return ExperimentCreate(instructors=list(self.instructors), runs=self.runs, iterations=self.iterations,
+                                seed=self.seed, robot=self.robot, learner=self.learner,
+                                instructor_params=self.instructor_params)
+
+
+class ExperimentError(RuntimeError):
+    pass
+
+
+def configured_urls() -> dict[str, str]:
+    return {name: os.environ.get(URL_ENV[name], default_url(name)) for name in ORDER}
+
+
+@contextlib.asynccontextmanager
+async def connected(opts: ExperimentOptions, out: Path, console: Console):
+    """Yields (agent client, screen client), starting the services when needed."""
+    if opts.transport == "inprocess":
+        from trustlab.system import inprocess_system
+
+        async with inprocess_system(scene=opts.scene, db=out / "agent.sqlite") as clients:
+            yield (AgentClient("http://agent.inprocess", http=clients["agent"]),
+                   ScreenClient("http://screen.inprocess", http=clients["screen"]))
+        return
+    urls = configured_urls()
+    up = {name: await asyncio.to_thread(healthy, url) for name, url in urls.items()}
+    launcher = None
+    if all(up.values()):
+        console.print(f"using the running services: agent {urls['agent']}")
+        if opts.scene:
+            console.print("[yellow]--scene is ignored: the services are already running with their own "
+                          "scene[/yellow]")
+    elif not any(up.values()):
+        env = {"TRUSTLAB_AGENT_DB": str(out / "agent.sqlite")}
+        if opts.scene:
+            env |= {"TRUSTLAB_SCREEN_SCENE": str(opts.scene), "TRUSTLAB_MEMORY_SCENE": str(opts.scene)}
+        launcher = Launcher(env=env, log=None)
+        console.print("no services answer: starting memory, screen, instructors and agent on loopback")
+        try:
+            await asyncio.to_thread(launcher.start)
+        except LaunchError as exc:
+            raise ExperimentError(str(exc)) from exc
+        urls = launcher.urls
+    else:
+        down = ", ".join(f"{n} ({urls[n]})" for n, ok in up.items() if not ok)
+        raise ExperimentError(f"some services answer but not all: {down} do not. Start them, or stop the "
+                              "others so that the experiment starts its own.")
+    agent, screen = AgentClient(urls["agent"], timeout=30), ScreenClient(urls["screen"], timeout=30)
+    try:
+        yield agent, screen
+    finally:
+        await agent.aclose()
+        await screen.aclose()
+        if launcher is not None:
+            await asyncio.to_thread(launcher.stop)
+
+
+async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptions, console: Console) -> ExperimentInfo:
+    """Progress bars until every session has finished (or one failed)."""
+    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("{task.fields[reward]}"), TimeElapsedColumn(), TimeRemainingColumn())
+    with Progress(*columns, console=console, transient=False) as progress:
+        overall = progress.add_task("[bold]all runs", total=info.steps_total, reward="")
+        bars = {s.id: progress.add_task(f"{s.instructor:>13} run {s.config.get('run', 0) + 1}",
+                                        total=s.iterations, reward="") for s in info.sessions}
+        while True:
+            info = await agent.experiment(info.id)
+            for s in info.sessions:
+                progress.update(bars[s.id], completed=s.steps_done,
+                                reward=f"reward {s.cumulative_reward:+d}  asked {s.interactions}"
+                                + ("  [red]failed[/red]" if s.status == "failed" else ""))
+            progress.update(overall, completed=info.steps_done)
+            if info.status in ("done", "failed"):
+                return info
+            await asyncio.sleep(opts.poll)
+
+
+async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo, out: Path) -> int:
+    """Write each finished run's record and steps; returns how many runs were written."""
+    written = 0
+    for s in info.sessions:
+        if s.status != "done":
+            continue
+        record = RunRecord.from_dict(await agent.record(s.id), source=f"session {s.id}")
+        path = record.save(run_path(out, record.instructor, record.run))
+        steps = await agent.steps(s.id)
+        tmp = path.with_name(path.stem + ".steps.jsonl.tmp")
+        tmp.write_text("".join(json.dumps(step) + "\n" for step in steps), encoding="utf-8")
+        tmp.replace(path.with_name(path.stem + ".steps.jsonl"))
+        written += 1
+    (out / "scene.png").write_bytes(await screen.scene_png())
+    return written
+
+
+async def run_experiment(opts: ExperimentOptions, console: Console | None = None) -> dict:
+    console = console or Console()
+    out = opts.out_dir()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as exc:
+        raise ExperimentError(f"cannot write results to {out}: {exc}") from exc
+    async with connected(opts, out, console) as (agent, screen):
+        info = await agent.create_experiment(opts.request())
+        (out / "experiment.json").write_text(json.dumps({"id": info.id, **opts.request().model_dump()}, indent=2))
+        console.print(f"experiment {info.id}: {len(info.sessions)} runs x {opts.iterations} steps -> {out}")
+        try:
+            info = await follow(agent, info, opts, console)
+        finally:
+            written = await collect(agent, screen, await agent.experiment(info.id), out)
+        if info.status == "failed":
+            failed = [f"{s.instructor} run {s.config.get('run', 0) + 1}: {s.error}" for s in info.sessions
+                      if s.status == "failed"]
+            raise ExperimentError(f"{len(failed)} run(s) failed ({written} written to {out}):\n  " + "\n  ".join(failed))
+    summary = await asyncio.to_thread(analyze, out, out)
+    return summary
+
+
+def print_decision(summary: dict, out: Path, console: Console) -> None:
+    console.print()
+    console.print(f"[bold]trusted: {summary['trusted']}[/bold]")
+    console.print(summary.get("decision", {}).get("statement", ""))
+    for name, s in summary["instructors"].items():
+        console.print(f"  {name:>13}: mean final reward {s['avg']:.1f} (min {s['min']:.0f}, max {s['max']:.0f}, "
+                      f"std {s['std']:.1f}), {s['interactions']} interactions")
+    console.print(f"report: {out / 'report.md'}")
