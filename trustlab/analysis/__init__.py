@@ -1,0 +1,77 @@
+"""Analysis of recorded sessions: the study's tables, figures and trust decision.
+
+``analyze(path, out_dir)`` reads either a results folder of this project
+(``runs/<instructor>/run_<k>.json``, see :mod:`trustlab.analysis.records`) or the study's
+``Data/`` folder of pickles, and writes ``summary.json``, ``report.md`` and ``figures/*.png``.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from trustlab.analysis.comparison import compare_with_paper, compare_with_policy_logs
+from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError, UnsafePickleError
+from trustlab.analysis.figures import render_all
+from trustlab.analysis.metrics import summarize
+from trustlab.analysis.records import RunRecord, is_results_dir, load_results, run_path
+from trustlab.analysis.report import write_report
+from trustlab.analysis.study import find_data_dir, load_policy_logs, load_study
+
+__all__ = [
+    "AnalysisError",
+    "DataNotFound",
+    "RecordError",
+    "RunRecord",
+    "UnsafePickleError",
+    "analyze",
+    "load_runs",
+    "load_results",
+    "run_path",
+    "summarize",
+]
+
+
+def load_runs(path: str | Path) -> tuple[dict[str, list[RunRecord]], dict[str, Any]]:
+    """The runs at ``path`` and a description of where they came from."""
+    path = Path(path)
+    if not path.exists():
+        raise DataNotFound(f"{path}: no such folder")
+    if is_results_dir(path):
+        return load_results(path), {"kind": "results", "path": str(path), "description": "recorded TrustLab runs"}
+    data_dir = find_data_dir(path)
+    if data_dir is None:
+        raise DataNotFound(
+            f"{path}: neither a results folder (runs/<instructor>/run_<k>.json) nor the study's Data/ "
+            "folder (random_instructor/, less_reliable_instructor/, reliable_instructor/)"
+        )
+    return load_study(data_dir), {
+        "kind": "study",
+        "path": str(data_dir),
+        "description": "the ICDL 2021 study's recordings on a real Pepper",
+    }
+
+
+def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str, Any]:
+    """Summarize the runs at ``path``; write summary.json, report.md and figures/ into ``out_dir``.
+
+    ``seed`` seeds the bootstrap intervals. On the study's data the summary also holds
+    ``study_comparison``: agreement with the paper's tables and the study's policy logs.
+    """
+    runs, source = load_runs(path)
+    summary = summarize(runs, seed=seed)
+    summary["source"] = source
+    if source["kind"] == "study":
+        comparison = {"paper": compare_with_paper(summary)}
+        logs_dir = Path(source["path"]).parent / "Logs"
+        if logs_dir.is_dir():
+            comparison["policy_logs"] = compare_with_policy_logs(summary, load_policy_logs(logs_dir))
+        summary["study_comparison"] = comparison
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scene_png = Path(path) / "scene.png" if source["kind"] == "results" else None
+    figures = render_all(runs, out_dir / "figures", scene_png=scene_png)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    write_report(summary, figures, out_dir)
+    return summary

@@ -1,0 +1,183 @@
+"""``report.md``: the study's Tables I-III, the trust decision and the figures, from a summary."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from trustlab.analysis.figures import cycle_text, label
+
+
+def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_dir: str | Path) -> str:
+    """The report as Markdown; figure paths are written relative to ``out_dir``."""
+    out_dir = Path(out_dir)
+    ins = summary["instructors"]
+    names = list(ins)
+    stored = set(summary["scene"]["stored_cells"])
+    source = summary.get("source", {})
+    parts = [
+        "# TrustLab report",
+        "",
+        f"Source: {source.get('description', 'recorded runs')} (`{source.get('path', '?')}`). "
+        f"Instructors: {', '.join(label(n) + ' (' + str(ins[n]['runs']) + ' runs)' for n in names)}. "
+        f"Stored patterns (marked *) at cells {', '.join(str(c) for c in sorted(stored))}.",
+        "",
+        "## The free choice",
+        "",
+        f"**Trusted: {label(summary['trusted'])} instructor.** {summary['decision']['statement']}",
+        "",
+        f"Rule: {summary['decision']['rule']}.",
+        "",
+        *_table_i(ins),
+        *_table_ii(ins, stored),
+        *_table_iii(ins),
+        *_figures(figures, names, out_dir),
+        *_notes(summary.get("study_comparison")),
+    ]
+    return "\n".join(parts).rstrip() + "\n"
+
+
+def write_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_dir: str | Path) -> Path:
+    path = Path(out_dir) / "report.md"
+    path.write_text(render_report(summary, figures, out_dir), encoding="utf-8")
+    return path
+
+
+def _row(cells: list[Any]) -> str:
+    return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def _table_i(ins: Mapping[str, Any]) -> list[str]:
+    lines = [
+        "## Table I: final cumulative reward over runs",
+        "",
+        _row(["Instructor", "Runs", "Min", "Max", "Std", "Avg", "95% CI of Avg", "Interactions"]),
+        _row(["---"] + ["---:"] * 7),
+    ]
+    for name, s in ins.items():
+        lines.append(
+            _row([
+                label(name), s["runs"], f"{s['min']:.1f}", f"{s['max']:.1f}", f"{s['std']:.1f}", f"{s['avg']:.1f}",
+                f"{s['ci95'][0]:.1f} to {s['ci95'][1]:.1f}", s["interactions"],
+            ])  # fmt: skip
+        )
+    lines += [
+        "",
+        "Std is the population standard deviation over runs; Interactions is the total over runs; the "
+        "interval is a percentile bootstrap of the mean (seeded).",
+        "",
+    ]
+    return lines
+
+
+def _table_ii(ins: Mapping[str, Any], stored: set[int]) -> list[str]:
+    names = list(ins)
+    lines = [
+        "## Table II: final states of each run",
+        "",
+        "The cycles of the greedy policy's graph (every state's greedy path ends on one); * marks a cell "
+        "holding a stored pattern, ⟲ a self-loop (a state whose greedy action is itself); in brackets, the "
+        "mean energy along the cycle.",
+        "",
+        _row(["Run"] + [f"{label(n)} instructor" for n in names]),
+        _row(["---:"] + ["---"] * len(names)),
+    ]
+    for k in range(max(s["runs"] for s in ins.values())):
+        cells = []
+        for n in names:
+            s = ins[n]
+            if k >= s["runs"]:
+                cells.append("—")
+                continue
+            cycles = s["final_states"][k]
+            cells.append(
+                "; ".join(
+                    f"{cycle_text([c], stored)} ({'n/a' if e is None else f'{e:.1f}'})"
+                    for c, e in zip(cycles, s["cycle_energy"][k])
+                )
+            )
+        lines.append(_row([k + 1, *cells]))
+    lines.append(
+        _row(["mean"] + [f"{ins[n]['mean_cycle_energy']:.1f}" if ins[n]["mean_cycle_energy"] is not None else "n/a" for n in names])
+    )
+    lines += ["", "The last row averages the cycles' mean energy within each run, then over runs.", ""]
+    return lines
+
+
+def _table_iii(ins: Mapping[str, Any]) -> list[str]:
+    names = list(ins)
+    lines = [
+        "## Table III: correct and wrong actions of each run's greedy policy",
+        "",
+        "An action is correct when it moves to a state of lower or equal mean energy; a move from or to a "
+        "state never perceived counts as wrong.",
+        "",
+        _row(["Run"] + [f"{label(n)}: {w}" for n in names for w in ("correct", "wrong")]),
+        _row(["---:"] + ["---:"] * 2 * len(names)),
+    ]
+    for k in range(max(s["runs"] for s in ins.values())):
+        cells = []
+        for n in names:
+            s = ins[n]
+            cells += [s["correct"][k], s["wrong"][k]] if k < s["runs"] else ["—", "—"]
+        lines.append(_row([k + 1, *cells]))
+    lines.append(_row(["%"] + [f"{v:.0f}%" for n in names for v in (ins[n]["correct_pct"], 100 - ins[n]["correct_pct"])]))
+    unvisited = {n: sum(len(u) for u in s["unvisited"]) for n, s in ins.items()}
+    if any(unvisited.values()):
+        lines += ["", "States never perceived (counted wrong): " + ", ".join(f"{label(n)} {v}" for n, v in unvisited.items()) + "."]
+    lines.append("")
+    return lines
+
+
+def _figures(figures: Mapping[str, Any], names: list[str], out_dir: Path) -> list[str]:
+    def img(path: Path, alt: str) -> str:
+        return f"![{alt}]({Path(path).resolve().relative_to(out_dir.resolve()).as_posix()})"
+
+    lines = [
+        "## Figures",
+        "",
+        "### Cumulative reward",
+        "",
+        img(figures["cumulative"], "cumulative reward of each run and their mean"),
+        "",
+        img(figures["mean_cumulative"], "mean cumulative reward per instructor (Fig. 5)"),
+        "",
+        "### TD error",
+        "",
+        img(figures["td_error"], "TD error, running mean (Fig. 6)"),
+        "",
+    ]
+    for n in names:
+        lines += [
+            f"### {label(n)} instructor (Fig. 4)",
+            "",
+            img(figures["energy"][n], f"{n}: mean energy per state"),
+            "",
+            img(figures["q"][n], f"{n}: Q matrix"),
+            "",
+            img(figures["final_states"][n], f"{n}: final states"),
+            "",
+        ]
+    return lines
+
+
+def _notes(comparison: Mapping[str, Any] | None) -> list[str]:
+    if not comparison:
+        return []
+    lines = [
+        "## Notes on the study's data",
+        "",
+        "This analysis was checked against the study's published tables and its own logs; where they "
+        "disagree, the tables above show what the data give.",
+        "",
+    ]
+    for check in comparison.values():
+        n_diff = len(check["disagreements"])
+        lines.append(
+            f"- Against {check['source']}: {check['agree']} of {check['checked']} checked values agree"
+            + (f"; {n_diff} disagree:" if n_diff else ".")
+        )
+        lines += [f"  - {d['note']}" for d in check["disagreements"]]
+    lines.append("")
+    return lines
