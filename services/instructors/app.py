@@ -1,0 +1,184 @@
+"""The instructor service: the study's online instructors, each an HTTP endpoint (port 8002).
+
+``GET /instructors/{name}/suggest?state=S[&seed=K][&reliability=p]`` answers
+``{"instructor", "state", "next_state", "seed", "params", "scene"}``. The seed comes from
+``?seed=`` or the ``X-TrustLab-Seed`` header (the query wins); with one, the answer is a
+pure function of (instructor, state, seed, params) on a given scene; without, every call
+draws fresh from the service's generator. Refusals: unknown instructor 404 (checked
+first); state, seed or a param malformed or out of range 422; a scene with nothing to
+suggest 409; no click in the console in time 504; the screen service unreachable 503.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from dataclasses import dataclass
+from typing import Annotated
+
+import numpy as np
+from fastapi import Depends, FastAPI, Header, Query, Request
+from fastapi.responses import HTMLResponse
+
+from services.common.http import BodyLimitMiddleware, Invalid, NotFound, install_error_handlers
+from services.instructors.console import HUMAN, HUMAN_DESCRIPTION, Console
+from services.instructors.console_page import console_html
+from services.instructors.scene_cache import SceneCache
+from services.instructors.schemas import (
+    Answer,
+    Answered,
+    ConsoleState,
+    Health,
+    InstructorInfo,
+    InstructorList,
+    SEED_HEADER,
+    Question,
+    Suggestion,
+)
+from services.instructors.settings import InstructorSettings
+from services.instructors.strategies import STRATEGIES, Strategy, advice_rng
+from services.screen.client import ScreenClient
+
+MAX_SEED = 2**64 - 1
+_INTEGER = re.compile(r"-?[0-9]{1,30}")
+MAX_BODY_BYTES = 4096  # console answers are tiny
+
+INSTRUCTORS = [
+    *(
+        InstructorInfo(
+            name=s.name,
+            description=s.description,
+            params={k: f"{p.description}, {p.low:g}..{p.high:g} (default {p.default:g})" for k, p in s.params.items()},
+        )
+        for s in STRATEGIES.values()
+    ),
+    InstructorInfo(name=HUMAN, description=HUMAN_DESCRIPTION),
+]
+
+
+def _int(name: str, raw: str) -> int:
+    if not _INTEGER.fullmatch(raw):  # stricter than int(): no spaces, no "1_0"
+        raise Invalid(f"{name} must be an integer (of at most 30 digits), got {raw[:40]!r}")
+    return int(raw)
+
+
+@dataclass(frozen=True)
+class _Ask:
+    """A suggest request, checked: ``strategy`` None is the human instructor."""
+
+    strategy: Strategy | None
+    state: int
+    seed: int | None
+    params: dict[str, float]
+
+
+def _parse_ask(name: str, state: str | None, seed: str | None, params: dict[str, str | None]) -> _Ask:
+    """Check everything but the state's range (that needs the scene); unknown instructor first."""
+    strategy = STRATEGIES.get(name)
+    if strategy is None and name != HUMAN:
+        raise NotFound(f"unknown instructor {name!r}; the instructors are: {', '.join([*STRATEGIES, HUMAN])}")
+    if state is None:
+        raise Invalid("state is required: the cell the robot is at, e.g. ?state=4")
+    current = _int("state", state)
+    if strategy is None:  # a person: no params, and a seed has nothing to repeat
+        if any(v is not None for v in params.values()):
+            raise Invalid("instructor 'human' takes no parameters")
+        return _Ask(None, current, None, {})
+    given_seed = None if seed is None else _int("seed", seed)
+    if given_seed is not None and not 0 <= given_seed <= MAX_SEED:
+        raise Invalid(f"seed {given_seed} is out of range: seeds are 0..2**64-1")
+    return _Ask(strategy, current, given_seed, strategy.bind(params))
+
+
+def _cache(request: Request) -> SceneCache:
+    return request.app.state.scenes
+
+
+def _console(request: Request) -> Console:
+    return request.app.state.console
+
+
+CacheDep = Annotated[SceneCache, Depends(_cache)]
+ConsoleDep = Annotated[Console, Depends(_console)]
+
+
+def create_app(settings: InstructorSettings | None = None) -> FastAPI:
+    settings = settings or InstructorSettings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        async with ScreenClient(settings.screen_url, timeout=settings.screen_timeout) as screen:
+            app.state.scenes = SceneCache(screen, settings.scene_ttl)
+            app.state.console = Console()
+            app.state.rng = np.random.default_rng(settings.seed)
+            yield
+
+    app = FastAPI(
+        title="TrustLab instructors",
+        summary="Online instructors: reliable, less-reliable, random, mixed, adversarial, human.",
+        lifespan=lifespan,
+    )
+    app.add_middleware(BodyLimitMiddleware, max_bytes=MAX_BODY_BYTES)
+    install_error_handlers(app)
+
+    @app.get("/healthz")
+    async def healthz() -> Health:
+        return Health(screen_url=settings.screen_url)
+
+    @app.get("/instructors")
+    async def instructors() -> InstructorList:
+        return InstructorList(instructors=INSTRUCTORS)
+
+    @app.get("/instructors/{name}/suggest")
+    async def suggest(
+        name: str,
+        request: Request,
+        scenes: CacheDep,
+        console: ConsoleDep,
+        state: Annotated[str | None, Query(description="the cell the robot is at (required)")] = None,
+        seed: Annotated[str | None, Query(description="makes the answer repeat")] = None,
+        reliability: Annotated[str | None, Query(description="mixed only: P(reliable)")] = None,
+        seed_header: Annotated[str | None, Header(alias=SEED_HEADER)] = None,
+    ) -> Suggestion:
+        ask = _parse_ask(name, state, seed if seed is not None else seed_header, {"reliability": reliability})
+        layout, view = await scenes.get()
+        if not 0 <= ask.state < view.n_cells:
+            raise Invalid(f"state {ask.state} is out of range: the scene has cells 0 to {view.n_cells - 1}")
+        if ask.strategy is None:
+            next_state = await console.ask(ask.state, settings.human_timeout)
+        else:
+            rng = request.app.state.rng if ask.seed is None else advice_rng(ask.seed, name, ask.state, ask.params)
+            next_state = ask.strategy.choose(view, rng, **ask.params)
+        return Suggestion(
+            instructor=name,
+            state=ask.state,
+            next_state=next_state,
+            seed=ask.seed,
+            params=ask.params,
+            scene=layout.fingerprint,
+        )
+
+    @app.get("/console", response_class=HTMLResponse)
+    async def console_page() -> HTMLResponse:
+        return HTMLResponse(console_html(settings.screen_url))
+
+    @app.get("/console/pending")
+    async def pending(scenes: CacheDep, console: ConsoleDep) -> ConsoleState:
+        layout, _ = await scenes.get()
+        return ConsoleState(
+            rows=layout.rows,
+            cols=layout.cols,
+            pending=[
+                Question(request=q.request, state=q.state, asked_at=q.asked_at, expires_at=q.expires_at)
+                for q in console.pending()
+            ],
+        )
+
+    @app.post("/console/answer")
+    async def answer(body: Answer, scenes: CacheDep, console: ConsoleDep) -> Answered:
+        _, view = await scenes.get()
+        question = console.answer(body.next_state, view.n_cells, body.request)
+        return Answered(request=question.request, state=question.state, next_state=body.next_state)
+
+    return app

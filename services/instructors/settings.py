@@ -1,0 +1,34 @@
+"""The instructor service's settings (environment prefix ``TRUSTLAB_INSTRUCTORS_``).
+
+The screen service is found like every client finds it, through ``TRUSTLAB_SCREEN_URL``
+(``TRUSTLAB_INSTRUCTORS_SCREEN_URL`` also works, for this service alone).
+"""
+
+from __future__ import annotations
+
+from pydantic import Field
+from pydantic_settings import BaseSettings, SettingsConfigDict
+
+from services.common.serve import URL_ENV, default_url
+
+
+class InstructorSettings(BaseSettings):
+    model_config = SettingsConfigDict(
+        env_prefix="TRUSTLAB_INSTRUCTORS_", extra="ignore", populate_by_name=True
+    )
+
+    screen_url: str = Field(
+        default=default_url("screen"),
+        validation_alias=URL_ENV["screen"],
+        description="where the screen service answers (env TRUSTLAB_SCREEN_URL)",
+    )
+    screen_timeout: float = Field(default=5.0, gt=0, description="seconds to wait for the screen service")
+    scene_ttl: float = Field(
+        default=1.0, ge=0, description="seconds the scene is trusted before it is revalidated (ETag)"
+    )
+    human_timeout: float = Field(
+        default=60.0, gt=0, description="seconds a human suggestion waits for a click in the console"
+    )
+    seed: int | None = Field(
+        default=None, ge=0, description="seed of the unseeded advice's generator (fresh entropy when unset)"
+    )
