@@ -10,22 +10,22 @@ import numpy as np
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import RobotError
-from services.common.client import DEFAULT_TIMEOUT
+from services.common.client import DEFAULT_TIMEOUT, ServiceError
 from services.common.imaging import ImageError, decode_image
+from services.screen.client import ScreenClient
 
 log = logging.getLogger("trustlab.robot.sim")
 
 #: utterances kept for inspection (the newest last)
 UTTERANCES_KEPT = 100
-FRAME_HEADER = "X-Frame-Number"
 
 
 def decode_frame(data: bytes) -> np.ndarray:
     """The monitor frame as uint8 gray (a gray PNG) or BGR; ImageError if it is not an image."""
-    return decode_image(data, grayscale=is_gray_png(data))
+    return decode_image(data, grayscale=_is_gray_png(data))
 
 
-def is_gray_png(data: bytes) -> bool:
+def _is_gray_png(data: bytes) -> bool:
     # IHDR colour type (byte 25): 0 gray, 4 gray + alpha; a gray frame is filmed in one channel
     return data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 25 and data[25] in (0, 4)
 
@@ -33,8 +33,9 @@ def is_gray_png(data: bytes) -> bool:
 class SimulatedPepper:
     """A :class:`~clients.pepper.robot.Robot` whose camera films ``{screen_url}/frame.png``.
 
-    ``http`` is shared when given (and then not closed here); otherwise the robot owns one
-    pooled client. Every film draws from one generator seeded by ``seed``.
+    ``http`` is shared when given (and then not closed here); otherwise the robot's
+    :class:`ScreenClient` owns one pooled client. Every film draws from one generator
+    seeded by ``seed``, so one seed and one sequence of frames give the same images.
     """
 
     def __init__(
@@ -46,14 +47,12 @@ class SimulatedPepper:
         http: httpx.AsyncClient | None = None,
         timeout: httpx.Timeout | float = DEFAULT_TIMEOUT,
     ) -> None:
-        self.screen_url = screen_url.rstrip("/")
+        self.screen = ScreenClient(screen_url, http=http, timeout=timeout)
         self.camera = camera
         self.rng = np.random.default_rng(seed)
         self.utterances: collections.deque[str] = collections.deque(maxlen=UTTERANCES_KEPT)
         #: the screen's frame number of the last capture (None before the first)
         self.last_frame_number: int | None = None
-        self._own_http = http is None
-        self._http = http or httpx.AsyncClient(timeout=timeout)
         self._closed = False
 
     async def say(self, text: str) -> None:
@@ -63,27 +62,24 @@ class SimulatedPepper:
 
     async def capture(self) -> np.ndarray:
         self._check_open()
-        url = f"{self.screen_url}/frame.png"
+        url = f"{self.screen.base_url}/frame.png"
         try:
-            response = await self._http.get(url)
-        except httpx.TransportError as exc:
-            raise RobotError(f"the camera cannot see the monitor: no screen service answers at {url} ({exc!r})") from exc
-        if response.status_code != 200:
-            raise RobotError(f"the screen service answered {response.status_code} to GET {url}: {response.text[:200]}")
+            png, number = await self.screen.frame_png()
+        except ServiceError as exc:
+            raise RobotError(f"the camera cannot see the monitor at {url}: {exc}") from exc
+        except (KeyError, ValueError) as exc:  # the frame-number header missing or garbled
+            raise RobotError(f"GET {url} answered without a frame number: {exc!r}") from exc
         try:
-            frame = decode_frame(response.content)
+            frame = decode_frame(png)
         except ImageError as exc:
             raise RobotError(f"GET {url} did not return a usable image: {exc.message}") from exc
-        number = response.headers.get(FRAME_HEADER)
-        self.last_frame_number = int(number) if number and number.isdigit() else None
+        self.last_frame_number = number
         return self.camera.film(frame, self.rng)
 
     async def close(self) -> None:
-        if self._closed:
-            return
-        self._closed = True
-        if self._own_http:
-            await self._http.aclose()
+        if not self._closed:
+            self._closed = True
+            await self.screen.aclose()
 
     def _check_open(self) -> None:
         if self._closed:
