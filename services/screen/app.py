@@ -18,12 +18,11 @@ from sse_starlette import EventSourceResponse
 
 from services.common.http import BodyLimitMiddleware, install_error_handlers
 from services.common.scene import default_scene, load_scene
-from services.screen.client import FRAME_HEADER
 from services.screen.command import parse_command
 from services.screen.display import Display
 from services.screen.kiosk import KIOSK_HTML
 from services.screen.monitor import Monitor, Shown
-from services.screen.schemas import Command, Frame, Health, SceneLayout
+from services.screen.schemas import FRAME_HEADER, Command, Frame, Health, SceneLayout
 from services.screen.settings import ScreenSettings
 
 PNG = "image/png"

@@ -11,9 +11,7 @@ service could not be reached).
 from __future__ import annotations
 
 from services.common.client import ServiceClient
-from services.screen.schemas import Frame, SceneLayout
-
-FRAME_HEADER = "X-Frame-Number"
+from services.screen.schemas import FRAME_HEADER, Frame, SceneLayout
 
 
 class ScreenClient(ServiceClient):

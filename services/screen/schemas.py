@@ -7,6 +7,9 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
+#: header of ``GET /frame.png`` carrying the frame number of the picture
+FRAME_HEADER = "X-Frame-Number"
+
 
 class CellInfo(BaseModel):
     """One cell as in layout.json: how the variant was made (``noise``, ``box``...) as extra keys."""
