@@ -1,0 +1,475 @@
+"""The visual scene: stored patterns, the 4x5 grid of cells, scene folders.
+
+A :class:`Scene` holds the stored patterns (``memory``: name -> uint8 gray image, in a
+fixed order) and one gray image per grid cell. Each cell says what it shows: a clean
+copy of a stored pattern (``stored``), or a version of one made ``noisy`` (salt and
+pepper) or ``occluded`` (part of it whitened out, the pattern "cropped"); ``params``
+record how the variant was made.
+
+The built-in scene (:func:`default_scene`) is drawn here from geometry alone, so it is
+the same on every machine. Its five icons were chosen to be well separated once
+reduced to 32x32 bipolar vectors (pairwise overlaps <= 438 of N = 1024), so each is a
+fixed point of the order-3 Hopfield memory. A five-pointed star was tried and dropped:
+at 32x32 it is mostly a central blob, too close to the heart.
+
+Scene folders (DESIGN):
+
+    DIR/memory/<name>.png    the stored patterns; memory order = names sorted
+    DIR/cells/<id>.png       one image per cell, ids 0..rows*cols-1
+    DIR/layout.json          {"rows": 4, "cols": 5, "cells": [{"id": 0, "kind": "stored",
+                              "pattern": "house"}, {"id": 2, "kind": "noisy",
+                              "pattern": "house", "noise": 0.15, "grain": 16, "seed": 2023}, ...]}
+
+A cell's params are written as extra keys beside ``id``, ``kind`` and ``pattern`` (not
+nested), and every key other than those three is read back as a param.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import operator
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from services.common.http import Invalid, NotFound
+from services.common.imaging import ImageError, decode_image, encode_png
+
+KINDS = ("stored", "noisy", "occluded")
+
+#: Side of the built-in pattern images, and the default noise grain: one grain per
+#: unit of the 32x32 memory (512 / 32).
+PATTERN_SIDE = 512
+DEFAULT_GRAIN = PATTERN_SIDE // 32
+
+# Caps for images read from scene folders: far above any sensible pattern, far below
+# what would exhaust memory across a few dozen cells.
+SCENE_MAX_SIDE = 4096
+SCENE_MAX_PIXELS = 4096 * 4096
+_MAX_FILE_BYTES = 64 * 1024 * 1024
+_MAX_LAYOUT_BYTES = 1024 * 1024
+
+_RESERVED_KEYS = ("id", "kind", "pattern")
+_NAME_RE = re.compile(r"^[A-Za-z0-9_-]+(\.[A-Za-z0-9_-]+)*$")
+_MAX_NAME = 64
+
+
+class SceneError(Invalid):
+    """A scene (or scene folder) that is inconsistent or cannot be read."""
+
+
+@dataclass(frozen=True)
+class Cell:
+    id: int
+    kind: str
+    pattern: str
+    params: dict = field(default_factory=dict)
+
+
+def valid_pattern_name(name: object) -> bool:
+    """A plain file stem: letters, digits, ``_``, ``-``, inner dots; no path parts."""
+    return isinstance(name, str) and len(name) <= _MAX_NAME and bool(_NAME_RE.match(name))
+
+
+@dataclass
+class Scene:
+    """A grid of cells over a set of stored patterns; checked on construction."""
+
+    rows: int
+    cols: int
+    cells: list[Cell]
+    memory: dict[str, np.ndarray]
+    images: list[np.ndarray]
+
+    def __post_init__(self) -> None:
+        for what, value in (("rows", self.rows), ("cols", self.cols)):
+            if not _is_int(value) or value < 1:
+                raise SceneError(f"{what} must be a positive integer, got {value!r}")
+        if not self.memory:
+            raise SceneError("a scene needs at least one stored pattern")
+        for name, img in self.memory.items():
+            if not valid_pattern_name(name):
+                raise SceneError(
+                    f"pattern name {name!r} is not a plain file stem "
+                    "(letters, digits, '_', '-', inner dots)"
+                )
+            _check_image(img, f"pattern {name!r}")
+        n = self.rows * self.cols
+        if len(self.cells) != n:
+            raise SceneError(f"{self.rows}x{self.cols} grid needs {n} cells, got {len(self.cells)}")
+        if len(self.images) != n:
+            raise SceneError(f"{n} cells need {n} images, got {len(self.images)}")
+        for i, (cell, img) in enumerate(zip(self.cells, self.images)):
+            if not isinstance(cell, Cell) or cell.id != i:
+                raise SceneError(f"cells[{i}] must be the Cell with id {i}, got {cell!r}")
+            _check_cell(cell, self.memory)
+            _check_image(img, f"cell {i} image")
+
+    @property
+    def n_cells(self) -> int:
+        return self.rows * self.cols
+
+    @property
+    def pattern_names(self) -> list[str]:
+        return list(self.memory)
+
+    def stored_cells(self) -> list[int]:
+        return [c.id for c in self.cells if c.kind == "stored"]
+
+    def variant_cells(self) -> list[int]:
+        return [c.id for c in self.cells if c.kind != "stored"]
+
+    def cell(self, i: int) -> Cell:
+        try:
+            index = operator.index(i)
+        except TypeError:
+            index = -1
+        if isinstance(i, bool) or not 0 <= index < self.n_cells:
+            raise NotFound(f"no cell {i!r}: cells are numbered 0..{self.n_cells - 1}")
+        return self.cells[index]
+
+    def layout(self) -> dict:
+        """The layout.json document: params as extra keys of each cell."""
+        return {
+            "rows": self.rows,
+            "cols": self.cols,
+            "cells": [
+                {"id": c.id, "kind": c.kind, "pattern": c.pattern, **c.params} for c in self.cells
+            ],
+        }
+
+    @property
+    def fingerprint(self) -> str:
+        """sha256 over the layout, the patterns (in order) and the cell images.
+
+        Computed on each access (a few ms for the built-in scene), so it follows any change.
+        """
+        h = hashlib.sha256()
+        h.update(json.dumps(self.layout(), sort_keys=True).encode())
+        for name, img in self.memory.items():
+            h.update(f"\0{name}\0{img.shape}\0".encode())
+            h.update(np.ascontiguousarray(img).data)
+        for img in self.images:
+            h.update(f"\0{img.shape}\0".encode())
+            h.update(np.ascontiguousarray(img).data)
+        return h.hexdigest()
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
+def _check_image(img: object, what: str) -> None:
+    if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.ndim != 2 or img.size == 0:
+        desc = f"{img.dtype} array of shape {img.shape}" if isinstance(img, np.ndarray) else type(img).__name__
+        raise SceneError(f"{what} must be a non-empty 2-D uint8 gray image, got {desc}")
+
+
+def _check_cell(cell: Cell, memory: dict[str, np.ndarray]) -> None:
+    if not isinstance(cell.kind, str) or not cell.kind:
+        raise SceneError(f"cell {cell.id}: kind must be a non-empty string, got {cell.kind!r}")
+    if cell.pattern not in memory:
+        raise SceneError(
+            f"cell {cell.id} names unknown pattern {cell.pattern!r} "
+            f"(stored patterns: {', '.join(memory)})"
+        )
+    if not isinstance(cell.params, dict):
+        raise SceneError(f"cell {cell.id}: params must be a dict, got {type(cell.params).__name__}")
+    clash = [k for k in cell.params if k in _RESERVED_KEYS or not isinstance(k, str)]
+    if clash:
+        raise SceneError(f"cell {cell.id}: params may not use the keys {clash!r}")
+
+
+# --- variants ---------------------------------------------------------------------------
+
+
+def salt_and_pepper(
+    img: np.ndarray, rate: float, rng: np.random.Generator, grain: int = DEFAULT_GRAIN
+) -> np.ndarray:
+    """A copy of ``img`` with salt-and-pepper noise in square grains of ``grain`` pixels.
+
+    Each grain is hit with probability ``rate`` and then turns white or black with equal
+    odds, so about ``rate / 2`` of the grains change colour. Grains, not single pixels:
+    preprocessing averages 512x512 down to 32x32, which would wash pixel-level noise
+    out entirely; 16-pixel grains (aligned to the image corner) survive as whole bits.
+    """
+    if not 0.0 <= rate <= 1.0:
+        raise Invalid(f"noise rate must be within 0..1, got {rate!r}")
+    if not _is_int(grain) or grain < 1:
+        raise Invalid(f"noise grain must be a positive integer (pixels), got {grain!r}")
+    h, w = img.shape[:2]
+    blocks = (-(-h // grain), -(-w // grain))
+    hit = rng.random(blocks) < rate
+    salt = rng.random(blocks) < 0.5
+
+    def expand(mask: np.ndarray) -> np.ndarray:
+        return np.repeat(np.repeat(mask, grain, axis=0), grain, axis=1)[:h, :w]
+
+    out = img.copy()
+    out[expand(hit & salt)] = 255
+    out[expand(hit & ~salt)] = 0
+    return out
+
+
+def occlude(img: np.ndarray, box) -> np.ndarray:
+    """A copy of ``img`` with ``box`` = [x0, y0, x1, y1] (fractions of the size) painted white."""
+    try:
+        x0, y0, x1, y1 = (float(v) for v in box)
+    except (TypeError, ValueError):
+        raise Invalid(f"occlusion box must be four numbers [x0, y0, x1, y1], got {box!r}") from None
+    if not (0.0 <= x0 < x1 <= 1.0 and 0.0 <= y0 < y1 <= 1.0):
+        raise Invalid(f"occlusion box must satisfy 0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1, got {box!r}")
+    h, w = img.shape[:2]
+    out = img.copy()
+    out[round(y0 * h) : round(y1 * h), round(x0 * w) : round(x1 * w)] = 255
+    return out
+
+
+def make_variant(source: np.ndarray, kind: str, params: dict) -> np.ndarray:
+    """The image a ``stored``/``noisy``/``occluded`` cell shows, made from its source pattern."""
+    if kind == "stored":
+        return source.copy()
+    needs = {"noisy": ("noise", "seed"), "occluded": ("box",)}.get(kind)
+    if needs is None:
+        raise Invalid(f"cannot make a variant of kind {kind!r} (known: {', '.join(KINDS)})")
+    missing = [k for k in needs if k not in params]
+    if missing:
+        raise Invalid(f"a {kind} variant needs the params {', '.join(needs)}; missing {', '.join(missing)}")
+    if kind == "noisy":
+        rng = np.random.default_rng(params["seed"])
+        return salt_and_pepper(source, params["noise"], rng, params.get("grain", DEFAULT_GRAIN))
+    return occlude(source, params["box"])
+
+
+# --- the built-in scene -----------------------------------------------------------------
+
+
+def _grid(side: int) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel-centre coordinates scaled to [-1, 1] (x right, y down)."""
+    c = (np.arange(side) + 0.5 - side / 2) / (side / 2)
+    return np.meshgrid(c, c)
+
+
+def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    u, v = (x + y) / np.sqrt(2), (x - y) / np.sqrt(2)
+    return ((np.abs(u) < 0.18) | (np.abs(v) < 0.18)) & (np.abs(x) < 0.86) & (np.abs(y) < 0.86)
+
+
+def _heart(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    # the classic heart curve (x^2 + y^2 - 1)^3 = x^2 y^3, y up
+    a, b = x / 0.72, -(y - 0.12) / 0.72
+    return (a**2 + b**2 - 1) ** 3 - a**2 * b**3 <= 0
+
+
+def _house(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    # straight edges on multiples of 1/16 (the 32x32 grid), so they fall between bits
+    roof = (y <= -0.125) & (y >= -0.875 + (0.75 / 0.875) * np.abs(x))
+    body = (np.abs(x) <= 0.75) & (y >= -0.125) & (y <= 0.875)
+    door = (np.abs(x) <= 0.1875) & (y >= 0.3125)
+    windows = (np.abs(x) >= 0.3125) & (np.abs(x) <= 0.5625) & (y >= 0.0625) & (y <= 0.3125)
+    return (roof | body) & ~door & ~windows
+
+
+def _moon(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    return (np.hypot(x + 0.05, y) < 0.8) & (np.hypot(x - 0.25, y + 0.1) > 0.7)
+
+
+def _ring(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    r = np.hypot(x, y)
+    return ((r > 0.62) & (r < 0.92)) | (r < 0.28)
+
+
+#: The built-in patterns in memory order (sorted, as scene folders load).
+_SHAPES = {"cross": _cross, "heart": _heart, "house": _house, "moon": _moon, "ring": _ring}
+
+#: Base of the per-cell noise seeds: cell ``i`` uses ``DEFAULT_SEED + i``.
+DEFAULT_SEED = 2021
+
+# The built-in layout: stored copies at 0, 1, 9, 11, 13 (as in the study); each pattern
+# also appears three times as a variant, at varied strengths.
+_DEFAULT_CELLS: dict[int, tuple[str, str, dict]] = {
+    0: ("stored", "house", {}),
+    1: ("stored", "heart", {}),
+    2: ("noisy", "house", {"noise": 0.15}),
+    3: ("occluded", "ring", {"box": [0.55, 0.0, 1.0, 1.0]}),
+    4: ("noisy", "cross", {"noise": 0.30}),
+    5: ("noisy", "moon", {"noise": 0.20}),
+    6: ("occluded", "heart", {"box": [0.0, 0.0, 1.0, 0.3]}),
+    7: ("occluded", "house", {"box": [0.0, 0.6, 1.0, 1.0]}),
+    8: ("occluded", "cross", {"box": [0.0, 0.0, 0.4, 0.5]}),
+    9: ("stored", "ring", {}),
+    10: ("noisy", "ring", {"noise": 0.10}),
+    11: ("stored", "cross", {}),
+    12: ("noisy", "heart", {"noise": 0.25}),
+    13: ("stored", "moon", {}),
+    14: ("occluded", "moon", {"box": [0.0, 0.3, 0.5, 0.8]}),
+    15: ("occluded", "cross", {"box": [0.3, 0.3, 0.7, 0.7]}),
+    16: ("noisy", "ring", {"noise": 0.35}),
+    17: ("occluded", "heart", {"box": [0.0, 0.0, 0.45, 1.0]}),
+    18: ("noisy", "house", {"noise": 0.35}),
+    19: ("noisy", "moon", {"noise": 0.05}),
+}
+
+
+def draw_pattern(name: str, side: int = PATTERN_SIDE) -> np.ndarray:
+    """A built-in pattern: a black icon on white, ``side`` x ``side`` uint8."""
+    if name not in _SHAPES:
+        raise NotFound(f"no built-in pattern {name!r} (known: {', '.join(_SHAPES)})")
+    img = np.full((side, side), 255, dtype=np.uint8)
+    img[_SHAPES[name](*_grid(side))] = 0
+    return img
+
+
+@functools.lru_cache(maxsize=1)
+def _default_parts() -> tuple[tuple[Cell, ...], dict[str, np.ndarray], tuple[np.ndarray, ...]]:
+    memory = {name: draw_pattern(name) for name in _SHAPES}
+    cells = []
+    for i in sorted(_DEFAULT_CELLS):
+        kind, pattern, params = _DEFAULT_CELLS[i]
+        if kind == "noisy":
+            params = {**params, "grain": DEFAULT_GRAIN, "seed": DEFAULT_SEED + i}
+        cells.append(Cell(i, kind, pattern, dict(params)))
+    images = [make_variant(memory[c.pattern], c.kind, c.params) for c in cells]
+    for img in (*memory.values(), *images):
+        img.flags.writeable = False  # shared by every caller: keep the cache intact
+    return tuple(cells), memory, tuple(images)
+
+
+def default_scene() -> Scene:
+    """The built-in 4x5 scene (drawn once, then shared; its arrays are read-only)."""
+    cells, memory, images = _default_parts()
+    return Scene(4, 5, list(cells), dict(memory), list(images))
+
+
+# --- scene folders ----------------------------------------------------------------------
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and check a scene folder; raise :class:`SceneError` naming the file at fault."""
+    root = Path(path)
+    if not root.is_dir():
+        raise SceneError(f"{root}: not a scene folder (no such directory)")
+    rows, cols, entries = _read_layout(root)
+    memory = _read_memory(root)
+    cells = [
+        Cell(i, e["kind"], e["pattern"], {k: v for k, v in e.items() if k not in _RESERVED_KEYS})
+        for i, e in enumerate(entries)
+    ]
+    images = _read_cells(root, len(cells))
+    try:
+        return Scene(rows, cols, cells, memory, images)
+    except SceneError as exc:  # files are checked above: what is left is the layout
+        raise SceneError(f"{root}/layout.json: {exc.message}") from None
+
+
+def _read_bytes(file: Path, root: Path, limit: int) -> bytes:
+    rel = file.relative_to(root)
+    if not file.is_file():
+        raise SceneError(f"{root}: missing {rel}")
+    try:
+        size = file.stat().st_size
+        if size > limit:
+            raise SceneError(f"{root}/{rel}: file too large ({size} bytes; limit {limit})")
+        return file.read_bytes()
+    except OSError as exc:
+        raise SceneError(f"{root}/{rel}: unreadable ({exc.strerror or exc})") from None
+
+
+def _read_image(file: Path, root: Path) -> np.ndarray:
+    data = _read_bytes(file, root, _MAX_FILE_BYTES)
+    try:
+        return decode_image(
+            data, grayscale=True, max_side=SCENE_MAX_SIDE, max_pixels=SCENE_MAX_PIXELS
+        )
+    except ImageError as exc:
+        raise SceneError(f"{root}/{file.relative_to(root)}: {exc.message}") from None
+
+
+def _read_layout(root: Path) -> tuple[int, int, list[dict]]:
+    where = f"{root}/layout.json"
+    raw = _read_bytes(root / "layout.json", root, _MAX_LAYOUT_BYTES)
+    try:
+        doc = json.loads(raw)
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SceneError(f"{where}: invalid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise SceneError(f"{where}: must be a JSON object with rows, cols and cells")
+    missing = [k for k in ("rows", "cols", "cells") if k not in doc]
+    if missing:
+        raise SceneError(f"{where}: missing {', '.join(missing)}")
+    rows, cols, cells = doc["rows"], doc["cols"], doc["cells"]
+    for what, value in (("rows", rows), ("cols", cols)):
+        if not _is_int(value) or value < 1:
+            raise SceneError(f"{where}: {what} must be a positive integer, got {value!r}")
+    if not isinstance(cells, list):
+        raise SceneError(f"{where}: cells must be a list")
+    n = rows * cols
+    if len(cells) != n:
+        raise SceneError(f"{where}: a {rows}x{cols} grid needs {n} cells, the layout lists {len(cells)}")
+    by_id: dict[int, dict] = {}
+    for k, entry in enumerate(cells):
+        if not isinstance(entry, dict):
+            raise SceneError(f"{where}: cells[{k}] must be an object")
+        cid = entry.get("id")
+        if not _is_int(cid):
+            raise SceneError(f"{where}: cells[{k}] needs an integer id, got {cid!r}")
+        if not 0 <= cid < n:
+            raise SceneError(f"{where}: cell id {cid} out of range (ids are 0..{n - 1})")
+        if cid in by_id:
+            raise SceneError(f"{where}: cell id {cid} appears twice")
+        for key in ("kind", "pattern"):
+            if not isinstance(entry.get(key), str) or not entry[key]:
+                raise SceneError(f"{where}: cell {cid} needs a non-empty string {key!r}")
+        by_id[cid] = entry
+    # n distinct ids in 0..n-1 cover it exactly, so there are no gaps
+    return rows, cols, [by_id[i] for i in range(n)]
+
+
+def _read_memory(root: Path) -> dict[str, np.ndarray]:
+    folder = root / "memory"
+    if not folder.is_dir():
+        raise SceneError(f"{root}: missing memory/ folder")
+    memory = {}
+    for file in sorted(folder.iterdir()):
+        if file.name.startswith("."):
+            continue
+        if file.suffix != ".png" or not file.is_file():
+            raise SceneError(f"{root}/memory/{file.name}: memory/ may only hold <name>.png files")
+        if not valid_pattern_name(file.stem):
+            raise SceneError(
+                f"{root}/memory/{file.name}: pattern name {file.stem!r} is not a plain file stem "
+                "(letters, digits, '_', '-', inner dots)"
+            )
+        memory[file.stem] = _read_image(file, root)
+    if not memory:
+        raise SceneError(f"{root}/memory: no stored patterns (<name>.png files)")
+    return memory
+
+
+def _read_cells(root: Path, n: int) -> list[np.ndarray]:
+    folder = root / "cells"
+    if not folder.is_dir():
+        raise SceneError(f"{root}: missing cells/ folder")
+    expected = {f"{i}.png" for i in range(n)}
+    for file in folder.iterdir():
+        if not file.name.startswith(".") and file.name not in expected:
+            raise SceneError(f"{root}/cells/{file.name}: not a cell of the layout (cells/0.png..{n - 1}.png)")
+    return [_read_image(folder / f"{i}.png", root) for i in range(n)]
+
+
+def save_scene(scene: Scene, path: str | Path) -> None:
+    """Write ``scene`` as a scene folder at ``path`` (which must not exist or be empty)."""
+    root = Path(path)
+    if root.exists() and (not root.is_dir() or any(root.iterdir())):
+        raise SceneError(f"{root}: exists and is not an empty folder; refusing to overwrite")
+    (root / "memory").mkdir(parents=True, exist_ok=True)
+    (root / "cells").mkdir(exist_ok=True)
+    for name, img in scene.memory.items():
+        (root / "memory" / f"{name}.png").write_bytes(encode_png(img))
+    for i, img in enumerate(scene.images):
+        (root / "cells" / f"{i}.png").write_bytes(encode_png(img))
+    (root / "layout.json").write_text(json.dumps(scene.layout(), indent=2) + "\n")

@@ -1,0 +1,345 @@
+import json
+import shutil
+
+import numpy as np
+import pytest
+
+from services.common import scene as scene_mod
+from services.common.http import Invalid, NotFound
+from services.common.imaging import encode_png
+from services.common.scene import (
+    KINDS,
+    Cell,
+    Scene,
+    SceneError,
+    default_scene,
+    load_scene,
+    make_variant,
+    occlude,
+    salt_and_pepper,
+    save_scene,
+)
+from services.memory.preprocess import pattern_vectors, to_bipolar
+
+N = 1024
+
+
+@pytest.fixture(scope="module")
+def scene() -> Scene:
+    return default_scene()
+
+
+@pytest.fixture(scope="module")
+def vectors(scene) -> np.ndarray:
+    return pattern_vectors(scene)[1].astype(np.int64)
+
+
+# --- the built-in scene -----------------------------------------------------------------
+
+
+def test_default_scene_is_deterministic(scene):
+    again = default_scene()
+    assert again.fingerprint == scene.fingerprint
+    scene_mod._default_parts.cache_clear()  # draw it all again from scratch
+    redrawn = default_scene()
+    assert redrawn.fingerprint == scene.fingerprint
+    assert all(np.array_equal(a, b) for a, b in zip(redrawn.images, scene.images))
+    assert all(np.array_equal(redrawn.memory[k], scene.memory[k]) for k in scene.memory)
+
+
+def test_default_scene_is_shared_read_only(scene):
+    with pytest.raises(ValueError):
+        scene.images[0][0, 0] = 7
+    default_scene().cells.clear()  # each caller gets its own containers
+    assert default_scene().n_cells == 20
+
+
+def test_fingerprint_follows_changes(scene):
+    images = [img.copy() for img in scene.images]
+    images[5][0, 0] = 255 - images[5][0, 0]
+    changed = Scene(4, 5, list(scene.cells), dict(scene.memory), images)
+    assert changed.fingerprint != scene.fingerprint
+    cells = list(scene.cells)
+    cells[5] = Cell(5, "noisy", "moon", {**cells[5].params, "noise": 0.21})
+    assert Scene(4, 5, cells, dict(scene.memory), list(scene.images)).fingerprint != scene.fingerprint
+
+
+def test_patterns_are_black_icons_on_white(scene):
+    assert scene.pattern_names == ["cross", "heart", "house", "moon", "ring"]
+    for name, img in scene.memory.items():
+        assert img.shape == (512, 512) and img.dtype == np.uint8
+        assert set(np.unique(img)) == {0, 255}
+        assert 0.15 < (img == 0).mean() < 0.6, name
+        # a white border at least one grain wide: the screen outline stays whole on camera
+        border = np.concatenate([img[:16].ravel(), img[-16:].ravel(), img[:, :16].ravel(), img[:, -16:].ravel()])
+        assert (border == 255).all(), name
+
+
+def test_layout_follows_design(scene):
+    assert (scene.rows, scene.cols, scene.n_cells) == (4, 5, 20)
+    assert scene.stored_cells() == [0, 1, 9, 11, 13]
+    assert sorted(scene.cell(i).pattern for i in scene.stored_cells()) == scene.pattern_names
+    assert scene.variant_cells() == [i for i in range(20) if i not in (0, 1, 9, 11, 13)]
+    assert {c.kind for c in scene.cells} == set(KINDS)
+    assert [c.id for c in scene.cells] == list(range(20))
+    per_pattern = {name: sum(c.pattern == name for c in scene.cells) for name in scene.pattern_names}
+    assert set(per_pattern.values()) == {4}  # one clean copy and three variants each
+
+
+def test_layout_document(scene):
+    doc = scene.layout()
+    assert json.loads(json.dumps(doc)) == doc
+    assert set(doc) == {"rows", "cols", "cells"}
+    assert doc["cells"][0] == {"id": 0, "kind": "stored", "pattern": "house"}
+    noisy = doc["cells"][2]
+    assert noisy["kind"] == "noisy" and set(noisy) == {"id", "kind", "pattern", "noise", "grain", "seed"}
+    assert doc["cells"][3]["box"] == [0.55, 0.0, 1.0, 1.0]
+
+
+def test_every_cell_is_made_from_its_stored_pattern(scene):
+    for cell, img in zip(scene.cells, scene.images):
+        assert img.shape == (512, 512) and img.dtype == np.uint8
+        source = scene.memory[cell.pattern]
+        assert np.array_equal(img, make_variant(source, cell.kind, cell.params)), cell
+        if cell.kind == "stored":
+            assert np.array_equal(img, source)
+        else:
+            assert not np.array_equal(img, source), cell
+
+
+def test_variant_strengths_are_varied(scene):
+    noisy = [scene.cell(i) for i in scene.variant_cells() if scene.cell(i).kind == "noisy"]
+    occluded = [scene.cell(i) for i in scene.variant_cells() if scene.cell(i).kind == "occluded"]
+    assert len(noisy) >= 5 and len(occluded) >= 5
+    rates = [c.params["noise"] for c in noisy]
+    assert all(0.05 <= r <= 0.35 for r in rates) and len(set(rates)) >= 5
+    assert all(c.params["grain"] == 16 for c in noisy)
+    areas = [(b[2] - b[0]) * (b[3] - b[1]) for b in (c.params["box"] for c in occluded)]
+    assert all(0.15 <= a <= 0.45 + 1e-9 for a in areas) and len(set(np.round(areas, 3))) >= 4
+
+
+def test_patterns_are_well_separated(vectors):
+    overlaps = vectors @ vectors.T
+    assert (np.diag(overlaps) == N).all()
+    off = np.abs(overlaps[~np.eye(len(vectors), dtype=bool)])
+    assert off.max() <= 0.5 * N, off.max()
+
+
+def test_patterns_are_fixed_points_of_order_3_dynamics(vectors):
+    for q, xi in enumerate(vectors):
+        m = vectors @ xi  # overlaps m_p = xi^p . S with S = xi^q
+        h = (vectors * (m**2)[:, None]).sum(axis=0)  # h_i = sum_p xi_i^p m_p^2
+        assert np.array_equal(np.where(h >= 0, 1, -1), xi), q
+
+
+def test_noisy_cells_differ_from_their_source_by_their_rate(scene):
+    for i in scene.variant_cells():
+        cell = scene.cell(i)
+        if cell.kind != "noisy":
+            continue
+        flipped = int((to_bipolar(scene.images[i]) != to_bipolar(scene.memory[cell.pattern])).sum())
+        # a grain is hit with probability rate and then turns white or black at even odds
+        p = cell.params["noise"] / 2
+        assert abs(flipped - p * N) <= 4 * np.sqrt(N * p * (1 - p)) + 2, (i, flipped)
+
+
+def test_noise_bits_grow_with_the_rate(scene):
+    source = scene.memory["heart"]
+    clean = to_bipolar(source)
+    flipped = []
+    for rate in (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35):
+        noisy = salt_and_pepper(source, rate, np.random.default_rng(11))
+        flipped.append(int((to_bipolar(noisy) != clean).sum()))
+    assert flipped == sorted(flipped) and flipped[0] < flipped[-1] / 3
+    assert abs(flipped[-1] - 0.175 * N) < 50
+
+
+def test_occluded_cells_lose_the_ink_under_their_box(scene):
+    for i in scene.variant_cells():
+        cell = scene.cell(i)
+        if cell.kind != "occluded":
+            continue
+        source = scene.memory[cell.pattern]
+        x0, y0, x1, y1 = (round(v * 512) for v in cell.params["box"])
+        expected = (source[y0:y1, x0:x1] == 0).sum() / 256  # ink pixels per 16x16 bit
+        flipped = int((to_bipolar(scene.images[i]) != to_bipolar(source)).sum())
+        assert abs(flipped - expected) <= 0.1 * expected + 12, (i, flipped, expected)
+        assert flipped >= 0.05 * N
+
+
+def test_variants_differ_among_themselves(scene):
+    vecs = {i: to_bipolar(scene.images[i]).tobytes() for i in range(scene.n_cells)}
+    assert len(set(vecs.values())) == scene.n_cells
+
+
+def test_cell_lookup(scene):
+    assert scene.cell(13) == Cell(13, "stored", "moon", {})
+    assert scene.cell(np.int64(2)).kind == "noisy"
+    for bad in (20, -1, "3", True, 2.0):
+        with pytest.raises(NotFound, match="cells are numbered 0..19"):
+            scene.cell(bad)
+
+
+# --- variants ---------------------------------------------------------------------------
+
+
+def test_salt_and_pepper_is_pure_grained_and_seeded(scene):
+    source = scene.memory["house"]
+    before = source.copy()
+    a = salt_and_pepper(source, 0.3, np.random.default_rng(5))
+    b = salt_and_pepper(source, 0.3, np.random.default_rng(5))
+    c = salt_and_pepper(source, 0.3, np.random.default_rng(6))
+    assert np.array_equal(source, before)
+    assert np.array_equal(a, b) and not np.array_equal(a, c)
+    changed = (a != source).reshape(32, 16, 32, 16).transpose(0, 2, 1, 3).reshape(32, 32, 256)
+    # a grain changes as a whole, or (where the noise matched the colour already there) not at all
+    solid_blocks = (source.reshape(32, 16, 32, 16).transpose(0, 2, 1, 3).reshape(32, 32, 256).std(axis=2) == 0)
+    assert (changed[solid_blocks].all(axis=1) | ~changed[solid_blocks].any(axis=1)).all()
+    assert np.array_equal(salt_and_pepper(source, 0.0, np.random.default_rng(1)), source)
+    full = salt_and_pepper(source, 1.0, np.random.default_rng(1), grain=8)
+    assert set(np.unique(full)) == {0, 255} and 0.4 < (full == 0).mean() < 0.6
+    with pytest.raises(Invalid, match="within 0..1"):
+        salt_and_pepper(source, 1.5, np.random.default_rng(1))
+    with pytest.raises(Invalid, match="grain"):
+        salt_and_pepper(source, 0.1, np.random.default_rng(1), grain=0)
+
+
+def test_occlude_whitens_the_box_only(scene):
+    source = scene.memory["cross"]
+    before = source.copy()
+    out = occlude(source, [0.25, 0.5, 0.75, 1.0])
+    assert np.array_equal(source, before)
+    assert (out[256:, 128:384] == 255).all()
+    mask = np.ones_like(source, dtype=bool)
+    mask[256:, 128:384] = False
+    assert np.array_equal(out[mask], source[mask])
+    for bad in ([0.5, 0.0, 0.4, 1.0], [0, 0, 1.2, 1], [0, 0, 1], "box"):
+        with pytest.raises(Invalid, match="occlusion box"):
+            occlude(source, bad)
+
+
+def test_make_variant_needs_its_params(scene):
+    with pytest.raises(Invalid, match="missing seed"):
+        make_variant(scene.memory["ring"], "noisy", {"noise": 0.1})
+    with pytest.raises(Invalid, match="kind 'blurred'"):
+        make_variant(scene.memory["ring"], "blurred", {})
+
+
+def test_scene_checks_itself(scene):
+    memory, images, cells = dict(scene.memory), list(scene.images), list(scene.cells)
+    with pytest.raises(SceneError, match="needs 20 cells, got 19"):
+        Scene(4, 5, cells[:19], memory, images)
+    with pytest.raises(SceneError, match="cells\\[3\\] must be the Cell with id 3"):
+        Scene(4, 5, cells[:3] + [cells[4]] + cells[4:], memory, images)
+    with pytest.raises(SceneError, match="unknown pattern 'star'"):
+        Scene(4, 5, [Cell(0, "stored", "star", {})] + cells[1:], memory, images)
+    with pytest.raises(SceneError, match="not a plain file stem"):
+        Scene(4, 5, cells, {**memory, "../evil": memory["ring"]}, images)
+    with pytest.raises(SceneError, match="cell 7 image must be a non-empty 2-D uint8"):
+        Scene(4, 5, cells, memory, images[:7] + [images[7].astype(float)] + images[8:])
+    with pytest.raises(SceneError, match="params may not use the keys"):
+        Scene(4, 5, [Cell(0, "stored", "house", {"id": 3})] + cells[1:], memory, images)
+    with pytest.raises(SceneError, match="rows must be a positive integer"):
+        Scene(0, 5, cells, memory, images)
+
+
+# --- scene folders ----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory, scene):
+    path = tmp_path_factory.mktemp("scenes") / "default"
+    save_scene(scene, path)
+    return path
+
+
+def test_save_load_round_trip(saved, scene):
+    assert sorted(p.name for p in saved.iterdir()) == ["cells", "layout.json", "memory"]
+    assert len(list((saved / "cells").iterdir())) == 20
+    loaded = load_scene(saved)
+    assert loaded.fingerprint == scene.fingerprint
+    assert loaded.layout() == scene.layout()
+    assert loaded.pattern_names == scene.pattern_names
+    assert loaded.cells == scene.cells
+    assert all(np.array_equal(a, b) for a, b in zip(loaded.images, scene.images))
+
+
+def test_save_refuses_to_overwrite(saved, scene, tmp_path):
+    with pytest.raises(SceneError, match="not an empty folder"):
+        save_scene(scene, saved)
+    save_scene(scene, tmp_path)  # an empty folder is fine
+    assert load_scene(tmp_path).fingerprint == scene.fingerprint
+
+
+@pytest.fixture
+def folder(saved, tmp_path):
+    """A fresh, writable copy of the saved default scene for a test to break."""
+    path = tmp_path / "scene"
+    shutil.copytree(saved, path)
+    return path
+
+
+def edit_layout(folder, change):
+    doc = json.loads((folder / "layout.json").read_text())
+    change(doc)
+    (folder / "layout.json").write_text(json.dumps(doc))
+
+
+def test_other_kinds_and_differing_memory_sizes_load(folder):
+    edit_layout(folder, lambda d: d["cells"].__setitem__(4, {"id": 4, "kind": "blurred", "pattern": "cross", "sigma": 2}))
+    small = np.full((200, 300), 255, np.uint8)
+    small[50:150, 100:200] = 0
+    (folder / "memory" / "house.png").write_bytes(encode_png(small))
+    (folder / "memory" / ".DS_Store").write_bytes(b"junk")  # hidden files are ignored
+    loaded = load_scene(folder)
+    assert loaded.cell(4) == Cell(4, "blurred", "cross", {"sigma": 2})
+    assert 4 in loaded.variant_cells()
+    assert loaded.memory["house"].shape == (200, 300)
+
+
+def test_shuffled_layout_loads_in_id_order(folder, scene):
+    edit_layout(folder, lambda d: d["cells"].reverse())
+    assert load_scene(folder).fingerprint == scene.fingerprint
+
+
+HUGE_PNG = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x01\x00\x00\x00\x01\x00\x00\x08\x00\x00\x00\x00"
+
+
+@pytest.mark.parametrize(
+    "breakage, words",
+    [
+        (lambda f: (f / "layout.json").unlink(), "missing layout.json"),
+        (lambda f: (f / "layout.json").write_text("{'rows': 4"), "layout.json: invalid JSON"),
+        (lambda f: (f / "layout.json").write_text("[1, 2]"), "layout.json: must be a JSON object"),
+        (lambda f: edit_layout(f, lambda d: d.pop("cols")), "layout.json: missing cols"),
+        (lambda f: edit_layout(f, lambda d: d.update(rows=5)), "a 5x5 grid needs 25 cells, the layout lists 20"),
+        (lambda f: edit_layout(f, lambda d: d.update(rows="4")), "rows must be a positive integer"),
+        (lambda f: edit_layout(f, lambda d: d["cells"][7].update(id=3)), "cell id 3 appears twice"),
+        (lambda f: edit_layout(f, lambda d: d["cells"][7].update(id=20)), "cell id 20 out of range (ids are 0..19)"),
+        (lambda f: edit_layout(f, lambda d: d["cells"][7].update(id="7")), "cells[7] needs an integer id"),
+        (lambda f: edit_layout(f, lambda d: d["cells"][7].update(kind=3)), "cell 7 needs a non-empty string 'kind'"),
+        (lambda f: edit_layout(f, lambda d: d["cells"][7].pop("pattern")), "cell 7 needs a non-empty string 'pattern'"),
+        (lambda f: edit_layout(f, lambda d: d["cells"][7].update(pattern="star")),
+         "layout.json: cell 7 names unknown pattern 'star'"),
+        (lambda f: (f / "cells" / "7.png").unlink(), "missing cells/7.png"),
+        (lambda f: (f / "cells" / "20.png").write_bytes(b""), "cells/20.png: not a cell of the layout"),
+        (lambda f: (f / "cells" / "3.png").write_text("hello"), "cells/3.png: not a PNG or JPEG"),
+        (lambda f: (f / "cells" / "3.png").write_bytes((f / "cells" / "3.png").read_bytes()[:300]),
+         "cells/3.png: image/png data could not be decoded"),
+        (lambda f: (f / "memory" / "ring.png").write_bytes(HUGE_PNG), "memory/ring.png: image too large: 65536x65536"),
+        (lambda f: (f / "memory" / "ring.png").rename(f / "memory" / "a..b.png"), "pattern name 'a..b' is not a plain file stem"),
+        (lambda f: (f / "memory" / "ring.png").rename(f / "memory" / "ring.jpg"), "memory/ring.jpg: memory/ may only hold"),
+        (lambda f: [p.unlink() for p in (f / "memory").iterdir()], "memory: no stored patterns"),
+        (lambda f: shutil.rmtree(f / "memory"), "missing memory/ folder"),
+        (lambda f: shutil.rmtree(f / "cells"), "missing cells/ folder"),
+        (lambda f: shutil.rmtree(f), "not a scene folder"),
+    ],
+    ids=lambda v: v if isinstance(v, str) else "",
+)
+def test_broken_folders_are_refused_by_name(folder, breakage, words):
+    breakage(folder)
+    with pytest.raises(SceneError) as info:
+        load_scene(folder)
+    assert words in info.value.message
+    assert str(folder) in info.value.message
+    assert info.value.status == 422
