@@ -49,7 +49,10 @@ INSTRUCTORS = [
         InstructorInfo(
             name=s.name,
             description=s.description,
-            params={k: f"{p.description}, {p.low:g}..{p.high:g} (default {p.default:g})" for k, p in s.params.items()},
+            params={
+                k: f"{p.description}, {p.low:g}..{p.high:g} (default {p.default:g})"
+                for k, p in s.params.items()
+            },
         )
         for s in STRATEGIES.values()
     ),
@@ -148,7 +151,10 @@ def create_app(settings: InstructorSettings | None = None) -> FastAPI:
         if ask.strategy is None:
             next_state = await console.ask(ask.state, settings.human_timeout)
         else:
-            rng = request.app.state.rng if ask.seed is None else advice_rng(ask.seed, name, ask.state, ask.params)
+            if ask.seed is None:
+                rng = request.app.state.rng
+            else:
+                rng = advice_rng(ask.seed, name, ask.state, ask.params)
             next_state = ask.strategy.choose(view, rng, **ask.params)
         return Suggestion(
             instructor=name,

@@ -48,5 +48,6 @@ class InstructorsClient(ServiceClient):
 
     async def answer(self, next_state: int, *, request: int | None = None) -> Answered:
         """Answer a waiting human question (the oldest when ``request`` is None), as the console does."""
-        response = await self.request("POST", "/console/answer", json={"next_state": next_state, "request": request})
+        body = {"next_state": next_state, "request": request}
+        response = await self.request("POST", "/console/answer", json=body)
         return Answered.model_validate(response.json())

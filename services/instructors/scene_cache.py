@@ -25,7 +25,9 @@ class ScreenUnavailable(DomainError):
 
 
 class SceneCache:
-    def __init__(self, screen: ScreenClient, ttl: float, *, clock: Callable[[], float] = time.monotonic) -> None:
+    def __init__(
+        self, screen: ScreenClient, ttl: float, *, clock: Callable[[], float] = time.monotonic
+    ) -> None:
         self._screen = screen
         self._ttl = ttl
         self._clock = clock

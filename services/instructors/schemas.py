@@ -1,4 +1,4 @@
-"""The instructor service's JSON, shared by the service and :class:`~services.instructors.client.InstructorsClient`."""
+"""The instructor service's JSON, shared by the service and its client (``client.py``)."""
 
 from __future__ import annotations
 
@@ -31,7 +31,9 @@ class Suggestion(BaseModel):
     state: int
     next_state: int
     seed: int | None = Field(description="the seed that makes this answer repeat; null: a fresh draw")
-    params: dict[str, float] = Field(default_factory=dict, description="the instructor's params, defaults filled")
+    params: dict[str, float] = Field(
+        default_factory=dict, description="the instructor's params, defaults filled"
+    )
     scene: str = Field(description="fingerprint of the scene the advice is for")
 
 
