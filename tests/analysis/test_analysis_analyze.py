@@ -23,7 +23,8 @@ def test_analyze_results_folder_writes_summary_report_and_figures(analyzed):
     assert set(on_disk["instructors"]) == {"reliable", "less-reliable", "random"}
     assert on_disk["trusted"] == "reliable"  # p_up 0.8 against 0.55 and 0.45
     for s in on_disk["instructors"].values():
-        assert {"final_rewards", "min", "max", "std", "avg", "interactions", "correct", "wrong", "final_states"} <= set(s)
+        design = {"final_rewards", "min", "max", "std", "avg", "interactions", "correct", "wrong", "final_states"}
+        assert design <= set(s)
         assert len(s["final_states"]) == 3
 
     report = (out / "report.md").read_text()
@@ -48,7 +49,9 @@ def test_the_scene_image_is_drawn_under_the_final_states(analyzed, tmp_path):
     (results_dir / "scene.png").unlink()
     plain = imread(plain_out / "figures" / "final_states_reliable.png")[..., :3]
     drawn = imread(tmp_path / "scene" / "figures" / "final_states_reliable.png")[..., :3]
-    greenish = lambda img: np.count_nonzero((img[..., 1] > 0.3) & (img[..., 0] < 0.1) & (img[..., 2] < 0.1))  # noqa: E731
+    def greenish(img: np.ndarray) -> int:
+        return np.count_nonzero((img[..., 1] > 0.3) & (img[..., 0] < 0.1) & (img[..., 2] < 0.1))
+
     assert greenish(plain) == 0 and greenish(drawn) > 10_000
 
 

@@ -86,7 +86,19 @@ def test_summarize_follows_design_and_decides(make_run):
     assert s["trusted"] == s["decision"]["trusted"] == "reliable"
     assert s["decision"]["ranking"] == ["reliable", "random"] and s["decision"]["test"]["splits"] == 20
     assert "The robot trusts the reliable instructor" in s["decision"]["statement"]
+    assert s["decision"]["test"]["min_p_value"] == pytest.approx(0.1)  # 3 vs 3 runs: 20 splits
+    assert "too few runs to tell the two instructors apart" in s["decision"]["statement"]
     assert summarize(runs, seed=3) == s
+
+
+def test_a_clear_difference_over_five_runs_is_called_significant(make_run):
+    runs = {
+        "reliable": [make_run("reliable", k, seed=k, p_up=0.95) for k in range(5)],
+        "random": [make_run("random", k, seed=20 + k, p_up=0.1) for k in range(5)],
+    }
+    d = summarize(runs)["decision"]
+    assert d["test"]["p_value"] == pytest.approx(2 / 252) and not d["ci_overlap"]
+    assert "well supported (significant at the 5% level)" in d["statement"]
 
 
 def test_a_tie_on_the_mean_goes_to_fewer_interactions(make_run):

@@ -91,7 +91,8 @@ def test_table_i(study_summary, paper_tables):
     ins = study_summary["instructors"]
     assert list(ins) == ORDER
     for name in ORDER:
-        got = {k: round(ins[name][k], 1) for k in ("min", "max", "std", "avg")} | {"interactions": ins[name]["interactions"]}
+        got = {k: round(ins[name][k], 1) for k in ("min", "max", "std", "avg")}
+        got["interactions"] = ins[name]["interactions"]
         want = dict(table_i[name])
         if name == "random":
             assert want["std"] == 18.3 and ins[name]["std"] == pytest.approx(18.3565, abs=1e-4)
@@ -105,7 +106,8 @@ def test_table_ii_cycles_per_run(study_summary, paper_tables):
     table_ii = paper_tables[1]
     extra = {("random", 1): [11], ("less-reliable", 3): [1]}  # self-loops the paper leaves out
     for name in ORDER:
-        for k, ((paper_cycles, _), got) in enumerate(zip(table_ii[name], study_summary["instructors"][name]["final_states"])):
+        data = study_summary["instructors"][name]["final_states"]
+        for k, ((paper_cycles, _), got) in enumerate(zip(table_ii[name], data)):
             want = {frozenset(c) for c in paper_cycles}
             want |= {frozenset(extra[name, k])} if (name, k) in extra else set()
             assert {frozenset(c) for c in got} == want, (name, k)
@@ -119,7 +121,8 @@ def test_table_ii_cycles_per_run(study_summary, paper_tables):
 def test_table_iii(study_summary, paper_tables):
     for name, want in paper_tables[2].items():
         s = study_summary["instructors"][name]
-        assert (s["correct"], s["wrong"], round(s["correct_pct"])) == (want["correct"], want["wrong"], want["correct_pct"])
+        got = {"correct": s["correct"], "wrong": s["wrong"], "correct_pct": round(s["correct_pct"])}
+        assert got == want, name
 
 
 def test_greedy_policy_and_correct_flags_match_the_study_logs(study_summary, study_root):

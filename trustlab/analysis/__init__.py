@@ -13,10 +13,8 @@ from typing import Any
 
 from trustlab.analysis.comparison import compare_with_paper, compare_with_policy_logs
 from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError, UnsafePickleError
-from trustlab.analysis.figures import render_all
 from trustlab.analysis.metrics import summarize
 from trustlab.analysis.records import RunRecord, is_results_dir, load_results, run_path
-from trustlab.analysis.report import write_report
 from trustlab.analysis.study import find_data_dir, load_policy_logs, load_study
 
 __all__ = [
@@ -59,6 +57,10 @@ def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str
     ``seed`` seeds the bootstrap intervals. On the study's data the summary also holds
     ``study_comparison``: agreement with the paper's tables and the study's policy logs.
     """
+    # matplotlib only here: the agent service imports this package for RunRecord and summarize
+    from trustlab.analysis.figures import render_all
+    from trustlab.analysis.report import write_report
+
     runs, source = load_runs(path)
     summary = summarize(runs, seed=seed)
     summary["source"] = source

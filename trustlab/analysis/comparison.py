@@ -27,7 +27,8 @@ def compare_with_paper(summary: Mapping[str, Any]) -> dict[str, Any]:
             if float(shown) == paper:
                 checks.agree()
                 continue
-            how = " (the paper's value is the data's truncated, not rounded)" if math.floor(data * 10) / 10 == paper else ""
+            truncated = math.floor(data * 10) / 10 == paper
+            how = " (the paper's value is the data's truncated, not rounded)" if truncated else ""
             checks.differ(
                 "Table I", name, None, field, paper, round(data, 3),
                 f"{field} of the final cumulative reward: the paper prints {paper:.1f}, the data give "
@@ -74,7 +75,9 @@ def compare_with_paper(summary: Mapping[str, Any]) -> dict[str, Any]:
     return checks.result()
 
 
-def compare_with_policy_logs(summary: Mapping[str, Any], logs: Mapping[str, Sequence[Mapping[str, list]]]) -> dict[str, Any]:
+def compare_with_policy_logs(
+    summary: Mapping[str, Any], logs: Mapping[str, Sequence[Mapping[str, list]]]
+) -> dict[str, Any]:
     """Check each run's greedy policy and correct flags against the study's own policy logs."""
     checks = _Checks("the study's policy logs")
     instructors = summary["instructors"]
@@ -83,11 +86,13 @@ def compare_with_policy_logs(summary: Mapping[str, Any], logs: Mapping[str, Sequ
             continue
         s = instructors[name]
         if len(runs) != s["runs"]:
-            checks.differ("policy logs", name, None, "runs", len(runs), s["runs"], f"{len(runs)} logged runs, {s['runs']} recorded")
+            note = f"{len(runs)} logged runs, {s['runs']} recorded"
+            checks.differ("policy logs", name, None, "runs", len(runs), s["runs"], note)
         for k, log in enumerate(runs[: s["runs"]]):
             policy, flags = s["policy"][k], s["correct_by_state"][k]
             if len(log["next_state"]) != len(policy):
-                checks.differ("policy logs", name, k, "states", len(log["next_state"]), len(policy), "different numbers of states")
+                n_log, note = len(log["next_state"]), "different numbers of states"
+                checks.differ("policy logs", name, k, "states", n_log, len(policy), note)
                 continue
             for state, (want, got) in enumerate(zip(log["next_state"], policy)):
                 _exact(checks, "policy logs", name, k, f"next state of {state}", want, got)
@@ -95,7 +100,9 @@ def compare_with_policy_logs(summary: Mapping[str, Any], logs: Mapping[str, Sequ
                 _exact(checks, "policy logs", name, k, f"correct flag of {state}", want, got)
             logged_cycles = policy_cycles(log["next_state"])
             if logged_cycles != s["final_states"][k]:
-                checks.differ("policy logs", name, k, "final_states", logged_cycles, s["final_states"][k], "cycles differ")
+                checks.differ(
+                    "policy logs", name, k, "final_states", logged_cycles, s["final_states"][k], "cycles differ"
+                )
     return checks.result()
 
 
@@ -115,7 +122,8 @@ def _exact(checks: _Checks, table: str, name: str, run: int | None, field: str, 
     if paper == data:
         checks.agree()
     else:
-        checks.differ(table, name, run, field, paper, data, f"{field}: {checks.source} says {paper}, the data give {data}")
+        note = f"{field}: {checks.source} says {paper}, the data give {data}"
+        checks.differ(table, name, run, field, paper, data, note)
 
 
 class _Checks:
@@ -127,7 +135,9 @@ class _Checks:
     def agree(self) -> None:
         self.checked += 1
 
-    def differ(self, table: str, instructor: str | None, run: int | None, field: str, paper: Any, data: Any, note: str) -> None:
+    def differ(
+        self, table: str, instructor: str | None, run: int | None, field: str, paper: Any, data: Any, note: str
+    ) -> None:
         self.checked += 1
         where = ", ".join([table, *([instructor] if instructor else []), *([] if run is None else [f"run {run + 1}"])])
         self.disagreements.append(

@@ -154,14 +154,18 @@ def energy_heatmaps(name: str, runs: Sequence[RunRecord], path: Path, norm: Norm
             y, x = divmod(s, r.cols)
             dark = np.isfinite(e) and norm(e) > 0.55
             ink = "white" if dark else "black"
-            ax.text(x - 0.42, y - 0.3, f"{s}{'*' if s in stored else ''}", fontsize=7, color=ink, ha="left", va="center")
-            ax.text(x, y + 0.12, "n/a" if not np.isfinite(e) else f"{e:.0f}", fontsize=8, color=ink, ha="center", va="center")
+            name_s = f"{s}{'*' if s in stored else ''}"
+            ax.text(x - 0.42, y - 0.3, name_s, fontsize=7, color=ink, ha="left", va="center")
+            value = f"{e:.0f}" if np.isfinite(e) else "n/a"
+            ax.text(x, y + 0.12, value, fontsize=8, color=ink, ha="center", va="center")
         ax.set_title(f"run {r.run + 1}", fontsize=10)
         ax.set_xticks([])
         ax.set_yticks([])
-    fig.colorbar(image, ax=axes, shrink=0.85, label="mean recall energy (bits flipped per perception)")
+    fig.colorbar(image, ax=axes, shrink=0.85, label="mean energy (bits flipped per perception)")
+    never = " grey n/a = never perceived;" if any((r.visits == 0).any() for r in runs) else ""
     fig.suptitle(
-        f"{label(name)} instructor: mean energy per state\n(cell = state, * = stored pattern; darker = more energy)"
+        f"{label(name)} instructor: mean energy per state\n"
+        f"(cell = state, * = stored pattern;{never} darker = more energy)"
     )
     return _save(fig, path)
 
@@ -185,7 +189,9 @@ def q_heatmaps(name: str, runs: Sequence[RunRecord], path: Path) -> Path:
         ax.set_ylabel("state", fontsize=8)
         ax.set_title(f"run {r.run + 1}", fontsize=10)
     fig.colorbar(image, ax=axes, shrink=0.85, label="Q(state, action)")
-    fig.suptitle(f"{label(name)} instructor: final Q matrix\n(greedy action of each state in red; darker = more valuable)")
+    fig.suptitle(
+        f"{label(name)} instructor: final Q matrix\n(greedy action of each state in red; darker = more valuable)"
+    )
     return _save(fig, path)
 
 
@@ -195,7 +201,8 @@ def final_states(name: str, runs: Sequence[RunRecord], path: Path, scene: np.nda
     for ax, r in zip(axes, runs):
         stored = set(r.stored_cells)
         if scene is not None:
-            ax.imshow(scene, extent=(0, cols, rows, 0), interpolation="antialiased")
+            # the screen's grid is evenly divided into cells; a gray PNG reads as a 2-D array
+            ax.imshow(scene, extent=(0, cols, rows, 0), cmap="gray", vmin=0.0, vmax=1.0, interpolation="antialiased")
         else:
             ax.set_xlim(0, cols)
             ax.set_ylim(rows, 0)
@@ -208,7 +215,8 @@ def final_states(name: str, runs: Sequence[RunRecord], path: Path, scene: np.nda
             c = CYCLE_COLOURS[i % len(CYCLE_COLOURS)]
             centres = [(s % cols + 0.5, s // cols + 0.5) for s in cycle]
             for s in cycle:
-                ax.add_patch(Rectangle((s % cols + 0.06, s // cols + 0.06), 0.88, 0.88, fill=False, edgecolor=c, lw=2.4))
+                corner = (s % cols + 0.06, s // cols + 0.06)
+                ax.add_patch(Rectangle(corner, 0.88, 0.88, fill=False, edgecolor=c, lw=2.4))
             if len(cycle) == 1:
                 x, y = centres[0]
                 ax.text(x + 0.27, y - 0.22, "⟲", color=c, fontsize=15, ha="center", va="center", fontweight="bold")

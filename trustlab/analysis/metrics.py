@@ -155,7 +155,8 @@ def summarize(runs_by_instructor: Mapping[str, Sequence[RunRecord]], *, seed: in
             "avg_energy": [m["avg_energy"].tolist() for m in per_run],
         }
     decision = decide(runs_by_instructor, instructors, rng)
-    return _json_safe({"trusted": decision["trusted"], "scene": scene, "instructors": instructors, "decision": decision})
+    summary = {"trusted": decision["trusted"], "scene": scene, "instructors": instructors, "decision": decision}
+    return _json_safe(summary)
 
 
 def decide(
@@ -194,6 +195,7 @@ def decide(
             "p_value": test.p_value,
             "splits": test.splits,
             "exact": test.exact,
+            "min_p_value": test.min_p_value,
         },
     )
     out["statement"] = _statement(trusted, runner, t, r, out)
@@ -228,6 +230,17 @@ def _statement(trusted: str, runner: str, t: Mapping, r: Mapping, d: Mapping) ->
         sure = (
             f"{how}: a difference this large would rarely arise by chance if both instructors were "
             f"equally good, so the choice is well supported (significant at the {SIGNIFICANCE:.0%} level)."
+        )
+    elif test["min_p_value"] >= SIGNIFICANCE:
+        sizes = f"{t['runs']} against {r['runs']} runs allow"
+        if p <= test["min_p_value"]:
+            floor = f"the smallest p {sizes}"
+        else:
+            floor = f"and {sizes} no p below {test['min_p_value']:.3f}"
+        sure = (
+            f"{how}, {floor}: too few runs to tell the "
+            f"two instructors apart at the {SIGNIFICANCE:.0%} level however large the difference, so the "
+            "choice is a preference, not a firm conclusion; more runs are needed to be sure."
         )
     else:
         sure = (

@@ -44,6 +44,11 @@ def write_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_dir
     return path
 
 
+def _number(value: float | None) -> str:
+    """One decimal; a never-perceived state's energy is null in the summary."""
+    return "n/a" if value is None else f"{value:.1f}"
+
+
 def _row(cells: list[Any]) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
@@ -93,13 +98,13 @@ def _table_ii(ins: Mapping[str, Any], stored: set[int]) -> list[str]:
             cycles = s["final_states"][k]
             cells.append(
                 "; ".join(
-                    f"{cycle_text([c], stored)} ({'n/a' if e is None else f'{e:.1f}'})"
+                    f"{cycle_text([c], stored)} ({_number(e)})"
                     for c, e in zip(cycles, s["cycle_energy"][k])
                 )
             )
         lines.append(_row([k + 1, *cells]))
     lines.append(
-        _row(["mean"] + [f"{ins[n]['mean_cycle_energy']:.1f}" if ins[n]["mean_cycle_energy"] is not None else "n/a" for n in names])
+        _row(["mean"] + [_number(ins[n]["mean_cycle_energy"]) for n in names])
     )
     lines += ["", "The last row averages the cycles' mean energy within each run, then over runs.", ""]
     return lines
@@ -122,10 +127,12 @@ def _table_iii(ins: Mapping[str, Any]) -> list[str]:
             s = ins[n]
             cells += [s["correct"][k], s["wrong"][k]] if k < s["runs"] else ["—", "—"]
         lines.append(_row([k + 1, *cells]))
-    lines.append(_row(["%"] + [f"{v:.0f}%" for n in names for v in (ins[n]["correct_pct"], 100 - ins[n]["correct_pct"])]))
+    pct = [(ins[n]["correct_pct"], 100 - ins[n]["correct_pct"]) for n in names]
+    lines.append(_row(["%"] + [f"{v:.0f}%" for pair in pct for v in pair]))
     unvisited = {n: sum(len(u) for u in s["unvisited"]) for n, s in ins.items()}
     if any(unvisited.values()):
-        lines += ["", "States never perceived (counted wrong): " + ", ".join(f"{label(n)} {v}" for n, v in unvisited.items()) + "."]
+        counts = ", ".join(f"{label(n)} {v}" for n, v in unvisited.items())
+        lines += ["", f"States never perceived (counted wrong): {counts}."]
     lines.append("")
     return lines
 

@@ -32,6 +32,7 @@ class PermutationResult:
     p_value: float  # two-sided
     splits: int  # splits evaluated
     exact: bool  # every split of the pooled values was evaluated
+    min_p_value: float  # the smallest p these group sizes allow (the observed split and its mirror)
 
 
 def permutation_test(
@@ -63,4 +64,5 @@ def permutation_test(
     extreme = int(np.count_nonzero(np.abs(diffs) >= abs(observed) - tol))
     # sampled splits need not include the observed one: count it, so p is never 0
     p = extreme / len(groups) if exact else (extreme + 1) / (len(groups) + 1)
-    return PermutationResult(float(observed), p, len(groups), exact)
+    min_p = min(1.0, (1 if a.size != b.size else 2) / n_splits)
+    return PermutationResult(float(observed), p, len(groups), exact, min_p)

@@ -111,7 +111,8 @@ def load_study(data_dir: str | Path) -> dict[str, list[RunRecord]]:
 
 
 def _load_instructor(folder: Path, instructor: str) -> list[RunRecord]:
-    runs = sorted(int(m.group(1)) for p in folder.glob("reward_trace_*.pkl") if (m := re.search(r"_(\d+)\.pkl$", p.name)))
+    name = re.compile(r"^reward_trace_(\d+)\.pkl$")
+    runs = sorted(int(m.group(1)) for p in folder.iterdir() if (m := name.match(p.name)))
     if not runs:
         raise DataNotFound(f"{folder}: no runs (expected reward_trace_<run>.pkl and its companions)")
     if runs != list(range(len(runs))):
