@@ -26,14 +26,14 @@ from services.instructors.console import HUMAN, HUMAN_DESCRIPTION, Console
 from services.instructors.console_page import console_html
 from services.instructors.scene_cache import SceneCache
 from services.instructors.schemas import (
+    SEED_HEADER,
     Answer,
     Answered,
     ConsoleState,
     Health,
     InstructorInfo,
     InstructorList,
-    SEED_HEADER,
-    Question,
+    PendingQuestion,
     Suggestion,
 )
 from services.instructors.settings import InstructorSettings
@@ -176,7 +176,7 @@ def create_app(settings: InstructorSettings | None = None) -> FastAPI:
             rows=layout.rows,
             cols=layout.cols,
             pending=[
-                Question(request=q.request, state=q.state, asked_at=q.asked_at, expires_at=q.expires_at)
+                PendingQuestion(request=q.request, state=q.state, asked_at=q.asked_at, expires_at=q.expires_at)
                 for q in console.pending()
             ],
         )

@@ -37,7 +37,7 @@ class Suggestion(BaseModel):
     scene: str = Field(description="fingerprint of the scene the advice is for")
 
 
-class Question(BaseModel):
+class PendingQuestion(BaseModel):
     """A human suggestion waiting in the console."""
 
     request: int
@@ -51,7 +51,7 @@ class ConsoleState(BaseModel):
 
     rows: int
     cols: int
-    pending: list[Question]
+    pending: list[PendingQuestion]
 
 
 class Answer(BaseModel):

@@ -157,7 +157,7 @@ STRATEGIES: dict[str, Strategy] = {
         Strategy(
             "adversarial",
             f"suggests one of the {ADVERSARIAL_POOL} most degraded cells (highest noise rate or "
-            "occluded area), which cost the memory the most energy",
+            "occluded area), which tend to cost the memory the most energy",
             adversarial,
         ),
     )
