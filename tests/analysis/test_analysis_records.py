@@ -34,6 +34,8 @@ def test_save_load_round_trip_is_exact(tmp_path, make_run):
         ({"cumulative": [], "td_errors": []}, "cumulative is empty"),
         ({"stored_cells": [0, 20]}, "stored_cells holds cells outside 0..19"),
         ({"q": np.full((20, 20), np.nan)}, "q holds NaN"),
+        ({"visits": np.full(20, 1.5)}, "visits must hold whole numbers"),
+        ({"q": "abc"}, "q is not numeric"),
     ],
 )
 def test_bad_fields_are_named(change, message, make_run):

@@ -72,8 +72,8 @@ def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str
         summary["study_comparison"] = comparison
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     scene_png = Path(path) / "scene.png" if source["kind"] == "results" else None
     figures = render_all(runs, out_dir / "figures", scene_png=scene_png)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     write_report(summary, figures, out_dir)
     return summary

@@ -60,18 +60,7 @@ def compare_with_paper(summary: Mapping[str, Any]) -> dict[str, Any]:
             for k, (paper, data) in enumerate(zip(pub[field], s[field])):
                 _exact(checks, "Table III", name, k, field, paper, data)
         _exact(checks, "Table III", name, None, "correct_pct", pub["correct_pct"], round(s["correct_pct"]))
-    names = [n for n in published.FINAL_STATE_ENERGY_RANKING if n in instructors]
-    data_rank = sorted(names, key=lambda n: -instructors[n]["mean_cycle_energy"])
-    if data_rank == names:
-        checks.agree()
-    else:
-        energies = ", ".join(f"{n} {instructors[n]['mean_cycle_energy']:.1f}" for n in data_rank)
-        checks.differ(
-            "Section V", None, None, "final-state energy ranking", names, data_rank,
-            f"the paper ranks the average energy of the final states {' > '.join(names)}; the mean energy "
-            f"along each run's final-state cycles (averaged over cycles, then runs) ranks them "
-            f"{' > '.join(data_rank)} ({energies})",
-        )  # fmt: skip
+    _energy_ranking(checks, instructors)
     return checks.result()
 
 
@@ -104,6 +93,25 @@ def compare_with_policy_logs(
                     "policy logs", name, k, "final_states", logged_cycles, s["final_states"][k], "cycles differ"
                 )
     return checks.result()
+
+
+def _energy_ranking(checks: _Checks, instructors: Mapping[str, Any]) -> None:
+    """Section V's ranking of the final states' energy, against the mean energy along the cycles."""
+    energy = {n: s["mean_cycle_energy"] for n, s in instructors.items() if s["mean_cycle_energy"] is not None}
+    names = [n for n in published.FINAL_STATE_ENERGY_RANKING if n in energy]
+    if len(names) < 2:
+        return
+    data_rank = sorted(names, key=lambda n: -energy[n])
+    if data_rank == names:
+        checks.agree()
+        return
+    energies = ", ".join(f"{n} {energy[n]:.1f}" for n in data_rank)
+    checks.differ(
+        "Section V", None, None, "final-state energy ranking", names, data_rank,
+        f"the paper ranks the average energy of the final states {' > '.join(names)}; the mean energy "
+        f"along each run's final-state cycles (averaged over cycles, then runs) ranks them "
+        f"{' > '.join(data_rank)} ({energies})",
+    )  # fmt: skip
 
 
 def _canonical(cycle: Sequence[int]) -> list[int]:

@@ -205,9 +205,12 @@ def load_results(results_dir: str | Path) -> dict[str, list[RunRecord]]:
 
 def _array(value: Any, dtype: type, where: str, name: str, shape: tuple[int | None, ...]) -> np.ndarray:
     try:
-        arr = np.asarray(value, dtype=dtype)
+        raw = np.asarray(value, dtype=np.float64)
+        arr = raw.astype(dtype)
     except (TypeError, ValueError) as exc:
         raise RecordError(f"{where}: {name} is not numeric ({exc})") from exc
+    if dtype is np.int64 and not np.array_equal(arr, raw):
+        raise RecordError(f"{where}: {name} must hold whole numbers")
     if arr.ndim != len(shape) or any(want is not None and got != want for got, want in zip(arr.shape, shape)):
         expected = " x ".join("n" if s is None else str(s) for s in shape)
         raise RecordError(f"{where}: {name} has shape {arr.shape}, expected ({expected})")

@@ -82,7 +82,7 @@ def _table_ii(ins: Mapping[str, Any], stored: set[int]) -> list[str]:
         "## Table II: final states of each run",
         "",
         "The cycles of the greedy policy's graph (every state's greedy path ends on one); * marks a cell "
-        "holding a stored pattern, ⟲ a self-loop (a state whose greedy action is itself); in brackets, the "
+        "holding a stored pattern, ⟲ a self-loop (a state whose greedy action is itself); in parentheses, the "
         "mean energy along the cycle.",
         "",
         _row(["Run"] + [f"{label(n)} instructor" for n in names]),
