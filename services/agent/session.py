@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from tenacity import AsyncRetrying, retry_if_exception, stop_after_delay, wait_exponential_jitter
+from tenacity import AsyncRetrying, retry_if_exception, stop_after_delay, wait_random_exponential
 
 from clients.pepper.robot import Robot, RobotError
 from services.common.client import ServiceError
@@ -178,7 +178,7 @@ class SessionRunner:
         paused = False
         async for attempt in AsyncRetrying(
             retry=retry_if_exception(_transient),
-            wait=wait_exponential_jitter(initial=self.retry.initial, max=self.retry.maximum),
+            wait=wait_random_exponential(multiplier=self.retry.initial, max=self.retry.maximum),
             stop=stop_after_delay(self.retry.give_up_after),
             reraise=True,
         ):

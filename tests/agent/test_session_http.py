@@ -1,0 +1,106 @@
+"""A learning session over real loopback HTTP, with the simulated Pepper."""
+
+from __future__ import annotations
+
+import sqlite3
+import time
+
+import httpx
+import pytest
+
+from services.agent.app import create_app
+from services.agent.settings import AgentSettings
+from services.common.testing import running_server
+
+
+@pytest.fixture()
+def agent(services, tmp_path):
+    settings = AgentSettings(db=tmp_path / "agent.sqlite", memory_url=services["memory"],
+                             screen_url=services["screen"], instructors_url=services["instructors"])
+    with running_server(create_app(settings)) as url:
+        with httpx.Client(base_url=url, timeout=30) as client:
+            yield client, settings
+
+
+def wait_done(http: httpx.Client, session_id: str, timeout: float = 240) -> dict:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        info = http.get(f"/sessions/{session_id}").json()
+        if info["status"] in ("done", "failed"):
+            return info
+        time.sleep(0.2)
+    raise AssertionError(f"session {session_id} did not finish: {info}")
+
+
+def check_records(steps: list[dict], iterations: int, stored_cells: set[int] | None = None) -> None:
+    assert [s["step"] for s in steps] == list(range(1, iterations + 1))
+    cumulative = 0
+    for prev, s in zip([None] + steps[:-1], steps):
+        assert s["reward"] == (1 if s["energy_state"] >= s["energy_next"] else -1)
+        cumulative += s["reward"]
+        assert s["cumulative_reward"] == cumulative
+        assert s["next_state"] == s["action"]
+        assert s["asked"] == (s["reward"] < 0)
+        if s["asked"]:
+            assert s["next_action"] == s["suggestion"]
+            if stored_cells is not None:
+                assert s["suggestion"] in stored_cells
+        if prev is not None:
+            assert (s["state"], s["action"], s["energy_state"]) == (
+                prev["next_state"], prev["next_action"], prev["energy_next"])
+
+
+def test_a_full_session_of_500_steps(agent, services):
+    http, settings = agent
+    scene = httpx.get(f"{services['screen']}/scene").json()
+    r = http.post("/sessions", json={"instructor": "reliable", "iterations": 500, "seed": 7})
+    assert r.status_code == 201 and r.json()["status"] == "running"
+    session_id = r.json()["id"]
+    info = wait_done(http, session_id)
+    assert info["status"] == "done", info
+    assert info["steps_done"] == info["iterations"] == 500
+    steps = http.get(f"/sessions/{session_id}/steps").json()
+    check_records(steps, 500, set(scene["stored_cells"]))
+    assert info["cumulative_reward"] == steps[-1]["cumulative_reward"]
+    assert info["interactions"] == sum(s["asked"] for s in steps) > 0
+    # the noisy camera makes one cell's perceptions differ, and clean cells cost less
+    energies = {}
+    for s in steps:
+        energies.setdefault(s["next_state"], []).append(s["energy_next"])
+    assert any(len(set(v)) > 1 for v in energies.values())
+    clean = [e for c in scene["stored_cells"] for e in energies.get(c, [])]
+    noisy = [e for c, v in energies.items() if c not in scene["stored_cells"] for e in v]
+    assert sum(clean) / len(clean) < sum(noisy) / len(noisy)
+    # persisted as it happened, in SQLite
+    with sqlite3.connect(settings.db) as db:
+        assert db.execute("SELECT COUNT(*) FROM steps WHERE session_id = ?", (session_id,)).fetchone()[0] == 500
+    record = http.get(f"/sessions/{session_id}/record").json()
+    assert len(record["cumulative"]) == 500 and sum(record["visits"]) == 501
+
+
+def test_same_seed_same_session(agent):
+    http, _ = agent
+    ids = []
+    for _ in range(2):  # one after the other: both look at the same monitor
+        ids.append(http.post("/sessions", json={"instructor": "random", "iterations": 60, "seed": 3}).json()["id"])
+        assert wait_done(http, ids[-1])["status"] == "done"
+    a, b = (http.get(f"/sessions/{i}/steps").json() for i in ids)
+    strip = lambda steps: [{k: v for k, v in s.items() if k != "frame"} for s in steps]  # noqa: E731
+    assert strip(a) == strip(b)
+    c = http.post("/sessions", json={"instructor": "random", "iterations": 60, "seed": 4}).json()["id"]
+    wait_done(http, c)
+    assert strip(http.get(f"/sessions/{c}/steps").json()) != strip(a)
+
+
+@pytest.mark.parametrize("body,status,fragment", [
+    ({"instructor": "nobody"}, 422, "unknown instructor"),
+    ({"instructor": "reliable", "iterations": 0}, 422, "iterations"),
+    ({"instructor": "reliable", "robot": "usb://x"}, 422, "robot"),
+    ({"instructor": "reliable", "learner": {"q_low": 0, "q_high": -1}}, 422, "q_low"),
+])
+def test_bad_session_requests(agent, body, status, fragment):
+    http, _ = agent
+    r = http.post("/sessions", json=body)
+    assert r.status_code == status and fragment in r.json()["detail"], r.text
+    assert http.get("/sessions/nope").status_code == 404
+    assert http.get("/healthz").status_code == 200
