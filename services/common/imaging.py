@@ -135,7 +135,7 @@ def _check_encodable(img: np.ndarray) -> None:
 
 
 def encode_png(img: np.ndarray, compression: int = 1) -> bytes:
-    """PNG bytes of a gray, BGR or BGRA uint8 image; low compression is fast and still small here."""
+    """PNG bytes of a gray, BGR or BGRA uint8 image; low compression: fast, still small here."""
     _check_encodable(img)
     ok, buf = cv2.imencode(".png", img, [cv2.IMWRITE_PNG_COMPRESSION, int(compression)])
     if not ok:

@@ -8,7 +8,7 @@ record how the variant was made.
 
 The built-in scene (:func:`default_scene`) is drawn here from geometry alone, so it is
 the same on every machine. Its five icons were chosen to be well separated once
-reduced to 32x32 bipolar vectors (pairwise overlaps <= 438 of N = 1024), so each is a
+reduced to 32x32 bipolar vectors (pairwise overlaps <= 428 of N = 1024), so each is a
 fixed point of the order-3 Hopfield memory. A five-pointed star was tried and dropped:
 at 32x32 it is mostly a central blob, too close to the heart.
 
@@ -165,7 +165,10 @@ def _is_int(value: object) -> bool:
 
 def _check_image(img: object, what: str) -> None:
     if not isinstance(img, np.ndarray) or img.dtype != np.uint8 or img.ndim != 2 or img.size == 0:
-        desc = f"{img.dtype} array of shape {img.shape}" if isinstance(img, np.ndarray) else type(img).__name__
+        if isinstance(img, np.ndarray):
+            desc = f"{img.dtype} array of shape {img.shape}"
+        else:
+            desc = type(img).__name__
         raise SceneError(f"{what} must be a non-empty 2-D uint8 gray image, got {desc}")
 
 
@@ -222,7 +225,9 @@ def occlude(img: np.ndarray, box) -> np.ndarray:
     except (TypeError, ValueError):
         raise Invalid(f"occlusion box must be four numbers [x0, y0, x1, y1], got {box!r}") from None
     if not (0.0 <= x0 < x1 <= 1.0 and 0.0 <= y0 < y1 <= 1.0):
-        raise Invalid(f"occlusion box must satisfy 0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1, got {box!r}")
+        raise Invalid(
+            f"occlusion box must satisfy 0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1, got {box!r}"
+        )
     h, w = img.shape[:2]
     out = img.copy()
     out[round(y0 * h) : round(y1 * h), round(x0 * w) : round(x1 * w)] = 255
@@ -238,7 +243,9 @@ def make_variant(source: np.ndarray, kind: str, params: dict) -> np.ndarray:
         raise Invalid(f"cannot make a variant of kind {kind!r} (known: {', '.join(KINDS)})")
     missing = [k for k in needs if k not in params]
     if missing:
-        raise Invalid(f"a {kind} variant needs the params {', '.join(needs)}; missing {', '.join(missing)}")
+        raise Invalid(
+            f"a {kind} variant needs the params {', '.join(needs)}; missing {', '.join(missing)}"
+        )
     if kind == "noisy":
         rng = np.random.default_rng(params["seed"])
         return salt_and_pepper(source, params["noise"], rng, params.get("grain", DEFAULT_GRAIN))
@@ -409,7 +416,9 @@ def _read_layout(root: Path) -> tuple[int, int, list[dict]]:
         raise SceneError(f"{where}: cells must be a list")
     n = rows * cols
     if len(cells) != n:
-        raise SceneError(f"{where}: a {rows}x{cols} grid needs {n} cells, the layout lists {len(cells)}")
+        raise SceneError(
+            f"{where}: a {rows}x{cols} grid needs {n} cells, the layout lists {len(cells)}"
+        )
     by_id: dict[int, dict] = {}
     for k, entry in enumerate(cells):
         if not isinstance(entry, dict):
@@ -457,7 +466,9 @@ def _read_cells(root: Path, n: int) -> list[np.ndarray]:
     expected = {f"{i}.png" for i in range(n)}
     for file in folder.iterdir():
         if not file.name.startswith(".") and file.name not in expected:
-            raise SceneError(f"{root}/cells/{file.name}: not a cell of the layout (cells/0.png..{n - 1}.png)")
+            raise SceneError(
+                f"{root}/cells/{file.name}: not a cell of the layout (cells/0.png..{n - 1}.png)"
+            )
     return [_read_image(folder / f"{i}.png", root) for i in range(n)]
 
 

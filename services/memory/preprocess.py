@@ -75,7 +75,9 @@ class Preprocessing:
         if self.threshold is not None and not (
             _is_int(self.threshold) and 0 <= self.threshold <= 255
         ):
-            raise Invalid(f"threshold must be None (Otsu) or an integer 0..255, got {self.threshold!r}")
+            raise Invalid(
+                f"threshold must be None (Otsu) or an integer 0..255, got {self.threshold!r}"
+            )
         if self.region is not None:
             if not isinstance(self.region, tuple) or len(self.region) != 4 or not all(
                 _is_int(v) for v in self.region
@@ -155,7 +157,8 @@ def _levels(gray: np.ndarray) -> list[float]:
 
 def _join_pieces(boxes: np.ndarray) -> list[int]:
     """Indices of the bright pieces that make up one screen, grown from the largest."""
-    x0, y0, x1, y1 = boxes[int(np.argmax((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])))]
+    areas = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
+    x0, y0, x1, y1 = boxes[int(np.argmax(areas))]
     members = np.zeros(len(boxes), dtype=bool)
     while True:
         tol = _JOIN * max(x1 - x0, y1 - y0)
@@ -214,7 +217,8 @@ def _refine(quad: np.ndarray, points: np.ndarray) -> np.ndarray:
     rel = points[None, :, :] - quad[:, None, :]
     t = np.einsum("kmd,kd->km", rel, along)
     s = np.einsum("kmd,kd->km", rel, outward)
-    near = (t > 0.1 * length[:, None]) & (t < 0.9 * length[:, None]) & (np.abs(s) < 0.03 * length[:, None])
+    span = length[:, None]
+    near = (t > 0.1 * span) & (t < 0.9 * span) & (np.abs(s) < 0.03 * span)
     lines = []
     for k in range(4):
         on_edge = points[near[k]]
@@ -320,8 +324,9 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
     starts = quad[:, None, :] + t[None, :, None] * along[:, None, :]  # (4, P, 2)
     samples = starts[:, :, None, :] + steps[None, None, :, None] * outward[:, None, None, :]
     flat = samples.reshape(-1, len(steps), 2).astype(np.float32)
-    values = cv2.remap(gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    values = values.astype(np.float32)
+    values = cv2.remap(
+        gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    ).astype(np.float32)
     outside, inside = values[:, :3].mean(axis=1), values[:, -3:].mean(axis=1)
     middle = (outside + inside) / 2
     above = values >= middle[:, None]
@@ -352,7 +357,11 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
 
 
 def find_screen(image: np.ndarray) -> np.ndarray | None:
-    """Corners (tl, tr, br, bl) of the bright screen showing the pattern, float32 (4, 2), or None."""
+    """Corners (tl, tr, br, bl) of the bright screen showing the pattern, float32 (4, 2), or None.
+
+    Corners are the outermost pixel centres of the screen (half a pixel inside its edges);
+    an image that is all screen (a pattern given directly) gives its own corner pixels.
+    """
     return _find_quad(_gray(image))
 
 
@@ -376,12 +385,12 @@ def _warp_screen(gray: np.ndarray, quad: np.ndarray, side: int, margin: float) -
     """
     full = side / (1.0 - 2.0 * margin)
     offset = -margin * full - 0.5
-    dst = np.array(
-        [[offset, offset], [offset + full, offset], [offset + full, offset + full], [offset, offset + full]],
-        dtype=np.float32,
-    )
+    far = offset + full
+    dst = np.array([[offset, offset], [far, offset], [far, far], [offset, far]], dtype=np.float32)
     matrix = cv2.getPerspectiveTransform(quad + 0.5 * _OUTWARD, dst)
-    return cv2.warpPerspective(gray, matrix, (side, side), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return cv2.warpPerspective(
+        gray, matrix, (side, side), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
 
 
 def _region(gray: np.ndarray, region: tuple[int, int, int, int]) -> np.ndarray:
@@ -415,7 +424,9 @@ def to_bipolar(image: np.ndarray, prep: Preprocessing = Preprocessing()) -> np.n
     return np.where(small.ravel() > level, -1, 1).astype(np.int8)
 
 
-def pattern_vectors(scene: Scene, prep: Preprocessing = Preprocessing()) -> tuple[list[str], np.ndarray]:
+def pattern_vectors(
+    scene: Scene, prep: Preprocessing = Preprocessing()
+) -> tuple[list[str], np.ndarray]:
     """The scene's stored patterns: names (memory order) and their int8 (P, N) bipolar vectors."""
     names = scene.pattern_names
     return names, np.stack([to_bipolar(scene.memory[name], prep) for name in names])
