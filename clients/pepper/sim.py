@@ -55,6 +55,11 @@ class SimulatedPepper:
         self.last_frame_number: int | None = None
         self._closed = False
 
+    def seed_camera(self, seed: int) -> None:
+        """Restart the camera's noise from ``seed``: the agent does so every step, so a
+        resumed session films exactly what the uninterrupted one would have."""
+        self.rng = np.random.default_rng(seed)
+
     async def say(self, text: str) -> None:
         self._check_open()
         self.utterances.append(text)

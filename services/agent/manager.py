@@ -138,9 +138,13 @@ class SessionManager:
         robot = None
         try:
             async with self.slots:
-                robot = make_robot(config.robot, screen_url=self.settings.screen_url, seed=config.seed,
+                # a simulated robot looks at a monitor of its own (concurrent sessions never see
+                # each other's frames); a real robot looks at the physical, main monitor
+                monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
+                screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
+                robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
                                    http=self.screen.http)
-                world = World(robot, self.screen, self.memory, self.instructors)
+                world = World(robot, screen, self.memory, self.instructors)
                 runner = SessionRunner(session_id, config, self.store, world,
                                        RetryPolicy(give_up_after=self.settings.retry_for),
                                        on_step=lambda record: self._publish(session_id, record))

@@ -12,7 +12,7 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Annotated
 
-from fastapi import Depends, FastAPI, Header, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, Header, Request, Response
 from fastapi.responses import HTMLResponse
 from sse_starlette import EventSourceResponse
 
@@ -21,7 +21,7 @@ from services.common.scene import default_scene, load_scene
 from services.screen.command import parse_command
 from services.screen.display import Display
 from services.screen.kiosk import KIOSK_HTML
-from services.screen.monitor import Monitor, Shown
+from services.screen.monitor import MAIN, Monitor, Monitors, Shown
 from services.screen.schemas import FRAME_HEADER, Command, Frame, Health, SceneLayout
 from services.screen.settings import ScreenSettings
 
@@ -32,8 +32,10 @@ def _display(request: Request) -> Display:
     return request.app.state.display
 
 
-def _monitor(request: Request) -> Monitor:
-    return request.app.state.monitor
+def _monitor(request: Request, monitor: str = MAIN) -> Monitor:
+    """The monitor a route acts on: ``main``, or the one named in ``/monitors/{monitor}/...``
+    (also ``?monitor=`` on the plain routes)."""
+    return request.app.state.monitors.get(monitor)
 
 
 DisplayDep = Annotated[Display, Depends(_display)]
@@ -58,7 +60,7 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         scene = load_scene(settings.scene) if settings.scene else default_scene()
         app.state.display = Display.of(scene)
-        app.state.monitor = Monitor(scene.n_cells)
+        app.state.monitors = Monitors(scene.n_cells)
         yield
 
     app = FastAPI(
@@ -73,7 +75,11 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     async def healthz(display: DisplayDep) -> Health:
         return Health(fingerprint=display.fingerprint, cells=display.scene.n_cells)
 
-    @app.get("/scene", response_model=SceneLayout, responses={304: {"description": "unchanged"}})
+    # every route below is served twice: for the main monitor at the root, and for any
+    # named monitor under /monitors/{monitor} (relative links in the kiosk page follow)
+    app_routes = APIRouter()
+
+    @app_routes.get("/scene", response_model=SceneLayout, responses={304: {"description": "unchanged"}})
     async def scene(
         display: DisplayDep, if_none_match: Annotated[str | None, Header()] = None
     ) -> Response:
@@ -83,34 +89,34 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
             return Response(status_code=304, headers=etag)
         return Response(display.layout_json, media_type="application/json", headers=etag)
 
-    @app.get("/scene.png", response_class=Response)
+    @app_routes.get("/scene.png", response_class=Response)
     async def scene_png(display: DisplayDep) -> Response:
         return Response(display.grid_png, media_type=PNG)
 
-    @app.get("/cells/{cell}.png", response_class=Response)
+    @app_routes.get("/cells/{cell}.png", response_class=Response)
     async def cell_png(cell: int, display: DisplayDep) -> Response:
         return Response(display.png(cell), media_type=PNG)
 
-    @app.post("/open/{cell}")
+    @app_routes.post("/open/{cell}")
     async def open_cell(cell: int, monitor: MonitorDep) -> Frame:
         return _frame(monitor.open(cell))
 
-    @app.post("/command")
+    @app_routes.post("/command")
     async def command(body: Command, monitor: MonitorDep) -> Frame:
         """The robot's voice command, e.g. ``{"text": "Open 13"}``."""
         return _frame(monitor.open(parse_command(body.text, monitor.n_cells)))
 
-    @app.get("/frame")
+    @app_routes.get("/frame")
     async def frame(monitor: MonitorDep) -> Frame:
         return _frame(monitor.shown)
 
-    @app.get("/frame.png", response_class=Response)
+    @app_routes.get("/frame.png", response_class=Response)
     async def frame_png(display: DisplayDep, monitor: MonitorDep) -> Response:
         shown = monitor.shown
         headers = {FRAME_HEADER: str(shown.frame), "Cache-Control": "no-store"}
         return Response(display.png(shown.cell), media_type=PNG, headers=headers)
 
-    @app.get("/events", response_class=EventSourceResponse)
+    @app_routes.get("/events", response_class=EventSourceResponse)
     async def events(monitor: MonitorDep) -> EventSourceResponse:
         """Server-sent events: the current frame, then one ``frame`` event per change."""
 
@@ -120,8 +126,10 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
 
         return EventSourceResponse(stream(), ping=15)
 
-    @app.get("/", response_class=HTMLResponse)
+    @app_routes.get("/", response_class=HTMLResponse)
     async def kiosk() -> HTMLResponse:
         return HTMLResponse(KIOSK_HTML)
 
+    app.include_router(app_routes)
+    app.include_router(app_routes, prefix="/monitors/{monitor}")
     return app

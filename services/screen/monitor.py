@@ -9,6 +9,7 @@ All methods run on the service's event loop (async route handlers), so no lockin
 from __future__ import annotations
 
 import asyncio
+import re
 from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
@@ -69,3 +70,34 @@ class Monitor:
     @property
     def watchers(self) -> int:
         return len(self._watchers)
+
+
+MONITOR_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+MAIN = "main"
+
+
+class Monitors:
+    """Named monitors over one scene: ``main`` is the physical one (kiosk page, a real robot);
+    concurrent simulated sessions each look at their own, so they never see another's frame."""
+
+    def __init__(self, n_cells: int, *, limit: int = 1024) -> None:
+        self.n_cells = n_cells
+        self.limit = limit
+        self._monitors: dict[str, Monitor] = {MAIN: Monitor(n_cells)}
+
+    def get(self, name: str) -> Monitor:
+        monitor = self._monitors.get(name)
+        if monitor is not None:
+            return monitor
+        if not MONITOR_NAME.match(name):
+            raise Invalid(f"monitor name {name!r}: use 1-64 letters, digits, '_', '.' or '-'")
+        if len(self._monitors) >= self.limit:
+            idle = next((k for k, m in self._monitors.items() if k != MAIN and not m.watchers), None)
+            if idle is None:
+                raise Invalid(f"too many monitors ({self.limit}); reuse a name")
+            del self._monitors[idle]
+        monitor = self._monitors[name] = Monitor(self.n_cells)
+        return monitor
+
+    def __len__(self) -> int:
+        return len(self._monitors)

@@ -80,10 +80,11 @@ def test_a_full_session_of_500_steps(agent, services):
 
 def test_same_seed_same_session(agent):
     http, _ = agent
-    ids = []
-    for _ in range(2):  # one after the other: both look at the same monitor
-        ids.append(http.post("/sessions", json={"instructor": "random", "iterations": 60, "seed": 3}).json()["id"])
-        assert wait_done(http, ids[-1])["status"] == "done"
+    # at the same time: each simulated robot looks at a monitor of its own
+    ids = [http.post("/sessions", json={"instructor": "random", "iterations": 60, "seed": 3}).json()["id"]
+           for _ in range(2)]
+    for i in ids:
+        assert wait_done(http, i)["status"] == "done"
     a, b = (http.get(f"/sessions/{i}/steps").json() for i in ids)
     strip = lambda steps: [{k: v for k, v in s.items() if k != "frame"} for s in steps]  # noqa: E731
     assert strip(a) == strip(b)
