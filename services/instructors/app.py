@@ -17,6 +17,7 @@ from contextlib import asynccontextmanager
 from dataclasses import dataclass
 from typing import Annotated
 
+import httpx
 import numpy as np
 from fastapi import Depends, FastAPI, Header, Query, Request
 from fastapi.responses import HTMLResponse
@@ -106,12 +107,15 @@ CacheDep = Annotated[SceneCache, Depends(_cache)]
 ConsoleDep = Annotated[Console, Depends(_console)]
 
 
-def create_app(settings: InstructorSettings | None = None) -> FastAPI:
+def create_app(settings: InstructorSettings | None = None,
+               screen_transport: httpx.AsyncBaseTransport | None = None) -> FastAPI:
+    """``screen_transport`` reaches an in-process screen app instead of its URL."""
     settings = settings or InstructorSettings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
-        async with ScreenClient(settings.screen_url, timeout=settings.screen_timeout) as screen:
+        async with ScreenClient(settings.screen_url, timeout=settings.screen_timeout,
+                                transport=screen_transport) as screen:
             app.state.scenes = SceneCache(screen, settings.scene_ttl)
             app.state.console = Console()
             app.state.rng = np.random.default_rng(settings.seed)
