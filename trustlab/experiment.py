@@ -84,7 +84,8 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console):
         env = {"TRUSTLAB_AGENT_DB": str(out / "agent.sqlite")}
         if opts.scene:
             env |= {"TRUSTLAB_SCREEN_SCENE": str(opts.scene), "TRUSTLAB_MEMORY_SCENE": str(opts.scene)}
-        launcher = Launcher(env=env, log=None)
+        ports = {name: httpx.URL(url).port for name, url in urls.items()}
+        launcher = Launcher(ports=ports, env=env, log=None)
         console.print("no services answer: starting memory, screen, instructors and agent on loopback")
         try:
             await asyncio.to_thread(launcher.start)
@@ -126,18 +127,19 @@ async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptio
 
 
 async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo, out: Path) -> int:
-    """Write each finished run's record and steps; returns how many runs were written."""
+    """Write every run's steps so far, and the record of each finished run; returns how many
+    runs finished (an interrupted run keeps its steps here and in the agent's database)."""
     written = 0
     for s in info.sessions:
-        if s.status != "done":
-            continue
-        record = RunRecord.from_dict(await agent.record(s.id), source=f"session {s.id}")
-        path = record.save(run_path(out, record.instructor, record.run))
+        path = run_path(out, s.instructor, s.config.get("run") or 0)
+        path.parent.mkdir(parents=True, exist_ok=True)
         steps = await agent.steps(s.id)
         tmp = path.with_name(path.stem + ".steps.jsonl.tmp")
         tmp.write_text("".join(json.dumps(step) + "\n" for step in steps), encoding="utf-8")
         tmp.replace(path.with_name(path.stem + ".steps.jsonl"))
-        written += 1
+        if s.status == "done":
+            RunRecord.from_dict(await agent.record(s.id), source=f"session {s.id}").save(path)
+            written += 1
     (out / "scene.png").write_bytes(await screen.scene_png())
     return written
 

@@ -1,0 +1,81 @@
+"""The study's protocol end to end (reduced), in-process and through the CLI over loopback HTTP."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from rich.console import Console
+
+from services.common.testing import free_port
+from trustlab.analysis import load_results
+from trustlab.experiment import ExperimentOptions, run_experiment
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+async def test_the_robot_trusts_the_reliable_instructor_across_seeds(seed, tmp_path):
+    opts = ExperimentOptions(runs=3, iterations=150, seed=seed, transport="inprocess", out=tmp_path)
+    summary = await run_experiment(opts, Console(quiet=True))
+    ins = summary["instructors"]
+    assert summary["trusted"] == "reliable", {n: v["avg"] for n, v in ins.items()}
+    for other in ("less-reliable", "random"):
+        assert ins["reliable"]["avg"] > ins[other]["avg"]
+        assert ins["reliable"]["interactions"] < ins[other]["interactions"]
+    # the results folder is complete and reads back
+    runs = load_results(tmp_path)
+    assert {n: len(r) for n, r in runs.items()} == {"reliable": 3, "less-reliable": 3, "random": 3}
+    assert json.loads((tmp_path / "summary.json").read_text())["trusted"] == "reliable"
+    assert (tmp_path / "report.md").read_text().count("figures/") >= 5
+    assert (tmp_path / "scene.png").stat().st_size > 1000
+    for name in ("reliable", "less-reliable", "random"):
+        lines = (tmp_path / "runs" / name / "run_0.steps.jsonl").read_text().splitlines()
+        assert [json.loads(line)["step"] for line in lines] == list(range(1, 151))
+
+
+def test_cli_starts_the_services_and_stops_them(tmp_path):
+    """`trustlab experiment` with nothing answering: it starts the four services, runs, stops them."""
+    ports = {name: free_port() for name in ("memory", "instructors", "screen", "agent")}
+    env = os.environ | {f"TRUSTLAB_{n.upper()}_URL": f"http://127.0.0.1:{p}" for n, p in ports.items()}
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "40",
+         "--instructors", "reliable,random", "--seed", "5", "--out", str(out)],
+        env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "starting memory, screen, instructors and agent" in result.stdout
+    assert "trusted:" in result.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["instructors"]) == {"reliable", "random"}
+    assert summary["instructors"]["reliable"]["interactions"] > 0
+    import socket
+
+    for port in ports.values():  # nothing left listening
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", port)) != 0
+
+
+def test_cli_refuses_bad_options(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--transport", "carrier-pigeon"],
+                       capture_output=True, text=True, timeout=60)
+    assert r.returncode != 0 and "transport" in r.stderr
+    blocked = tmp_path / "file"
+    blocked.write_text("")
+    r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--transport", "inprocess",
+                        "--out", str(blocked / "sub")], capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "cannot write results" in r.stderr
+
+
+def test_analyze_cli_on_the_study_data(tmp_path):
+    data = Path(os.environ.get("TRUSTLAB_STUDY_DATA", Path(__file__).parents[3] / "shared" / "icdl2021")) / "Data"
+    if not data.is_dir():
+        pytest.skip(f"the study's recordings are absent ({data})")
+    r = subprocess.run([sys.executable, "-m", "trustlab", "analyze", str(data), "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert "trusted: reliable" in r.stdout
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["instructors"]["reliable"]["interactions"] == 982
