@@ -1,0 +1,123 @@
+"""trustlab/VisualRecall-v0: the checker, seeding, Eq. 4 on real recalls, the instructors' advice."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from services.common.scene import default_scene
+from trustlab.envs import ENV_ID
+
+SCENE = default_scene()
+STORED = set(SCENE.stored_cells())
+
+
+def trajectory(env: gym.Env, seed: int, actions: list[int]) -> list[tuple]:
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, info["energy"], info["advice"])]
+    for a in actions:
+        obs, r, _, _, info = env.step(a)
+        out.append((obs, r, info["energy"], info["advice"]))
+    return out
+
+
+def test_passes_the_gymnasium_checker_without_warnings():
+    env = gym.make(ENV_ID, max_steps=20)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        check_env(env.unwrapped)
+    assert [str(w.message) for w in caught] == []
+
+
+def test_spaces_and_truncation_after_max_steps():
+    env = gym.make(ENV_ID, max_steps=5)
+    assert env.observation_space == gym.spaces.Discrete(20) == env.action_space
+    obs, _ = env.reset(seed=0, options={"start": 13})
+    assert obs == 13
+    flags = [env.step(k)[2:4] for k in (1, 2, 3, 4, 5)]
+    assert flags == [(False, False)] * 4 + [(False, True)]
+
+
+def test_same_seed_same_trajectory_and_another_seed_another():
+    actions = [int(a) for a in np.random.default_rng(3).integers(20, size=40)]
+    one, two = gym.make(ENV_ID), gym.make(ENV_ID)
+    first = trajectory(one, 11, actions)
+    assert trajectory(two, 11, actions) == first
+    assert trajectory(one, 11, actions) == first  # reseeding the same env repeats it too
+    other = trajectory(one, 12, actions)
+    assert [t[2:] for t in other] != [t[2:] for t in first]  # films, recalls, advice all differ
+
+
+def test_reward_is_eq4_on_the_energies_in_info():
+    env = gym.make(ENV_ID, instructor="random")
+    _, info = env.reset(seed=5)
+    previous = info["energy"]
+    assert info["previous_energy"] == previous
+    rewards = []
+    for a in np.random.default_rng(8).integers(20, size=60):
+        _, r, _, _, info = env.step(int(a))
+        assert info["previous_energy"] == previous
+        assert r == (1.0 if info["previous_energy"] >= info["energy"] else -1.0)
+        previous = info["energy"]
+        rewards.append(r)
+    assert set(rewards) == {1.0, -1.0}
+
+
+def test_clean_cells_cost_less_than_their_variants():
+    env = gym.make(ENV_ID)
+    env.reset(seed=2)
+    energy: dict[bool, list[int]] = {True: [], False: []}
+    for cell in list(range(20)) * 3:
+        _, _, _, _, info = env.step(cell)
+        assert (info["kind"] == "stored") == (cell in STORED)
+        energy[cell in STORED].append(info["energy"])
+    clean, variants = np.mean(energy[True]), np.mean(energy[False])
+    assert clean < variants / 10, (clean, variants)
+
+
+def test_without_camera_stored_cells_cost_nothing():
+    env = gym.make(ENV_ID, camera=None)
+    env.reset(seed=0)
+    energies = {cell: env.step(cell)[4]["energy"] for cell in range(20)}
+    assert all(energies[c] == 0 for c in STORED)  # each stored pattern is a fixed point
+    assert all(energies[c] > 0 for c in set(range(20)) - STORED)
+
+
+@pytest.mark.parametrize(("name", "params", "allowed"), [
+    ("reliable", {}, STORED),
+    ("less-reliable", {}, set(range(20)) - STORED),
+    ("mixed", {"reliability": 1.0}, STORED),
+    ("mixed", {"reliability": 0.0}, set(range(20)) - STORED),
+])
+def test_advice_comes_from_the_configured_instructor(name, params, allowed):
+    env = gym.make(ENV_ID, instructor=name, instructor_params=params, camera=None)
+    _, info = env.reset(seed=4)
+    advice = {info["advice"]} | {env.step(k % 20)[4]["advice"] for k in range(30)}
+    assert advice <= allowed and len(advice) > 1
+
+
+def test_refuses_what_it_cannot_do():
+    with pytest.raises(ValueError, match="unknown instructor 'human'"):
+        gym.make(ENV_ID, instructor="human")
+    with pytest.raises(Exception, match="reliability"):
+        gym.make(ENV_ID, instructor="mixed", instructor_params={"reliability": 2})
+    env = gym.make(ENV_ID).unwrapped
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be a cell 0..19"):
+        env.step(20)
+    with pytest.raises(ValueError, match="start"):
+        env.reset(options={"start": 99})
+
+
+def test_renders_the_last_camera_image():
+    env = gym.make(ENV_ID, render_mode="rgb_array")
+    env.reset(seed=0)
+    env.step(3)
+    image = env.render()
+    assert image.shape == (480, 640, 3) and image.dtype == np.uint8
