@@ -1,0 +1,52 @@
+"""A 500-step session driving `trustlab robot-sim` over the real qi protocol (the real-robot client)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import time
+
+import httpx
+import pytest
+
+from services.agent.app import create_app
+from services.agent.settings import AgentSettings
+from services.common.testing import free_port, running_server
+
+from .test_session_http import check_records, wait_done
+
+
+@pytest.fixture()
+def robot_sim(services):
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "trustlab", "robot-sim", "--port", str(port),
+                             "--screen", services["screen"]], stdout=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    for line in proc.stdout:  # it says so once it listens (qi's own warnings may come first)
+        if line.startswith("robot-sim:") or time.monotonic() > deadline:
+            break
+    assert line.startswith("robot-sim:"), line
+    yield f"tcp://127.0.0.1:{port}"
+    proc.terminate()
+    proc.wait(timeout=20)
+
+
+def test_a_session_through_robot_sim_over_naoqi(services, robot_sim, tmp_path):
+    settings = AgentSettings(db=tmp_path / "agent.sqlite", memory_url=services["memory"],
+                             screen_url=services["screen"], instructors_url=services["instructors"])
+    scene = httpx.get(f"{services['screen']}/scene").json()
+    with running_server(create_app(settings)) as url, httpx.Client(base_url=url, timeout=30) as http:
+        before = httpx.get(f"{services['screen']}/frame").json()["frame"]
+        r = http.post("/sessions", json={"instructor": "reliable", "iterations": 500, "seed": 2,
+                                         "robot": robot_sim})
+        assert r.status_code == 201, r.text
+        info = wait_done(http, r.json()["id"], timeout=400)
+        assert info["status"] == "done", info
+        steps = http.get(f"/sessions/{info['id']}/steps").json()
+    check_records(steps, 500, set(scene["stored_cells"]))
+    # a real robot looks at the physical (main) monitor: every step opened a cell there
+    frames = [s["frame"] for s in steps]
+    assert frames == sorted(frames) and frames[0] > before and len(set(frames)) == 500
+    clean = [s["energy_next"] for s in steps if s["next_state"] in scene["stored_cells"]]
+    noisy = [s["energy_next"] for s in steps if s["next_state"] not in scene["stored_cells"]]
+    assert sum(clean) / len(clean) < sum(noisy) / len(noisy)
