@@ -48,6 +48,11 @@ class MemoryBank:
 
     def recall(self, vector, *, seed: int = 0, max_sweeps: int | None = None) -> RecallResponse:
         start = np.asarray(vector)
+        if start.ndim != 1 or start.shape[0] != self.memory.n:
+            side = int(round(self.memory.n ** 0.5))
+            shape = f" ({side}x{side})" if side * side == self.memory.n else ""
+            raise PatternError(f"pattern has {start.size} values; the memory holds patterns of "
+                               f"{self.memory.n}{shape}")
         result = self.memory.recall(start, seed=seed, max_sweeps=max_sweeps or self.max_sweeps)
         relation, recalled, overlap, nearest = result.relation(self.memory.names)
         return RecallResponse(

@@ -73,7 +73,7 @@ def test_recall_image_costs_more_for_variants(http):
 
 
 @pytest.mark.parametrize("body,status,fragment", [
-    ({"pattern": [1] * 1023}, 422, "shape"),
+    ({"pattern": [1] * 1023}, 422, "pattern has 1023 values; the memory holds patterns of 1024 (32x32)"),
     ({"pattern": [0] * 1024}, 422, "+1 and -1"),
     ({"pattern": [1] * 1024, "image_png_b64": "aGk="}, 422, "exactly one"),
     ({}, 422, "exactly one"),
