@@ -1,7 +1,6 @@
 """The human instructor's console in a real headless browser: a person's click answers the robot."""
 
 import asyncio
-import shutil
 
 import pytest
 
@@ -12,57 +11,36 @@ from services.instructors.settings import InstructorSettings
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-if CHROMIUM is None:
-    pytest.skip("no chromium installed (apt-get install chromium)", allow_module_level=True)
-playwright_api = pytest.importorskip(
-    "playwright.async_api", reason="playwright is not installed (pip install -e '.[dev]')"
-)
-
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 WAIT_MS = 15_000
 
 
-async def test_a_click_in_the_console_is_the_human_suggestion(screen_url):
+async def test_a_click_in_the_console_is_the_human_suggestion(screen_url, chromium):
     settings = InstructorSettings(screen_url=screen_url, human_timeout=30)
     with running_server(create_app(settings)) as url:
-        async with InstructorsClient(url) as client, playwright_api.async_playwright() as pw:
-            browser = await pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            try:
-                page = await browser.new_page(viewport={"width": 1000, "height": 900})
-                await page.goto(url + "/console")
-                await page.wait_for_function(
-                    "document.querySelectorAll('#grid button').length === 20", timeout=WAIT_MS
-                )
-                assert await page.locator("#grid button").first.is_disabled()  # nobody asks yet
+        async with InstructorsClient(url) as client:
+            page = await chromium.new_page(viewport={"width": 1000, "height": 900})
+            await page.goto(url + "/console")
+            await page.wait_for_function(
+                "document.querySelectorAll('#grid button').length === 20", timeout=WAIT_MS
+            )
+            assert await page.locator("#grid button").first.is_disabled()  # nobody asks yet
 
-                asked = asyncio.create_task(client.suggest("human", 8, timeout=30))
-                cell = page.locator('#grid button[data-cell="13"]')
-                await cell.wait_for(state="visible", timeout=WAIT_MS)
-                await page.wait_for_function(
-                    "!document.querySelector('#grid button').disabled", timeout=WAIT_MS
-                )
-                assert "The robot is at cell 8" in await page.text_content("#question")
-                assert await page.locator('#grid button[data-cell="8"]').get_attribute("class") == "current"
-                await page.wait_for_function(  # the cells' pictures come from the screen service
-                    "[...document.querySelectorAll('#grid img')].every(i => i.naturalWidth === 512)",
-                    timeout=WAIT_MS,
-                )
-                await page.screenshot(path="/tmp/console.png")
-                await cell.click()
-                suggestion = await asyncio.wait_for(asked, 30)
-                assert (suggestion.instructor, suggestion.state, suggestion.next_state) == ("human", 8, 13)
-                await page.wait_for_function(
-                    "document.getElementById('status').textContent.startsWith('Sent cell 13')", timeout=WAIT_MS
-                )
-            finally:
-                await browser.close()
+            asked = asyncio.create_task(client.suggest("human", 8, timeout=30))
+            cell = page.locator('#grid button[data-cell="13"]')
+            await cell.wait_for(state="visible", timeout=WAIT_MS)
+            await page.wait_for_function(
+                "!document.querySelector('#grid button').disabled", timeout=WAIT_MS
+            )
+            assert "The robot is at cell 8" in await page.text_content("#question")
+            assert await page.locator('#grid button[data-cell="8"]').get_attribute("class") == "current"
+            await page.wait_for_function(  # the cells' pictures come from the screen service
+                "[...document.querySelectorAll('#grid img')].every(i => i.naturalWidth === 512)",
+                timeout=WAIT_MS,
+            )
+            await page.screenshot(path="/tmp/console.png")
+            await cell.click()
+            suggestion = await asyncio.wait_for(asked, 30)
+            assert (suggestion.instructor, suggestion.state, suggestion.next_state) == ("human", 8, 13)
+            await page.wait_for_function(
+                "document.getElementById('status').textContent.startsWith('Sent cell 13')", timeout=WAIT_MS
+            )

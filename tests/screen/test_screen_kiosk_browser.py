@@ -4,7 +4,6 @@ Open the page, open a cell over HTTP, and see the page change without a reload: 
 (which picture is shown, loaded) and the pixels (a screenshot, saved to /tmp/kiosk.png).
 """
 
-import shutil
 from pathlib import Path
 
 import httpx
@@ -16,59 +15,38 @@ from services.screen.settings import ScreenSettings
 
 pytestmark = pytest.mark.browser
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-if CHROMIUM is None:
-    pytest.skip("no chromium installed (apt-get install chromium)", allow_module_level=True)
-playwright_api = pytest.importorskip(
-    "playwright.async_api", reason="playwright is not installed (pip install -e '.[dev]')"
-)
-
-CHROMIUM_ARGS = [
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-quic",
-    "--no-first-run",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-]
 SCREENSHOT = Path("/tmp/kiosk.png")
 WAIT_MS = 15_000
 
 
-async def test_kiosk_shows_the_grid_then_the_opened_cell_live():
+async def test_kiosk_shows_the_grid_then_the_opened_cell_live(chromium):
     with running_server(create_app(ScreenSettings())) as url:
-        async with httpx.AsyncClient(base_url=url, timeout=10) as http, playwright_api.async_playwright() as pw:
-            browser = await pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
-            try:
-                page = await browser.new_page(viewport={"width": 1024, "height": 768})
-                await page.goto(url + "/")
-                await page.wait_for_function(
-                    "document.body.dataset.connected === 'yes' && document.body.dataset.shown === '0'",
-                    timeout=WAIT_MS,
-                )
-                assert await page.evaluate("document.body.dataset.cell") == "grid"
-                assert await page.evaluate("document.getElementById('screen').naturalWidth") == 836
-                before = await page.screenshot()
+        async with httpx.AsyncClient(base_url=url, timeout=10) as http:
+            page = await chromium.new_page(viewport={"width": 1024, "height": 768})
+            await page.goto(url + "/")
+            await page.wait_for_function(
+                "document.body.dataset.connected === 'yes' && document.body.dataset.shown === '0'",
+                timeout=WAIT_MS,
+            )
+            assert await page.evaluate("document.body.dataset.cell") == "grid"
+            assert await page.evaluate("document.getElementById('screen').naturalWidth") == 836
+            before = await page.screenshot()
 
-                opened = (await http.post("/command", json={"text": "Open 13"})).json()
-                await page.wait_for_function(
-                    f"document.body.dataset.shown === '{opened['frame']}'", timeout=WAIT_MS
-                )
-                shown = await page.evaluate(
-                    "({cell: document.body.dataset.cell, src: document.getElementById('screen').src,"
-                    " width: document.getElementById('screen').naturalWidth})"
-                )
-                assert shown == {"cell": "13", "src": url + "/cells/13.png", "width": 512}
-                after = await page.screenshot(path=str(SCREENSHOT))
-                assert after != before
+            opened = (await http.post("/command", json={"text": "Open 13"})).json()
+            await page.wait_for_function(
+                f"document.body.dataset.shown === '{opened['frame']}'", timeout=WAIT_MS
+            )
+            shown = await page.evaluate(
+                "({cell: document.body.dataset.cell, src: document.getElementById('screen').src,"
+                " width: document.getElementById('screen').naturalWidth})"
+            )
+            assert shown == {"cell": "13", "src": url + "/cells/13.png", "width": 512}
+            after = await page.screenshot(path=str(SCREENSHOT))
+            assert after != before
 
-                again = (await http.post("/open/13")).json()  # the same picture, a new frame
-                await page.wait_for_function(
-                    f"document.body.dataset.shown === '{again['frame']}'", timeout=WAIT_MS
-                )
-                navigations = await page.evaluate("performance.getEntriesByType('navigation').length")
-                assert navigations == 1  # changed in place, never reloaded
-            finally:
-                await browser.close()
+            again = (await http.post("/open/13")).json()  # the same picture, a new frame
+            await page.wait_for_function(
+                f"document.body.dataset.shown === '{again['frame']}'", timeout=WAIT_MS
+            )
+            navigations = await page.evaluate("performance.getEntriesByType('navigation').length")
+            assert navigations == 1  # changed in place, never reloaded
