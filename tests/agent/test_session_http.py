@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sqlite3
 import time
 
@@ -105,3 +106,22 @@ def test_bad_session_requests(agent, body, status, fragment):
     assert r.status_code == status and fragment in r.json()["detail"], r.text
     assert http.get("/sessions/nope").status_code == 404
     assert http.get("/healthz").status_code == 200
+
+
+def test_progress_streams_as_server_sent_events(agent):
+    http, _ = agent
+    session_id = http.post("/sessions", json={"instructor": "reliable", "iterations": 40, "seed": 9}).json()["id"]
+    events = []
+    with http.stream("GET", f"/sessions/{session_id}/events", timeout=60) as stream:
+        event = None
+        for line in stream.iter_lines():
+            if line.startswith("event:"):
+                event = line.split(":", 1)[1].strip()
+            elif line.startswith("data:"):
+                events.append((event, json.loads(line.split(":", 1)[1])))
+                if event == "end":
+                    break
+    assert events[0][0] == "status"
+    steps = [data["step"] for kind, data in events if kind == "step"]
+    assert steps == list(range(steps[0], 41))  # every step after the stream opened, in order
+    assert events[-1][0] == "end" and events[-1][1]["status"] == "done"

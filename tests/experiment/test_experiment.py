@@ -79,3 +79,33 @@ def test_analyze_cli_on_the_study_data(tmp_path):
     assert "trusted: reliable" in r.stdout
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["instructors"]["reliable"]["interactions"] == 982
+
+
+def test_ctrl_c_stops_cleanly_and_keeps_what_is_done(tmp_path):
+    import signal
+    import time
+
+    ports = {name: free_port() for name in ("memory", "instructors", "screen", "agent")}
+    env = os.environ | {f"TRUSTLAB_{n.upper()}_URL": f"http://127.0.0.1:{p}" for n, p in ports.items()}
+    out = tmp_path / "out"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "5000",
+         "--instructors", "reliable", "--out", str(out)],
+        env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    steps_file = out / "runs" / "reliable" / "run_0.steps.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (out / "experiment.json").exists():
+        time.sleep(0.2)
+    time.sleep(3)  # let it learn for a while
+    proc.send_signal(signal.SIGINT)
+    output, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, output
+    assert "interrupted" in output and str(out) in output
+    steps = [json.loads(line)["step"] for line in steps_file.read_text().splitlines()]
+    assert steps and steps == list(range(1, len(steps) + 1))
+    assert (out / "agent.sqlite").exists()  # the sessions themselves, resumable
+    import socket
+
+    for port in ports.values():
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", port)) != 0

@@ -117,3 +117,24 @@ async def test_put_memories_in_process(stored):
         with pytest.raises(ServiceError) as err:
             await client.recall_pattern(vectors[0][:10])
         assert err.value.status == 422
+
+
+async def test_order_two_cannot_hold_correlated_patterns_and_says_so():
+    """Patterns sharing most of their bits (like icons on a white page) under order 2 are not
+    fixed points; the service reports it per pattern and warns, while order 3 holds them."""
+    # like black icons on a white page: all light but for a dark region of its own (13% of
+    # the units each), so any two agree on ~74% of their units (overlap ~490 of 1024)
+    regions = np.random.default_rng(21).permutation(1024)[: 5 * 133].reshape(5, 133)
+    patterns = []
+    for region in regions:
+        p = np.full(1024, -1, dtype=np.int8)
+        p[region] = 1
+        patterns.append(p)
+    body = {"patterns": [{"name": f"p{i}", "pattern": p.tolist()} for i, p in enumerate(patterns)]}
+    async with inprocess_client(create_app()) as http:
+        order2 = (await http.put("/memories", json=body | {"order": 2})).json()
+        order3 = (await http.put("/memories", json=body | {"order": 3})).json()
+    assert max(p["max_overlap"] for p in order2["patterns"]) > 400
+    assert not all(p["fixed_point"] for p in order2["patterns"])
+    assert any("not a fixed point under order 2" in w for w in order2["warnings"])
+    assert all(p["fixed_point"] for p in order3["patterns"]) and order3["warnings"] == []
