@@ -21,14 +21,16 @@ def robot_sim(services):
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "trustlab", "robot-sim", "--port", str(port),
                              "--screen", services["screen"]], stdout=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 60
-    for line in proc.stdout:  # it says so once it listens (qi's own warnings may come first)
-        if line.startswith("robot-sim:") or time.monotonic() > deadline:
-            break
-    assert line.startswith("robot-sim:"), line
-    yield f"tcp://127.0.0.1:{port}"
-    proc.terminate()
-    proc.wait(timeout=20)
+    try:
+        deadline = time.monotonic() + 60
+        for line in proc.stdout:  # it says so once it listens (qi's own warnings may come first)
+            if line.startswith("robot-sim:") or time.monotonic() > deadline:
+                break
+        assert line.startswith("robot-sim:"), line
+        yield f"tcp://127.0.0.1:{port}"
+    finally:
+        proc.terminate()
+        proc.wait(timeout=20)
 
 
 def test_a_session_through_robot_sim_over_naoqi(services, robot_sim, tmp_path):
