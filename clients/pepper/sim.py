@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import collections
 import logging
 
@@ -18,6 +19,8 @@ log = logging.getLogger("trustlab.robot.sim")
 
 #: utterances kept for inspection (the newest last)
 UTTERANCES_KEPT = 100
+#: decoded frames kept (one per cell of a scene, with room to spare)
+FRAMES_KEPT = 64
 
 
 def decode_frame(data: bytes) -> np.ndarray:
@@ -50,6 +53,8 @@ class SimulatedPepper:
         self.screen = ScreenClient(screen_url, http=http, timeout=timeout)
         self.camera = camera
         self.rng = np.random.default_rng(seed)
+        #: decoded monitor frames by their PNG bytes: the screen shows a handful of images
+        self._frames: dict[bytes, np.ndarray] = {}
         self.utterances: collections.deque[str] = collections.deque(maxlen=UTTERANCES_KEPT)
         #: the screen's frame number of the last capture (None before the first)
         self.last_frame_number: int | None = None
@@ -74,11 +79,21 @@ class SimulatedPepper:
             raise RobotError(f"the camera cannot see the monitor at {url}: {exc}") from exc
         except (KeyError, ValueError) as exc:  # the frame-number header missing or garbled
             raise RobotError(f"GET {url} answered without a frame number: {exc!r}") from exc
-        try:
-            frame = decode_frame(png)
-        except ImageError as exc:
-            raise RobotError(f"GET {url} did not return a usable image: {exc.message}") from exc
         self.last_frame_number = number
+        # decoding and filming release the GIL (OpenCV): off the event loop, so that
+        # concurrent sessions film in parallel and the loop keeps serving
+        return await asyncio.to_thread(self._film, png, url)
+
+    def _film(self, png: bytes, url: str) -> np.ndarray:
+        frame = self._frames.get(png)
+        if frame is None:
+            try:
+                frame = decode_frame(png)
+            except ImageError as exc:
+                raise RobotError(f"GET {url} did not return a usable image: {exc.message}") from exc
+            if len(self._frames) >= FRAMES_KEPT:
+                self._frames.pop(next(iter(self._frames)))
+            self._frames[png] = frame
         return self.camera.film(frame, self.rng)
 
     async def close(self) -> None:

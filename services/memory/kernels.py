@@ -9,7 +9,8 @@ weight tensor (N^3 entries, a billion at N = 1024):
 and ``m`` is updated on every flip (``m_p += 2 s_new xi_i^p``). The permutation
 generator mirrors ``permutation.py`` bit for bit.
 
-Speed notes (see bench/bench_hopfield.py): one kernel per order so the inner loop
+Speed notes (see bench/bench_hopfield.py): compiled without the GIL, so recalls in
+threads (the service's thread pool) run in parallel; one kernel per order so the inner loop
 has no branch on it; and before each permuted sweep a vectorised check of whether
 the state is already a fixed point. A sweep that flips nothing does not depend on
 the order the units are visited in, so the check gives the very same result as
@@ -46,7 +47,7 @@ def _shuffle(order_buf, s):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _overlaps(xi_by_pattern, state, overlaps):
     p_count, n = xi_by_pattern.shape
     for i in range(n):
@@ -61,7 +62,7 @@ def _overlaps(xi_by_pattern, state, overlaps):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def _is_fixed_point(xi_by_pattern, state, weights, field):
     """Vectorised: does every unit already agree with sgn(sum_p xi_i^p w_p)?"""
     p_count, n = xi_by_pattern.shape
@@ -76,7 +77,7 @@ def _is_fixed_point(xi_by_pattern, state, weights, field):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def recall3(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
     """Order-3 dynamics in place on ``state`` (int8 (N,)); returns (flips, sweeps, converged).
 
@@ -114,7 +115,7 @@ def recall3(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
     return flips, sweeps, False
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def recall2(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
     """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling)."""
     n, p_count = xi_by_unit.shape
