@@ -1,0 +1,16 @@
+"""One local Ray instance for the sweep tests that run trials (started on first use)."""
+
+from __future__ import annotations
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def local_ray():
+    import ray
+
+    from trustlab.sweep.runner import OBJECT_STORE_BYTES
+
+    ray.init(num_cpus=2, include_dashboard=False, object_store_memory=OBJECT_STORE_BYTES, log_to_driver=False)
+    yield ray
+    ray.shutdown()

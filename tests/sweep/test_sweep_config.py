@@ -1,0 +1,108 @@
+"""Sweep files -> trials: grid and random search, stable ids, and refusals that say why."""
+
+from __future__ import annotations
+
+import pytest
+
+from trustlab.sweep import SweepConfigError, build_sweep, load_sweep, trial_id
+
+GRID = {"fixed": {"runs": 1, "iterations": 20}, "sweep": {"epsilon": [0.1, 0.3, 0.5], "seed": [1, 2]}}
+
+
+def test_a_grid_is_every_combination_in_the_files_order():
+    sweep = build_sweep(GRID)
+    assert sweep.swept == ("epsilon", "seed")
+    assert [(t.params["epsilon"], t.params["seed"]) for t in sweep.trials] == [
+        (0.1, 1), (0.1, 2), (0.3, 1), (0.3, 2), (0.5, 1), (0.5, 2)]
+    first = sweep.trials[0].params
+    # fixed values and the agent's defaults for the rest
+    assert (first["runs"], first["iterations"], first["mu"], first["gamma"]) == (1, 20, 0.7, 0.4)
+    assert first["instructors"] == ["reliable", "less-reliable", "random"]
+    request = sweep.trials[0].request()
+    assert request.learner.epsilon == 0.1 and request.runs == 1 and request.robot == "sim"
+
+
+def test_trial_ids_are_stable_and_ignore_spelling():
+    a = build_sweep({"fixed": {"runs": 1, "mu": 1}, "sweep": {"gamma": [0.5]}}).trials[0]
+    b = build_sweep({"sweep": {"gamma": [0.5]}, "fixed": {"mu": 1.0, "runs": 1}}).trials[0]
+    assert a.id == b.id == trial_id(dict(reversed(list(a.params.items()))))
+    assert a.params["mu"] == 1.0 and isinstance(a.params["mu"], float)
+    assert build_sweep({"fixed": {"runs": 2, "mu": 1}, "sweep": {"gamma": [0.5]}}).trials[0].id != a.id
+
+
+def test_random_search_is_seeded_bounded_and_rounded():
+    data = {"search": "random", "trials": 8, "sampler_seed": 3,
+            "sweep": {"epsilon": {"uniform": [0.05, 0.5]}, "mu": {"loguniform": [0.01, 1.0]},
+                      "seed": {"randint": [0, 1000]}, "instructors": [["reliable", "random"], "reliable,less-reliable"]}}
+    one, two = build_sweep(data), build_sweep(data)
+    assert [t.params for t in one.trials] == [t.params for t in two.trials]
+    assert len(one.trials) == 8
+    for t in one.trials:
+        p = t.params
+        assert 0.05 <= p["epsilon"] <= 0.5 and 0.01 <= p["mu"] <= 1.0 and 0 <= p["seed"] < 1000
+        assert p["epsilon"] == float(f"{p['epsilon']:.6g}")
+        assert p["instructors"] in (["reliable", "random"], ["reliable", "less-reliable"])
+    other = build_sweep({**data, "sampler_seed": 4})
+    assert [t.params for t in other.trials] != [t.params for t in one.trials]
+
+
+def test_duplicate_trials_run_once():
+    sweep = build_sweep({"search": "random", "trials": 20, "sweep": {"seed": [1, 2]}})
+    assert sorted(t.params["seed"] for t in sweep.trials) == [1, 2]
+
+
+def test_toml_and_yaml_files_give_the_same_trials(tmp_path):
+    (tmp_path / "s.toml").write_text('[fixed]\nruns = 1\n[sweep]\nepsilon = [0.1, 0.3]\ngamma = [0.2]\n')
+    (tmp_path / "s.yaml").write_text("fixed: {runs: 1}\nsweep:\n  epsilon: [0.1, 0.3]\n  gamma: [0.2]\n")
+    toml, yaml = load_sweep(tmp_path / "s.toml"), load_sweep(tmp_path / "s.yaml")
+    assert [t.id for t in toml.trials] == [t.id for t in yaml.trials] and len(toml.trials) == 2
+    assert toml.name == "s"
+
+
+def test_a_scene_folder_is_found_beside_the_sweep_file(tmp_path):
+    (tmp_path / "scenes" / "mine").mkdir(parents=True)
+    (tmp_path / "s.toml").write_text('[fixed]\nscene = "scenes/mine"\n')
+    trial = load_sweep(tmp_path / "s.toml").trials[0]
+    assert trial.scene == (tmp_path / "scenes" / "mine").resolve()
+    (tmp_path / "bad.toml").write_text('[fixed]\nscene = "nowhere"\n')
+    with pytest.raises(SweepConfigError, match="scene 'nowhere': no such folder"):
+        load_sweep(tmp_path / "bad.toml")
+
+
+@pytest.mark.parametrize(("data", "message"), [
+    ({"sweep": {"alpha": [1]}}, "unknown parameter 'alpha'; a sweep varies: runs, iterations"),
+    ({"sweep": {"camera.noise_sigma": [4, 8]}}, "ExperimentCreate has no camera field"),
+    ({"sweep": {"epsilon": 0.3}}, "epsilon: a grid needs a non-empty list"),
+    ({"fixed": {"epsilon": 0.3}, "sweep": {"epsilon": [0.1]}}, "'epsilon' is both in"),
+    ({"sweep": {"epsilon": [0.1, 1.5]}}, "not a valid experiment.*epsilon"),
+    ({"fixed": {"q_low": 0.0, "q_high": -1.0}}, "q_low must be below q_high"),
+    ({"sweep": {"reliability": [0.2, 0.8]}}, "'reliable' takes no 'reliability'"),
+    ({"fixed": {"instructors": ["human"]}}, "instructor 'human' cannot be swept"),
+    ({"fixed": {"instructors": ["random", "less-reliable"]}}, "reference instructor 'reliable' is in no trial"),
+    ({"search": "random", "sweep": {"epsilon": [0.1]}}, "needs trials = N"),
+    ({"search": "random", "trials": 2, "sweep": {"epsilon": {"normal": [0, 1]}}}, "give a list of choices"),
+    ({"search": "random", "trials": 2, "sweep": {"mu": {"loguniform": [0, 1]}}}, "loguniform needs low > 0"),
+    ({"search": "random", "trials": 2, "sweep": {"seed": {"randint": [0, 1.5]}}}, "randint bounds must be integers"),
+    ({"trials": 3, "sweep": {"epsilon": [0.1]}}, "are for search = 'random'"),
+    ({"serach": "grid"}, "unknown top-level key 'serach'"),
+])
+def test_refusals_name_the_problem(data, message):
+    with pytest.raises(SweepConfigError, match=message):
+        build_sweep(data)
+
+
+def test_mixed_reliability_sweeps_with_instructors_that_take_it():
+    sweep = build_sweep({"reference": "mixed", "fixed": {"instructors": ["mixed"]},
+                         "sweep": {"reliability": [0.2, 0.8]}})
+    assert [t.request().instructor_params for t in sweep.trials] == [{"reliability": 0.2}, {"reliability": 0.8}]
+
+
+def test_unreadable_files_are_refused(tmp_path):
+    (tmp_path / "s.json").write_text("{}")
+    with pytest.raises(SweepConfigError, match=r"ends in \.toml, \.yaml or \.yml"):
+        load_sweep(tmp_path / "s.json")
+    (tmp_path / "s.toml").write_text("[fixed\n")
+    with pytest.raises(SweepConfigError, match="is not valid TOML"):
+        load_sweep(tmp_path / "s.toml")
+    with pytest.raises(SweepConfigError, match="cannot read"):
+        load_sweep(tmp_path / "missing.toml")

@@ -1,0 +1,109 @@
+"""A small sweep on a local Ray instance: the table, the plot, resuming, failures, exit codes."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+from rich.console import Console
+
+from trustlab.sweep import load_sweep, main, run_sweep
+
+SWEEP = """
+search = "grid"
+[fixed]
+runs = 1
+iterations = 20
+[sweep]
+epsilon = [0.1, 0.5]
+seed = [1, 2]
+"""
+INSTRUCTORS = ("reliable", "less-reliable", "random")
+
+
+def quiet() -> Console:
+    return Console(quiet=True)
+
+
+@pytest.fixture(scope="module")
+def swept(tmp_path_factory, local_ray):
+    """The 4-trial sweep run once (what the tests below inspect and resume)."""
+    root = tmp_path_factory.mktemp("sweep")
+    config = root / "small.toml"
+    config.write_text(SWEEP)
+    result = run_sweep(load_sweep(config), root / "out", console=quiet())
+    return config, result
+
+
+def read_csv(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_every_trial_lands_in_one_table(swept):
+    config, result = swept
+    assert result.ran == 4 and result.failed == {}
+    rows = read_csv(result.out / "results.csv")
+    assert [(float(r["epsilon"]), int(r["seed"])) for r in rows] == [(0.1, 1), (0.1, 2), (0.5, 1), (0.5, 2)]
+    assert len({r["trial"] for r in rows}) == 4
+    for r in rows:
+        rewards = {name: float(r[f"reward_{name}"]) for name in INSTRUCTORS}
+        best_other = max(v for k, v in rewards.items() if k != "reliable")
+        assert float(r["margin"]) == rewards["reliable"] - best_other
+        assert rewards[r["runner_up"]] == best_other and r["runner_up"] != "reliable"
+        assert rewards[r["trusted"]] == max(rewards.values())
+        assert all(int(r[f"interactions_{name}"]) >= 1 for name in INSTRUCTORS)  # 20 steps: some ask
+        assert (r["runs"], r["iterations"], r["mu"]) == ("1", "20", "0.7")
+    assert pq.read_table(result.out / "results.parquet").num_rows == 4
+
+
+def test_the_plot_and_the_trial_files(swept):
+    _, result = swept
+    assert result.plot == result.out / "margin.png"
+    assert result.plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    files = sorted((result.out / "trials").glob("*.json"))
+    assert [f.stem for f in files] == sorted(r["trial"] for r in result.rows)
+    saved = json.loads(files[0].read_text())
+    assert saved["summary"]["instructors"]["reliable"]["steps"] == [20]
+
+
+def test_a_rerun_runs_nothing_and_gives_the_same_table(swept):
+    config, result = swept
+    before = {f: f.stat().st_mtime_ns for f in (result.out / "trials").iterdir()}
+    again = run_sweep(load_sweep(config), result.out, console=quiet())
+    assert again.ran == 0 and again.rows == result.rows
+    assert {f: f.stat().st_mtime_ns for f in (result.out / "trials").iterdir()} == before
+
+
+def test_an_interrupted_sweep_runs_only_what_is_missing_and_the_same(swept):
+    config, result = swept
+    lost = result.rows[2]["trial"]
+    (result.out / "trials" / f"{lost}.json").unlink()
+    (result.out / "trials" / f"{result.rows[3]['trial']}.json").write_text('{"trunc')  # killed mid-write
+    again = run_sweep(load_sweep(config), result.out, console=quiet())
+    assert again.ran == 2
+    strip = [{k: v for k, v in r.items() if k != "elapsed_s"} for r in again.rows]
+    assert strip == [{k: v for k, v in r.items() if k != "elapsed_s"} for r in result.rows]  # same seeds, same runs
+
+
+def test_a_failed_trial_is_reported_and_retried_on_rerun(tmp_path, local_ray):
+    broken = tmp_path / "broken-scene"
+    broken.mkdir()  # a folder without layout.json: the services refuse it inside the worker
+    config = tmp_path / "broken.toml"
+    config.write_text('[fixed]\nruns = 1\niterations = 5\nscene = "broken-scene"\n')
+    code = main(config, out=tmp_path / "out", console=quiet())
+    assert code == 1
+    result = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())
+    (trial_id, error), = result.failed.items()
+    assert "layout.json" in error
+    assert result.rows == [] and not list((tmp_path / "out" / "trials").glob("*.json"))
+
+
+def test_a_bad_sweep_file_exits_2_before_ray(tmp_path):
+    config = tmp_path / "bad.toml"
+    config.write_text("[sweep]\nalpha = [1, 2]\n")
+    assert main(config, out=tmp_path / "out", console=quiet()) == 2
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,268 @@
+"""A sweep file (TOML or YAML) -> the list of trials, each one experiment's parameters.
+
+    search = "grid"            # or "random" (then: trials = N, sampler_seed = S)
+    reference = "reliable"     # whose trust margin the table and plot show
+
+    [fixed]                    # the same in every trial
+    runs = 2
+    iterations = 60
+
+    [sweep]                    # grid: a list of values each; random: a list (a choice)
+    epsilon = [0.1, 0.3, 0.5]  # or {uniform = [a, b]}, {loguniform = [a, b]}, {randint = [a, b]}
+    gamma = [0.2, 0.4, 0.8]
+
+A trial's parameters are every name below with its value (defaults filled in), so its
+id, a hash of them, changes whenever anything that shapes its experiment does.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import ValidationError
+
+from services.agent.sarsa import LearnerParams
+from services.agent.schemas import ExperimentCreate, Learner
+from services.instructors.strategies import STRATEGIES
+
+
+class SweepConfigError(ValueError):
+    """A sweep file that cannot be run; the message names the key and what is wrong."""
+
+
+EXPERIMENT_KEYS = ("runs", "iterations", "seed", "instructors")
+LEARNER_KEYS = tuple(Learner.model_fields)
+#: the instructors' parameters (``reliability`` of mixed), passed as instructor_params
+INSTRUCTOR_KEYS = tuple(dict.fromkeys(p for s in STRATEGIES.values() for p in s.params))
+KNOWN = (*EXPERIMENT_KEYS, *LEARNER_KEYS, *INSTRUCTOR_KEYS, "scene")
+SEARCHES = ("grid", "random")
+DISTRIBUTIONS = ("uniform", "loguniform", "randint")
+
+CAMERA_HOOK = (
+    "the simulated camera cannot be set per experiment yet: the agent's ExperimentCreate has no "
+    "camera field (it needs ExperimentCreate.camera -> SessionConfig -> make_robot(camera="
+    "CameraModel(**camera))). Meanwhile vary the camera on the Gymnasium env "
+    "(trustlab/VisualRecall-v0, camera=CameraModel(noise_sigma=...))"
+)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One experiment of the sweep: its parameters (JSON values) and their hash."""
+
+    params: dict[str, Any]
+
+    @property
+    def id(self) -> str:
+        return trial_id(self.params)
+
+    def request(self) -> ExperimentCreate:
+        p = self.params
+        return ExperimentCreate(
+            instructors=list(p["instructors"]), runs=p["runs"], iterations=p["iterations"], seed=p["seed"],
+            robot="sim", learner=Learner(**{k: p[k] for k in LEARNER_KEYS}),
+            instructor_params={k: p[k] for k in INSTRUCTOR_KEYS if k in p},
+        )
+
+    @property
+    def scene(self) -> Path | None:
+        return Path(self.params["scene"]) if self.params.get("scene") else None
+
+
+@dataclass(frozen=True)
+class Sweep:
+    name: str
+    search: str
+    reference: str
+    swept: tuple[str, ...]  #: the names varied, in the file's order
+    trials: tuple[Trial, ...]  #: distinct trials in the order they were generated
+    source: dict[str, Any] = field(default_factory=dict)  #: the file as read
+
+
+def trial_id(params: Mapping[str, Any]) -> str:
+    """A stable hash of a trial's parameters (key order and float spelling do not matter)."""
+    canonical = json.dumps(params, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def read_file(path: Path) -> dict[str, Any]:
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SweepConfigError(f"cannot read the sweep file {path}: {exc}") from exc
+    suffix = path.suffix.lower()
+    try:
+        if suffix == ".toml":
+            data = tomllib.loads(text)
+        elif suffix in (".yaml", ".yml"):
+            import yaml
+
+            data = yaml.safe_load(text)
+        else:
+            raise SweepConfigError(f"{path}: a sweep file ends in .toml, .yaml or .yml")
+    except (tomllib.TOMLDecodeError, ValueError) as exc:
+        raise SweepConfigError(f"{path} is not valid {suffix[1:].upper()}: {exc}") from exc
+    except Exception as exc:  # yaml.YAMLError, imported lazily
+        raise SweepConfigError(f"{path} is not valid YAML: {exc}") from exc
+    if not isinstance(data, dict):
+        raise SweepConfigError(f"{path}: the top level must be a table of settings")
+    return data
+
+
+def load_sweep(path: str | Path) -> Sweep:
+    """Read and check a sweep file; every trial's experiment request is validated here."""
+    path = Path(path)
+    return build_sweep(read_file(path), name=path.stem, base=path.parent)
+
+
+def build_sweep(data: Mapping[str, Any], *, name: str = "sweep", base: Path = Path(".")) -> Sweep:
+    unknown = sorted(set(data) - {"search", "reference", "trials", "sampler_seed", "fixed", "sweep", "name"})
+    if unknown:
+        raise SweepConfigError(f"unknown top-level key {unknown[0]!r}; the keys are search, reference, trials, "
+                               "sampler_seed, name, [fixed] and [sweep]")
+    search = data.get("search", "grid")
+    if search not in SEARCHES:
+        raise SweepConfigError(f"search must be 'grid' or 'random', got {search!r}")
+    fixed = _table(data, "fixed")
+    sweep = _table(data, "sweep")
+    for key in (*fixed, *sweep):
+        _check_key(key)
+    both = sorted(set(fixed) & set(sweep))
+    if both:
+        raise SweepConfigError(f"{both[0]!r} is both in [fixed] and in [sweep]; keep one")
+    if search == "grid":
+        if "trials" in data or "sampler_seed" in data:
+            raise SweepConfigError("trials and sampler_seed are for search = 'random'; a grid runs every combination")
+        points = _grid(sweep)
+    else:
+        points = _random(sweep, data.get("trials"), data.get("sampler_seed", 0))
+    trials: dict[str, Trial] = {}
+    for point in points:
+        trial = _validated(_resolve({**fixed, **point}, base))
+        trials.setdefault(trial.id, trial)
+    reference = data.get("reference", "reliable")
+    if not any(reference in t.params["instructors"] for t in trials.values()):
+        raise SweepConfigError(f"reference instructor {reference!r} is in no trial's instructors: set reference "
+                               "to one of them (the margin is its mean final reward minus the best other's)")
+    return Sweep(name=str(data.get("name", name)), search=search, reference=reference, swept=tuple(sweep),
+                 trials=tuple(trials.values()), source=dict(data))
+
+
+def _table(data: Mapping[str, Any], key: str) -> dict[str, Any]:
+    value = data.get(key, {})
+    if not isinstance(value, dict):
+        raise SweepConfigError(f"[{key}] must be a table of name = value, got {type(value).__name__}")
+    return dict(value)
+
+
+def _check_key(key: str) -> None:
+    if key == "camera" or key.startswith("camera.") or key.startswith("camera_"):
+        raise SweepConfigError(f"{key!r}: {CAMERA_HOOK}")
+    if key not in KNOWN:
+        raise SweepConfigError(f"unknown parameter {key!r}; a sweep varies: {', '.join(KNOWN)}")
+
+
+def _grid(sweep: Mapping[str, Any]) -> list[dict[str, Any]]:
+    for key, values in sweep.items():
+        if not isinstance(values, list) or not values:
+            raise SweepConfigError(f"[sweep] {key}: a grid needs a non-empty list of values, got {values!r}")
+    return [dict(zip(sweep, combo)) for combo in itertools.product(*sweep.values())]
+
+
+def _random(sweep: Mapping[str, Any], count: Any, seed: Any) -> list[dict[str, Any]]:
+    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+        raise SweepConfigError(f"search = 'random' needs trials = N (a positive integer), got {count!r}")
+    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+        raise SweepConfigError(f"sampler_seed must be a non-negative integer, got {seed!r}")
+    draws = {key: _sampler(key, spec) for key, spec in sweep.items()}
+    rng = np.random.default_rng(seed)
+    return [{key: draw(rng) for key, draw in draws.items()} for _ in range(count)]
+
+
+def _sampler(key: str, spec: Any):
+    if isinstance(spec, list) and spec:
+        return lambda rng: spec[int(rng.integers(len(spec)))]
+    if not (isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in DISTRIBUTIONS):
+        raise SweepConfigError(f"[sweep] {key}: give a list of choices or one of "
+                               f"{{uniform | loguniform | randint = [low, high]}}, got {spec!r}")
+    (kind, bounds), = spec.items()
+    if not (isinstance(bounds, list) and len(bounds) == 2
+            and all(isinstance(b, (int, float)) and not isinstance(b, bool) for b in bounds)
+            and bounds[0] < bounds[1]):
+        raise SweepConfigError(f"[sweep] {key}: {kind} needs [low, high] with low < high, got {bounds!r}")
+    low, high = bounds
+    if kind == "randint":
+        if not all(isinstance(b, int) for b in bounds):
+            raise SweepConfigError(f"[sweep] {key}: randint bounds must be integers, got {bounds!r}")
+        return lambda rng: int(rng.integers(low, high))  # high excluded, as numpy and Ray Tune
+    if kind == "loguniform":
+        if low <= 0:
+            raise SweepConfigError(f"[sweep] {key}: loguniform needs low > 0, got {low!r}")
+        return lambda rng: _round(math.exp(rng.uniform(math.log(low), math.log(high))))
+    return lambda rng: _round(rng.uniform(low, high))
+
+
+def _round(x: float) -> float:
+    """6 significant digits: readable in the table, and the same hash on every platform."""
+    return float(f"{x:.6g}")
+
+
+def _resolve(values: Mapping[str, Any], base: Path) -> dict[str, Any]:
+    """Every parameter of the trial, defaults filled in from the agent's experiment request."""
+    defaults = ExperimentCreate()
+    params: dict[str, Any] = {
+        "runs": defaults.runs, "iterations": defaults.iterations, "seed": defaults.seed,
+        "instructors": list(defaults.instructors), **defaults.learner.model_dump(), "scene": None,
+    }
+    for key, value in values.items():
+        if key == "instructors":
+            value = _instructors(value)
+        elif key == "scene" and value is not None:
+            scene = Path(value) if Path(value).is_absolute() else base / value
+            if not scene.is_dir():
+                raise SweepConfigError(f"scene {value!r}: no such folder ({scene.resolve()})")
+            value = str(scene.resolve())
+        params[key] = value
+    return params
+
+
+def _instructors(value: Any) -> list[str]:
+    names = value.split(",") if isinstance(value, str) else value
+    if not isinstance(names, list) or not all(isinstance(n, str) and n.strip() for n in names) or not names:
+        raise SweepConfigError(f"instructors must be a list of names (or 'a,b,c'), got {value!r}")
+    return [n.strip() for n in names]
+
+
+def _validated(p: dict[str, Any]) -> Trial:
+    """The trial, its values in the types the agent takes (so 1 and 1.0 give one trial id)."""
+    for name in p["instructors"]:
+        if name not in STRATEGIES:
+            raise SweepConfigError(f"instructor {name!r} cannot be swept: the instructors that answer by "
+                                   f"themselves are {', '.join(STRATEGIES)}")
+        for key in INSTRUCTOR_KEYS:
+            if key in p and key not in STRATEGIES[name].params:
+                raise SweepConfigError(
+                    f"{key} goes to every instructor of an experiment (the agent takes one instructor_params "
+                    f"for all) and {name!r} takes no {key!r}: list only instructors that take it, e.g. "
+                    "instructors = ['mixed'], with reference = 'mixed'")
+    try:
+        request = Trial(p).request()
+        LearnerParams(**request.learner.model_dump())
+        extra = {k: float(v) for k, v in request.instructor_params.items()}
+    except (ValidationError, ValueError, TypeError) as exc:
+        why = str(exc)
+        if isinstance(exc, ValidationError):
+            why = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e['input']!r})" for e in exc.errors())
+        shown = {k: v for k, v in p.items() if k != "scene"}
+        raise SweepConfigError(f"trial {shown} is not a valid experiment: {why}") from exc
+    return Trial({**p, **request.model_dump(include={"runs", "iterations", "seed", "instructors"}),
+                  **request.learner.model_dump(), **extra})

@@ -1,0 +1,88 @@
+"""One trial: one experiment on the in-process system (its own SQLite file), and its table row.
+
+:func:`run_trial` is what a Ray worker runs: it starts the four services inside the
+worker (``trustlab.system.inprocess_system``), posts the experiment to the agent, waits
+for it and returns the agent's summary (the ``summary.json`` statistics and trust
+decision, without the figures a full ``trustlab experiment`` draws).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from services.agent.client import AgentClient
+from services.agent.schemas import ExperimentInfo
+from trustlab.system import BASE, inprocess_system
+
+from .config import Trial
+
+POLL = 0.05
+
+
+class TrialFailed(RuntimeError):
+    """An experiment whose sessions failed; the message lists them."""
+
+
+async def run_experiment_inprocess(trial: Trial, db: Path) -> dict[str, Any]:
+    async with inprocess_system(scene=trial.scene, db=db) as clients:
+        agent = AgentClient(BASE["agent"], http=clients["agent"])
+        info: ExperimentInfo = await agent.create_experiment(trial.request())
+        while info.status == "running":
+            await asyncio.sleep(POLL)
+            info = await agent.experiment(info.id)
+    if info.status == "failed":
+        failed = [f"{s.instructor} run {s.config.get('run', 0) + 1}: {s.error}" for s in info.sessions
+                  if s.status == "failed"]
+        raise TrialFailed(f"{len(failed)} session(s) failed: " + "; ".join(failed))
+    return info.summary
+
+
+def run_trial(params: dict[str, Any]) -> dict[str, Any]:
+    """Run the trial with these parameters; {"summary": ..., "elapsed": seconds}."""
+    import cv2
+
+    cv2.setNumThreads(1)  # one trial, one core: Ray runs as many trials as there are CPUs
+    started = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="trustlab-trial-") as tmp:
+        summary = asyncio.run(run_experiment_inprocess(Trial(params), Path(tmp) / "agent.sqlite"))
+    return {"summary": summary, "elapsed": time.perf_counter() - started}
+
+
+def trust_margin(summary: dict[str, Any], reference: str) -> tuple[float | None, str | None]:
+    """(margin, best other): the reference instructor's mean final cumulative reward minus the
+    highest mean among the other instructors of the experiment.
+
+    Positive: the reference is trusted by that many reward points; negative: another
+    instructor beat it. None when the reference was not in the experiment or was alone.
+    """
+    means = {name: s["avg"] for name, s in summary["instructors"].items()}
+    if reference not in means or len(means) < 2:
+        return None, None
+    best_other = max((n for n in means if n != reference), key=lambda n: means[n])
+    return means[reference] - means[best_other], best_other
+
+
+def trial_row(trial: Trial, result: dict[str, Any], reference: str, swept: tuple[str, ...]) -> dict[str, Any]:
+    """The trial's line in the sweep table: swept params first, then the fixed ones, then results."""
+    summary = result["summary"]
+    margin, runner_up = trust_margin(summary, reference)
+    test = summary.get("decision", {}).get("test") or {}
+    row: dict[str, Any] = {"trial": trial.id}
+    order = [*swept, *(k for k in trial.params if k not in swept)]
+    for key in order:
+        value = trial.params.get(key)
+        row[key] = ",".join(value) if isinstance(value, list) else value
+    row |= {"trusted": summary["trusted"], "reference": reference, "runner_up": runner_up, "margin": margin,
+            "p_value": test.get("p_value")}
+    for name in dict.fromkeys(trial.params["instructors"]):
+        s = summary["instructors"][name]
+        row[f"reward_{name}"] = s["avg"]
+        row[f"reward_std_{name}"] = s["std"]
+        row[f"interactions_{name}"] = s["interactions"]
+    row["elapsed_s"] = round(result["elapsed"], 3)
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in row.items()}
