@@ -7,9 +7,11 @@ jitter), then blurs it, changes the lighting, adds sensor noise and optionally
 JPEG-compresses it. Every draw comes from the ``rng`` handed in, so one seed gives one
 film. The noise makes repeated perceptions of one cell differ a little, as on the robot.
 
-Speed: the room, the sensor noise bank and the lighting curves' shape are computed once
-per model; a call warps only the screen's bounding box, blurs, applies one lookup table
-per channel and adds a randomly shifted window of the noise bank (about 1-2 ms at 640x480).
+Speed (about 1 ms at 640x480 for a gray frame, 2 ms for a BGR one): the room and the
+sensor noise bank are made once and cached; a call warps only the screen's bounding
+box, renders a gray frame in one channel until the per-channel lighting lookup tables
+turn it into BGR, and adds a randomly shifted window of the noise bank instead of
+drawing fresh noise.
 """
 
 from __future__ import annotations
@@ -33,8 +35,9 @@ _PANEL_WHITE = 235.0
 _WHITE_BALANCE = np.array([0.93, 1.0, 1.06])
 # Extra room around the noise bank so a random shift gives a fresh noise window.
 _NOISE_PAD = 61
-# The noise bank is stored as uint8 around this bias (room for +-127).
+# The noise bank is stored as uint8 around this bias (room for +-127, ~3 sigma of 40).
 _NOISE_BIAS = 128
+_MAX_NOISE_SIGMA = 40.0
 _NOISE_BANK_SEED = 20210823
 # Sub-pixel bits for drawing the bezel polygon.
 _SHIFT = 4
@@ -73,8 +76,12 @@ class CameraModel:
             low, high = getattr(self, name)
             if low > high:
                 raise ValueError(f"{name} range is reversed: {low} > {high}")
-        if self.blur_sigma[0] < 0 or self.gain[0] <= 0 or self.noise_sigma < 0:
-            raise ValueError("blur sigma, gain and noise sigma must be non-negative (gain positive)")
+        if self.blur_sigma[0] < 0 or self.gain[0] <= 0:
+            raise ValueError("blur sigma must be non-negative and gain positive")
+        if not 0 <= self.noise_sigma <= _MAX_NOISE_SIGMA:
+            raise ValueError(f"noise_sigma must be in [0, {_MAX_NOISE_SIGMA}], got {self.noise_sigma}")
+        if not 0 <= self.max_scale_jitter < 0.5:
+            raise ValueError(f"max_scale_jitter must be in [0, 0.5), got {self.max_scale_jitter}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be 1-100 or None, got {self.jpeg_quality}")
 
@@ -130,7 +137,7 @@ class CameraModel:
             # saturate(image + (window - bias)) in one pass
             image = cv2.addWeighted(image, 1.0, window, 1.0, -_NOISE_BIAS)
         if self.jpeg_quality is not None:
-            ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+            _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             image = cv2.imdecode(buf, cv2.IMREAD_COLOR)
         return image
 

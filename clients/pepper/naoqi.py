@@ -5,9 +5,9 @@
 subscription is always released (``unsubscribe`` on close, and on reconnect for the
 handle of the lost session): NAOqi lets one name be subscribed only six times.
 
-qi calls return qi futures, completed on qi's own threads; :meth:`NaoqiPepper._await`
-hands each result to the event loop with ``call_soon_threadsafe``, so the loop never
-blocks on the robot. qi does not reconnect by itself: when a call fails and the session
+qi calls are made asynchronously (``_async=True``) and their qi futures waited for on
+a worker thread (:meth:`NaoqiPepper._await`), so the event loop never blocks on the
+robot and no Python callback is left in qi's hands. qi does not reconnect by itself: when a call fails and the session
 says it is no longer connected, the client opens a fresh ``qi.Session`` (bounded
 retries, ``retry_delay`` apart) and repeats the call once; if the robot stays away the
 error is :class:`~clients.pepper.robot.RobotUnavailable`.
@@ -152,7 +152,9 @@ class NaoqiPepper:
         if resolution not in RESOLUTIONS:
             raise ValueError(f"unknown NAOqi resolution {resolution}; use one of {sorted(RESOLUTIONS)}")
         if color_space not in COLOR_SPACES:
-            raise ValueError(f"colour space {color_space} is not supported; use 13 (kBGR), 11 (kRGB) or 0 (kYuv)")
+            raise ValueError(
+                f"colour space {color_space} is not supported; use 13 (kBGR), 11 (kRGB) or 0 (kYuv)"
+            )
         if connect_retries < 1:
             raise ValueError("connect_retries must be at least 1")
         if (user is None) != (password is None):
@@ -205,7 +207,10 @@ class NaoqiPepper:
             if value is not None:
                 return value
             await asyncio.sleep(_EMPTY_IMAGE_DELAY)
-        raise RobotError(f"ALVideoDevice on {self.url} gave no image for {self.handle!r} after {_EMPTY_IMAGE_RETRIES} tries")
+        raise RobotError(
+            f"ALVideoDevice on {self.url} gave no image for {self.handle!r} "
+            f"after {_EMPTY_IMAGE_RETRIES} tries"
+        )
 
     async def _subscribe(self) -> str:
         if self._stale_handle is not None:
@@ -216,7 +221,9 @@ class NaoqiPepper:
             self._stale_handle = None
         handle = await self._call("ALVideoDevice", "subscribeCamera", *self._subscription)
         if not handle:
-            raise RobotError(f"ALVideoDevice on {self.url} refused the camera subscription {self._subscription[0]!r}")
+            raise RobotError(
+                f"ALVideoDevice on {self.url} refused the camera subscription {self._subscription[0]!r}"
+            )
         log.info("subscribed camera on %s as %s", self.url, handle)
         return handle
 
@@ -234,7 +241,9 @@ class NaoqiPepper:
                     log.warning("lost the connection to %s (%s); reconnecting", self.url, exc)
                     self._drop_session()
                     if attempt:
-                        raise RobotUnavailable(f"no robot at {self.url}: the connection dropped again ({exc})") from None
+                        raise RobotUnavailable(
+                            f"no robot at {self.url}: the connection dropped again ({exc})"
+                        ) from None
 
     async def _connect(self) -> None:
         last = "no attempt"
@@ -250,7 +259,8 @@ class NaoqiPepper:
             except (_QiCallFailed, RobotError) as exc:
                 last = str(exc)
                 session.close()
-                log.info("connecting to %s failed (attempt %d of %d): %s", self.url, attempt, self.connect_retries, last)
+                log.info("connecting to %s failed (attempt %d of %d): %s",
+                         self.url, attempt, self.connect_retries, last)
                 if attempt < self.connect_retries:
                     await asyncio.sleep(self.retry_delay)
                 continue
@@ -289,33 +299,27 @@ class NaoqiPepper:
             raise RobotError(f"{what} failed on {self.url}: {_qi_message(str(exc))}") from None
 
     async def _await(self, future: Any, what: str, timeout: float | None = None) -> Any:
-        """The value of a qi future, awaited without blocking the loop; _QiCallFailed on error."""
-        loop = asyncio.get_running_loop()
-        done: asyncio.Future = loop.create_future()
+        """The value of a qi future, waited for on a worker thread; _QiCallFailed on error.
 
-        def settle() -> None:
-            if done.done():
-                return
-            if future.hasError():
-                done.set_exception(_QiCallFailed(_qi_message(future.error())))
-            elif future.isCanceled():
-                done.set_exception(_QiCallFailed("the call was cancelled"))
-            else:
-                done.set_result(future.value())
-
-        def finished(_: Any) -> None:  # on a qi thread
-            try:
-                loop.call_soon_threadsafe(settle)
-            except RuntimeError:  # the loop closed meanwhile: nobody is waiting
-                pass
-
-        future.addCallback(finished)
+        No Python callback is handed to qi (``addCallback``): qi may release such a
+        callable on one of its threads while the interpreter exits, which aborts it.
+        """
         timeout = self.call_timeout if timeout is None else timeout
         try:
-            return await asyncio.wait_for(done, timeout)
-        except asyncio.TimeoutError:
-            future.cancel()
-            raise RobotError(f"{what} on {self.url} did not answer within {timeout:g} s") from None
+            return await asyncio.to_thread(_wait_for, future, timeout, f"{what} on {self.url}")
         except asyncio.CancelledError:
             future.cancel()
             raise
+
+
+def _wait_for(future: Any, timeout: float, what: str) -> Any:
+    """Block (off the event loop; qi releases the GIL) until ``future`` is done or ``timeout``."""
+    future.wait(max(1, int(timeout * 1000)))
+    if not future.isFinished():
+        future.cancel()
+        raise RobotError(f"{what} did not answer within {timeout:g} s")
+    if future.hasError():
+        raise _QiCallFailed(_qi_message(future.error()))
+    if future.isCanceled():
+        raise _QiCallFailed("the call was cancelled")
+    return future.value()

@@ -65,7 +65,8 @@ def check_robot_spec(spec: str) -> str:
         port = None
     if not parts.hostname or port is None or (parts.path not in ("", "/")):
         raise ValueError(f"robot URL {spec!r} needs a host and a port, e.g. {parts.scheme}://10.0.0.5:9559")
-    return f"{parts.scheme}://{parts.hostname}:{port}"
+    host = f"[{parts.hostname}]" if ":" in parts.hostname else parts.hostname
+    return f"{parts.scheme}://{host}:{port}"
 
 
 def make_robot(

@@ -18,7 +18,8 @@ value, libqi-python would send the bytes as a string and mangle them.
 The camera films the screen service's ``GET /frame.png`` through the same
 :class:`~clients.pepper.camera.CameraModel` as the in-process simulated robot, so
 ``--robot tcp://127.0.0.1:9559`` exercises the real-robot client on the same pictures.
-Run it with ``python -m clients.pepper.robot_sim`` or through the CLI.
+Run it with ``python -m clients.pepper.robot_sim`` or through the CLI, in a process of
+its own (see :func:`run`).
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ import collections
 import dataclasses
 import logging
 import math
+import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable
@@ -38,6 +41,7 @@ import httpx
 import numpy as np
 
 from clients.pepper.camera import HFOV_DEG, VFOV_DEG, CameraModel
+from clients.pepper.sim import decode_frame
 from services.common.imaging import ImageError
 
 try:
@@ -68,21 +72,20 @@ class ScreenFrames:
     """The monitor frame, fetched from ``{screen_url}/frame.png`` over one pooled client."""
 
     def __init__(self, screen_url: str, *, timeout: float = 5.0) -> None:
-        from clients.pepper.sim import decode_frame
-
         self.url = f"{screen_url.rstrip('/')}/frame.png"
-        self._decode = decode_frame
         self._http = httpx.Client(timeout=timeout)
 
     def __call__(self) -> np.ndarray:
         try:
             response = self._http.get(self.url)
         except httpx.TransportError as exc:
-            raise RuntimeError(f"the camera cannot see the monitor: no screen service answers at {self.url} ({exc!r})") from exc
+            raise RuntimeError(
+                f"the camera cannot see the monitor: no screen service answers at {self.url} ({exc!r})"
+            ) from exc
         if response.status_code != 200:
             raise RuntimeError(f"the screen service answered {response.status_code} to GET {self.url}")
         try:
-            return self._decode(response.content)
+            return decode_frame(response.content)
         except ImageError as exc:
             raise RuntimeError(f"GET {self.url} did not return a usable image: {exc.message}") from exc
 
@@ -130,10 +133,13 @@ class VideoDevice:
         if cameraIndex != TOP_CAMERA:
             raise ValueError(f"subscribeCamera: camera {cameraIndex} is not simulated; use 0 (top)")
         if resolution not in RESOLUTIONS:
-            raise ValueError(f"subscribeCamera: unknown resolution {resolution}; use one of {sorted(RESOLUTIONS)}")
+            raise ValueError(
+                f"subscribeCamera: unknown resolution {resolution}; use one of {sorted(RESOLUTIONS)}"
+            )
         if colorSpace not in COLOR_SPACES:
             raise ValueError(
-                f"subscribeCamera: colour space {colorSpace} is not simulated; use 0 (kYuv), 11 (kRGB) or 13 (kBGR)"
+                f"subscribeCamera: colour space {colorSpace} is not simulated; "
+                "use 0 (kYuv), 11 (kRGB) or 13 (kBGR)"
             )
         if not 1 <= fps <= 30:
             raise ValueError(f"subscribeCamera: fps must be 1..30, got {fps}")
@@ -203,19 +209,23 @@ def run(
     seed: int = 0,
     host: str = "127.0.0.1",
     *,
-    frame_source: FrameSource | None = None,
     camera: CameraModel = CameraModel(),
-    stop: threading.Event | None = None,
 ) -> None:
-    """Serve the simulated Pepper on ``tcp://host:port`` until Ctrl-C, SIGTERM or ``stop`` is set.
+    """Serve the simulated Pepper on ``tcp://host:port`` until Ctrl-C or SIGTERM.
 
-    ``frame_source`` replaces the screen service as what the camera films (tests).
+    Call it from the main thread of a process of its own. After a signal it closes
+    everything and ends the process itself with status 0: without a ``qi.Application``,
+    libqi-python 3.1.5's threads outlive the session and now and then abort the
+    interpreter's normal exit ("terminate called without an active exception", about
+    one exit in a hundred here).
     """
-    stop = stop or threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        raise RuntimeError("robot-sim's run() must be called from the main thread (it stops on signals)")
     url = f"tcp://{host}:{port}"
-    frames = frame_source or ScreenFrames(screen_url)
+    frames = ScreenFrames(screen_url)
     qi.logging.setLevel(qi.logging.WARNING)
     session = qi.Session()
+    stop = threading.Event()
     restore = _stop_on_signals(stop)
     try:
         try:
@@ -224,34 +234,38 @@ def run(
             raise OSError(f"robot-sim cannot listen on {url}: {exc}") from exc
         session.registerService("ALTextToSpeech", TextToSpeech())
         session.registerService("ALVideoDevice", VideoDevice(frames, camera, seed))
-        source = "a test frame source" if frame_source else f"{screen_url.rstrip('/')}/frame.png"
-        print(f"robot-sim: ALTextToSpeech and ALVideoDevice on {url}; the camera films {source}", flush=True)
+        print(f"robot-sim: ALTextToSpeech and ALVideoDevice on {url}; the camera films {frames.url}",
+              flush=True)
         while not stop.wait(0.2):
             pass
     finally:
         restore()
         session.close()
-        if isinstance(frames, ScreenFrames):
-            frames.close()
+        frames.close()
+    log.info("robot-sim stopped")
+    logging.shutdown()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def _stop_on_signals(stop: threading.Event) -> Callable[[], None]:
-    """Set ``stop`` on SIGINT/SIGTERM (main thread only); returns a function restoring the old handlers."""
-    if threading.current_thread() is not threading.main_thread():
-        return lambda: None
+    """Set ``stop`` on SIGINT/SIGTERM; returns a function restoring the old handlers."""
     previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     for sig in previous:
         signal.signal(sig, lambda *_: stop.set())
 
     def restore() -> None:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
     return restore
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m clients.pepper.robot_sim", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m clients.pepper.robot_sim", description=__doc__.split("\n")[0]
+    )
     parser.add_argument("--port", type=int, default=DEFAULT_PORT)
     parser.add_argument("--host", default="127.0.0.1")
     parser.add_argument("--screen", default="http://127.0.0.1:8003", help="the screen service's URL")

@@ -66,11 +66,23 @@ class RobotSimProcess:
 
 
 @pytest.fixture
-def robot_sim(screen_url, tmp_path) -> Iterator[RobotSimProcess]:
-    """A fresh robot-sim process (started) for one test; killed afterwards if still there."""
-    sim = RobotSimProcess(free_port(), screen_url, tmp_path / "robot-sim.log").start()
-    try:
-        yield sim
-    finally:
+def start_robot_sim(screen_url, tmp_path):
+    """Start robot-sim processes (filming ``screen`` or the test screen); all killed afterwards."""
+    started: list[RobotSimProcess] = []
+
+    def start(screen: str | None = None) -> RobotSimProcess:
+        log = tmp_path / f"robot-sim-{len(started)}.log"
+        sim = RobotSimProcess(free_port(), screen or screen_url, log)
+        started.append(sim)
+        return sim.start()
+
+    yield start
+    for sim in started:
         with contextlib.suppress(Exception):
             sim.kill()
+
+
+@pytest.fixture
+def robot_sim(start_robot_sim) -> RobotSimProcess:
+    """A fresh robot-sim process for one test, filming the test screen service."""
+    return start_robot_sim()

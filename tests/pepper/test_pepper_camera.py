@@ -73,7 +73,9 @@ def test_filmed_stored_pattern_is_nearest_its_own_pattern():
 
 def test_any_frame_size_gray_or_bgr_keeps_the_aspect_ratio():
     wide = np.full((120, 360), 255, np.uint8)
-    still = CameraModel(screen_fraction=0.2, max_yaw_deg=0, max_pitch_deg=0, max_roll_deg=0, max_scale_jitter=0)
+    still = CameraModel(
+        screen_fraction=0.2, max_yaw_deg=0, max_pitch_deg=0, max_roll_deg=0, max_scale_jitter=0
+    )
     image = still.film(wide, np.random.default_rng(0))
     corners = find_screen(image)
     w = corners[:, 0].max() - corners[:, 0].min()
@@ -108,7 +110,7 @@ def test_refuses_what_is_not_an_image(frame, message):
 @pytest.mark.parametrize(
     "kwargs",
     [dict(width=8), dict(screen_fraction=0.95), dict(blur_sigma=(2.0, 1.0)), dict(gain=(0.0, 1.0)),
-     dict(jpeg_quality=0)],
+     dict(jpeg_quality=0), dict(noise_sigma=80.0), dict(max_scale_jitter=0.6)],
 )
 def test_refuses_nonsense_settings(kwargs):
     with pytest.raises(ValueError):

@@ -6,7 +6,9 @@ coming back.
 """
 
 import contextlib
+import multiprocessing
 import signal
+import threading
 
 import httpx
 import numpy as np
@@ -155,7 +157,7 @@ async def test_no_robot_at_the_address():
 
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
 def test_robot_sim_stops_cleanly(robot_sim, sig):
-    assert robot_sim.stop(sig) == 0
+    assert robot_sim.stop(sig) == 0, robot_sim.log_path.read_text()
 
 
 class _MangledVideo:
@@ -176,19 +178,43 @@ class _Silent:
         pass
 
 
-async def test_image_bytes_sent_as_a_string_are_refused():
-    port = free_port()
+def _serve_mangled(url: str, ready) -> None:
+    """In a child process (qi servers are kept out of the test process)."""
     server = qi.Session()
-    server.listenStandalone(f"tcp://127.0.0.1:{port}")
+    server.listenStandalone(url)
     server.registerService("ALTextToSpeech", _Silent())
     server.registerService("ALVideoDevice", _MangledVideo())
-    robot = NaoqiPepper(f"tcp://127.0.0.1:{port}", **FAST)
+    ready.set()
+    threading.Event().wait()
+
+
+async def test_image_bytes_sent_as_a_string_are_refused():
+    url = f"tcp://127.0.0.1:{free_port()}"
+    context = multiprocessing.get_context("spawn")
+    ready = context.Event()
+    server = context.Process(target=_serve_mangled, args=(url, ready), daemon=True)
+    server.start()
     try:
+        assert ready.wait(30), "the fault-injecting server did not start"
+        robot = NaoqiPepper(url, **FAST)
         with pytest.raises(RobotError, match="arrived as text"):
             await robot.capture()
+        await robot.close()
+    finally:
+        server.kill()
+        server.join()
+
+
+async def test_robot_sim_without_a_screen_says_so(start_robot_sim):
+    screen = f"http://127.0.0.1:{free_port()}"
+    sim = start_robot_sim(screen)
+    robot = NaoqiPepper(sim.url, **FAST)
+    try:
+        with pytest.raises(RobotError, match=f"no screen service answers at {screen}/frame.png"):
+            await robot.capture()
+        await robot.say("the robot still speaks")
     finally:
         await robot.close()
-        server.close()
 
 
 # -- the ALImage decoder ------------------------------------------------------------------

@@ -10,7 +10,8 @@ from clients.pepper.sim import SimulatedPepper
 @pytest.mark.parametrize(
     "spec, normal",
     [("sim", "sim"), (" sim ", "sim"), ("tcp://127.0.0.1:9559", "tcp://127.0.0.1:9559"),
-     ("tcps://10.0.0.5:9503/", "tcps://10.0.0.5:9503"), ("tcp://pepper.local:9559", "tcp://pepper.local:9559")],
+     ("tcps://10.0.0.5:9503/", "tcps://10.0.0.5:9503"),
+     ("tcp://pepper.local:9559", "tcp://pepper.local:9559"), ("tcp://[::1]:9559", "tcp://[::1]:9559")],
 )
 def test_valid_specs(spec, normal):
     assert check_robot_spec(spec) == normal
