@@ -142,8 +142,10 @@ class SessionManager:
                 # each other's frames); a real robot looks at the physical, main monitor
                 monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
                 screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
+                # NAOqi lets one name subscribe to the camera six times: one name per session
+                naoqi = {} if config.robot == "sim" else {"name": "trustlab_" + session_id.replace("-", "_")}
                 robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
-                                   http=self.screen.http)
+                                   http=self.screen.http, **naoqi)
                 world = World(robot, screen, self.memory, self.instructors)
                 runner = SessionRunner(session_id, config, self.store, world,
                                        RetryPolicy(give_up_after=self.settings.retry_for),
