@@ -2,9 +2,11 @@
 
 N = 1024 (32x32), P = 5: the built-in scene's own stored patterns, both orders,
 inputs with 0/10/20/40% of their bits flipped and an occluded input (the scene's
-most occluded cell). Prints microseconds per recall and the speed-up.
+most occluded cell). Prints microseconds per recall (median of interleaved rounds) and
+the speed-up of the prepared memory over the reference; recall() also validates and
+lays out the patterns on every call.
 
-    .venv/bin/python bench/bench_hopfield.py [--repeat 2000]
+    .venv/bin/python bench/bench_hopfield.py [--repeat 300] [--rounds 15]
 """
 
 from __future__ import annotations
@@ -34,18 +36,29 @@ def inputs(scene, vectors, rng):
     return out
 
 
-def timed(fn, repeat):
-    fn(0)
+def timed(fn, repeat, offset=0):
     t = time.perf_counter()
-    for k in range(repeat):
+    for k in range(offset, offset + repeat):
         fn(k)
     return (time.perf_counter() - t) / repeat
 
 
+def side_by_side(paths, repeats, rounds):
+    """Median seconds per call of each path, timed in interleaved rounds so that a load
+    change on the machine hits every path alike."""
+    for fn, _ in zip(paths, repeats):
+        fn(0)
+    samples = [[] for _ in paths]
+    for r in range(rounds):
+        for i, (fn, repeat) in enumerate(zip(paths, repeats)):
+            samples[i].append(timed(fn, repeat, offset=r * repeat))
+    return [float(np.median(s)) for s in samples]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeat", type=int, default=2000)
-    ap.add_argument("--ref-repeat", type=int, default=5)
+    ap.add_argument("--repeat", type=int, default=300, help="fast recalls per round")
+    ap.add_argument("--rounds", type=int, default=15, help="interleaved rounds (one reference recall each)")
     args = ap.parse_args()
     scene = default_scene()
     names, vectors = pattern_vectors(scene)
@@ -56,9 +69,10 @@ def main() -> None:
     for order in (3, 2):
         memory = HopfieldMemory(vectors, order=order)
         for label, state in inputs(scene, vectors, rng):
-            fast = timed(lambda k: memory.recall(state, seed=k), args.repeat)
-            oneshot = timed(lambda k: recall(vectors, state, order=order, seed=k), args.repeat)
-            ref = timed(lambda k: recall_reference(vectors, state, order=order, seed=k), args.ref_repeat)
+            fast, oneshot, ref = side_by_side(
+                [lambda k: memory.recall(state, seed=k), lambda k: recall(vectors, state, order=order, seed=k),
+                 lambda k: recall_reference(vectors, state, order=order, seed=k)],
+                [args.repeat, args.repeat, 1], args.rounds)
             energy = memory.recall(state, seed=0).energy
             print(f"{order:>5} {label:>18} {energy:>6} {fast * 1e6:>9.1f} {oneshot * 1e6:>11.1f} "
                   f"{ref * 1e6:>12.0f} {ref / fast:>7.0f}x")
