@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import csv
+import io
 import json
+import socket
 from pathlib import Path
 
 import pyarrow.parquet as pq
@@ -107,3 +109,14 @@ def test_a_bad_sweep_file_exits_2_before_ray(tmp_path):
     config.write_text("[sweep]\nalpha = [1, 2]\n")
     assert main(config, out=tmp_path / "out", console=quiet()) == 2
     assert not (tmp_path / "out").exists()
+
+
+def test_an_address_where_no_cluster_listens_is_refused_at_once(tmp_path):
+    config = tmp_path / "s.toml"
+    config.write_text(SWEEP)
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens there
+        s.bind(("127.0.0.1", 0))
+        address = f"127.0.0.1:{s.getsockname()[1]}"
+    out = io.StringIO()
+    assert main(config, address=address, out=tmp_path / "out", console=Console(file=out, width=200)) == 2
+    assert f"no Ray cluster answers at {address}" in out.getvalue()

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -28,6 +29,7 @@ from .trial import run_trial, trial_row
 
 #: the local instance's object store: trials pass only small dicts back
 OBJECT_STORE_BYTES = 200 * 1024 * 1024
+REACH_TIMEOUT = 3.0
 
 
 class SweepError(RuntimeError):
@@ -74,8 +76,22 @@ def _ray():
     return ray
 
 
+def _check_reachable(address: str) -> None:
+    """Ray retries a silent ``HOST:PORT`` for minutes; say at once when nothing listens there."""
+    host, sep, port = address.rpartition(":")
+    if address == "auto" or "://" in address or not sep or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=REACH_TIMEOUT).close()
+    except OSError as exc:
+        raise SweepError(f"no Ray cluster answers at {address} ({exc}); start one with `ray start --head` "
+                         "there, or leave --address out to run on a local instance") from exc
+
+
 def _connect(ray, address: str | None, cpus: int | None) -> bool:
     """Join or start Ray; True when this call started it (and so shuts it down)."""
+    if address:
+        _check_reachable(address)
     if ray.is_initialized():
         return False
     try:
