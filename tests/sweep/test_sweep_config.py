@@ -33,7 +33,8 @@ def test_trial_ids_are_stable_and_ignore_spelling():
 def test_random_search_is_seeded_bounded_and_rounded():
     data = {"search": "random", "trials": 8, "sampler_seed": 3,
             "sweep": {"epsilon": {"uniform": [0.05, 0.5]}, "mu": {"loguniform": [0.01, 1.0]},
-                      "seed": {"randint": [0, 1000]}, "instructors": [["reliable", "random"], "reliable,less-reliable"]}}
+                      "seed": {"randint": [0, 1000]},
+                      "instructors": [["reliable", "random"], "reliable,less-reliable"]}}
     one, two = build_sweep(data), build_sweep(data)
     assert [t.params for t in one.trials] == [t.params for t in two.trials]
     assert len(one.trials) == 8
@@ -104,5 +105,11 @@ def test_unreadable_files_are_refused(tmp_path):
     (tmp_path / "s.toml").write_text("[fixed\n")
     with pytest.raises(SweepConfigError, match="is not valid TOML"):
         load_sweep(tmp_path / "s.toml")
+    (tmp_path / "s.yaml").write_text("sweep: [unclosed\n")
+    with pytest.raises(SweepConfigError, match="is not valid YAML"):
+        load_sweep(tmp_path / "s.yaml")
+    (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
+    with pytest.raises(SweepConfigError, match="top level must be a table"):
+        load_sweep(tmp_path / "list.yaml")
     with pytest.raises(SweepConfigError, match="cannot read"):
         load_sweep(tmp_path / "missing.toml")

@@ -99,7 +99,7 @@ def test_a_failed_trial_is_reported_and_retried_on_rerun(tmp_path, local_ray):
     code = main(config, out=tmp_path / "out", console=quiet())
     assert code == 1
     result = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())
-    (trial_id, error), = result.failed.items()
+    (error,) = result.failed.values()
     assert "layout.json" in error
     assert result.rows == [] and not list((tmp_path / "out" / "trials").glob("*.json"))
 

@@ -38,6 +38,9 @@ def test_the_grid_averages_over_seeds():
     rows = grid_rows()
     axes, averaged = plot_axes(rows, ("epsilon", "gamma", "seed"))
     assert (axes, averaged) == (["epsilon", "gamma"], ["seed"])
+    assert plot_axes(rows, ("gamma", "seed", "epsilon")) == (["gamma", "epsilon"], ["seed"])
+    assert plot_axes([r for r in rows if r["epsilon"] == 0.1 and r["gamma"] == 0.2], ("epsilon", "seed")) == \
+        ([], [])  # seeds alone: one bar per trial, nothing averaged
     xs, ys, grid = margin_grid(rows, "epsilon", "gamma")
     assert (xs, ys) == ([0.1, 0.3], [0.2, 0.4, 0.8])
     expected = np.array([[10 * e - g + 1.5 for e in xs] for g in ys])

@@ -100,19 +100,20 @@ def read_file(path: Path) -> dict[str, Any]:
     except OSError as exc:
         raise SweepConfigError(f"cannot read the sweep file {path}: {exc}") from exc
     suffix = path.suffix.lower()
-    try:
-        if suffix == ".toml":
+    if suffix == ".toml":
+        try:
             data = tomllib.loads(text)
-        elif suffix in (".yaml", ".yml"):
-            import yaml
+        except tomllib.TOMLDecodeError as exc:
+            raise SweepConfigError(f"{path} is not valid TOML: {exc}") from exc
+    elif suffix in (".yaml", ".yml"):
+        import yaml  # PyYAML comes with uvicorn[standard]
 
+        try:
             data = yaml.safe_load(text)
-        else:
-            raise SweepConfigError(f"{path}: a sweep file ends in .toml, .yaml or .yml")
-    except (tomllib.TOMLDecodeError, ValueError) as exc:
-        raise SweepConfigError(f"{path} is not valid {suffix[1:].upper()}: {exc}") from exc
-    except Exception as exc:  # yaml.YAMLError, imported lazily
-        raise SweepConfigError(f"{path} is not valid YAML: {exc}") from exc
+        except yaml.YAMLError as exc:
+            raise SweepConfigError(f"{path} is not valid YAML: {exc}") from exc
+    else:
+        raise SweepConfigError(f"{path}: a sweep file ends in .toml, .yaml or .yml")
     if not isinstance(data, dict):
         raise SweepConfigError(f"{path}: the top level must be a table of settings")
     return data

@@ -52,13 +52,14 @@ def _label(value: Any) -> str:
 
 
 def plot_axes(rows: Sequence[dict[str, Any]], swept: Sequence[str]) -> tuple[list[str], list[str]]:
-    """(the plot's axes: up to two swept parameters that vary, seeds aside; those averaged over).
+    """(the plot's axes: up to two swept parameters that vary, seeds aside; those averaged over,
+    none when seeds alone vary: then each trial is its own bar).
 
     Rows hold the table's values (instructor lists joined into one string), so all hash.
     """
     varying = [k for k in swept if len({r[k] for r in rows}) > 1]
     axes = [k for k in varying if k != "seed"][:2]
-    return axes, [k for k in varying if k not in axes]
+    return axes, [k for k in varying if k not in axes] if axes else []
 
 
 def margin_grid(rows: Sequence[dict[str, Any]], x: str, y: str) -> tuple[list, list, np.ndarray]:
