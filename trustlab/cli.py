@@ -39,40 +39,33 @@ def serve(
 
 @app.command()
 def up(
-    host: str = typer.Option(DEFAULT_HOST, help="address the services bind (loopback by default)"),
+    host: str = typer.Option(DEFAULT_HOST, envvar="TRUSTLAB_HOST",
+                             help="address the services bind (loopback by default; 0.0.0.0: every interface)"),
     scene: Path = typer.Option(None, help="scene folder (memory/, cells/, layout.json)", exists=True,
                                file_okay=False),
 ) -> None:
-    """Start all four services on their ports, print their URLs, stop them all on Ctrl-C."""
-    import signal
-    import time
+    """Start memory, instructors, screen and agent, print their URLs, stop them all on Ctrl-C or SIGTERM.
 
-    from trustlab.launcher import LaunchError, Launcher
+    Each runs on its DESIGN port, or on the one its TRUSTLAB_<NAME>_URL names.
+    """
+    from trustlab.launcher import LaunchError, Launcher, run_until_signal
 
-    def on_sigterm(*_) -> None:
-        raise KeyboardInterrupt
-
-    env = {"TRUSTLAB_SCREEN_SCENE": str(scene), "TRUSTLAB_MEMORY_SCENE": str(scene)} if scene else {}
-    launcher = Launcher(host=host, env=env)
-    signal.signal(signal.SIGTERM, on_sigterm)
-    try:
-        urls = launcher.start()
+    def announce(urls: dict[str, str]) -> None:
         typer.echo("TrustLab is up:")
         for name, url in urls.items():
             typer.echo(f"  {name:<12} {url}   (API docs {url}/docs)")
         typer.echo(f"  kiosk page   {urls['screen']}/")
-        typer.echo(f"  instructors  curl '{urls['instructors']}/instructors/reliable/suggest?state=3'")
+        typer.echo(f"  try          curl '{urls['instructors']}/instructors/reliable/suggest?state=3'")
         typer.echo("Ctrl-C stops them all.")
-        while all(p.poll() is None for p in launcher.processes.values()):
-            time.sleep(0.5)
-        dead = [n for n, p in launcher.processes.items() if p.poll() is not None]
-        _fail(f"service(s) {', '.join(dead)} stopped; stopping the others")
+
+    env = {"TRUSTLAB_SCREEN_SCENE": str(scene), "TRUSTLAB_MEMORY_SCENE": str(scene)} if scene else {}
+    try:
+        died = run_until_signal(Launcher(host=host, env=env), announce)
     except LaunchError as exc:
         _fail(str(exc))
-    except KeyboardInterrupt:
-        typer.echo("stopping...")
-    finally:
-        launcher.stop()
+    if died:
+        _fail(died)
+    typer.echo("stopped.")
 
 
 @app.command()
@@ -145,6 +138,22 @@ def analyze(
     except AnalysisError as exc:
         _fail(exc.message)
     print_decision(summary, out, Console())
+
+
+@app.command()
+def sweep(
+    config: Path = typer.Argument(..., exists=True, dir_okay=False,
+                                  help="sweep file (.toml, .yaml, .yml): a grid or random search"),
+    address: str = typer.Option(None, help="an existing Ray cluster: auto, HOST:6379 or ray://HOST:10001 "
+                                           "(default: a local Ray instance)"),
+    out: Path = typer.Option(None, help="results folder (default results/sweep-<file name>); rerun to resume"),
+    parallel: int = typer.Option(None, min=1, help="trials in flight at once (default: the cluster's CPUs)"),
+    cpus: int = typer.Option(None, min=1, help="CPUs of the local Ray instance (default: all of this machine's)"),
+) -> None:
+    """Run a parameter sweep on Ray: one experiment per trial, one table, a trust-margin plot."""
+    from trustlab.sweep import main as run_sweep
+
+    raise typer.Exit(run_sweep(config, address, out, parallel=parallel, cpus=cpus))
 
 
 @app.command("robot-sim")
