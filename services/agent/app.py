@@ -11,6 +11,7 @@ import httpx
 from fastapi import Depends, FastAPI, Query, Request
 from sse_starlette.sse import EventSourceResponse
 
+from services.common.auth import require_token
 from services.common.http import BodyLimitMiddleware, NotFound, install_error_handlers
 
 from .manager import SessionManager
@@ -58,13 +59,14 @@ def create_app(settings: AgentSettings | None = None,
                   description="SARSA on an energy-based internal reward, driving a (simulated) Pepper.")
     app.add_middleware(BodyLimitMiddleware, max_bytes=1024 * 1024)
     install_error_handlers(app)
+    token = require_token()
 
     @app.get("/healthz")
     async def healthz(m: Manager) -> dict:
         running = sum(1 for t in m.tasks.values() if not t.done())
         return {"status": "ok", "service": "agent", "sessions_running": running}
 
-    @app.post("/sessions", response_model=SessionCreated, status_code=201)
+    @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=[token])
     async def create_session(req: SessionCreate, m: Manager) -> SessionCreated:
         return SessionCreated(id=await m.create_session(req), status="running")
 
@@ -87,7 +89,7 @@ def create_app(settings: AgentSettings | None = None,
         """The finished session as a run record: what `trustlab analyze` reads."""
         return run_record(row, m.store.steps(row["id"])).to_dict()
 
-    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo)
+    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=[token])
     async def resume(row: Session, m: Manager) -> SessionInfo:
         return session_info(await m.resume(row["id"]))
 
@@ -114,7 +116,7 @@ def create_app(settings: AgentSettings | None = None,
 
         return EventSourceResponse(stream())
 
-    @app.post("/experiments", response_model=ExperimentInfo, status_code=201)
+    @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=[token])
     async def create_experiment(req: ExperimentCreate, m: Manager) -> ExperimentInfo:
         experiment_id, _ = await m.create_experiment(req)
         return experiment_info(m.store, experiment_id)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import logging
 import uuid
 from collections import defaultdict
@@ -10,6 +11,7 @@ from collections import defaultdict
 import httpx
 import numpy as np
 
+from clients.pepper.camera import CameraModel
 from clients.pepper.robot import make_robot
 from services.common.client import ServiceError
 from services.common.http import Invalid, NotFound
@@ -24,6 +26,15 @@ from .settings import AgentSettings
 from .store import Store
 
 log = logging.getLogger("trustlab.agent")
+
+
+def camera_model(fields: dict) -> CameraModel:
+    """The simulated camera of a session; JSON lists become the model's (low, high) ranges."""
+    unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
+    if unknown:
+        raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
+                         f"{[f.name for f in dataclasses.fields(CameraModel)]}")
+    return CameraModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})
 
 
 def run_seed(seed: int, instructor_index: int, run: int) -> int:
@@ -78,14 +89,18 @@ class SessionManager:
     def config_for(self, req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,
                    iterations: int, run: int | None = None) -> SessionConfig:
         learner = req.learner_params() if isinstance(req, SessionCreate) else req.learner.model_dump()
+        instructor_params = dict(req.instructor_params)
+        if isinstance(req, ExperimentCreate):
+            instructor_params |= req.params_by_instructor.get(instructor, {})
         try:
             params = LearnerParams(**learner)
-        except ValueError as exc:
+            camera_model(req.camera)
+        except (TypeError, ValueError) as exc:
             raise Invalid(str(exc)) from exc
         return SessionConfig(instructor=instructor, iterations=iterations, seed=seed,
                              n_states=scene["rows"] * scene["cols"], scene=scene,
                              robot=req.robot or self.settings.robot, learner=params,
-                             instructor_params=dict(req.instructor_params), run=run)
+                             instructor_params=instructor_params, run=run, camera=dict(req.camera))
 
     async def create_session(self, req: SessionCreate) -> str:
         await self.check_instructor(req.instructor)
@@ -142,10 +157,12 @@ class SessionManager:
                 # each other's frames); a real robot looks at the physical, main monitor
                 monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
                 screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
-                # NAOqi lets one name subscribe to the camera six times: one name per session
-                naoqi = {} if config.robot == "sim" else {"name": "trustlab_" + session_id.replace("-", "_")}
+                if config.robot == "sim":
+                    options = {"camera": camera_model(config.camera)}
+                else:  # NAOqi lets one name subscribe to the camera six times: one name per session
+                    options = {"name": "trustlab_" + session_id.replace("-", "_")}
                 robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
-                                   http=self.screen.http, **naoqi)
+                                   http=self.screen.http, **options)
                 world = World(robot, screen, self.memory, self.instructors)
                 runner = SessionRunner(session_id, config, self.store, world,
                                        RetryPolicy(give_up_after=self.settings.retry_for),

@@ -4,12 +4,17 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 Status = Literal["running", "paused", "done", "failed"]
 
+#: requests are read strictly: ``"gamma": false`` or ``"iterations": "5"`` is a 422, not 0 or 5
+STRICT = ConfigDict(strict=True)
+
 
 class Learner(BaseModel):
+    model_config = STRICT
+
     epsilon: float = Field(0.3, ge=0, le=1, description="exploration rate")
     mu: float = Field(0.7, gt=0, le=1, description="learning rate")
     gamma: float = Field(0.4, ge=0, le=1, description="discount")
@@ -18,6 +23,8 @@ class Learner(BaseModel):
 
 
 class SessionCreate(BaseModel):
+    model_config = STRICT
+
     instructor: str = Field("reliable", min_length=1, max_length=100,
                             examples=["reliable", "less-reliable", "random"])
     iterations: int = Field(500, ge=1, le=1_000_000)
@@ -26,6 +33,9 @@ class SessionCreate(BaseModel):
     learner: Learner = Field(default_factory=Learner)
     instructor_params: dict[str, float | int | str] = Field(
         default_factory=dict, description='extra query parameters, e.g. {"reliability": 0.7} for mixed')
+    camera: dict[str, Any] = Field(
+        default_factory=dict, description='the simulated camera\'s model, e.g. {"noise_sigma": 8, '
+        '"max_yaw_deg": 6} (fields of clients.pepper.camera.CameraModel)')
     epsilon: float | None = Field(None, ge=0, le=1, description="shortcut for learner.epsilon")
     mu: float | None = Field(None, gt=0, le=1, description="shortcut for learner.mu")
     gamma: float | None = Field(None, ge=0, le=1, description="shortcut for learner.gamma")
@@ -64,13 +74,19 @@ class SessionInfo(BaseModel):
 
 
 class ExperimentCreate(BaseModel):
+    model_config = STRICT
+
     instructors: list[str] = Field(["reliable", "less-reliable", "random"], min_length=1, max_length=50)
     runs: int = Field(5, ge=1, le=1000)
     iterations: int = Field(500, ge=1, le=1_000_000)
     seed: int = Field(1, ge=0, lt=2**63)
     robot: str | None = None
     learner: Learner = Field(default_factory=Learner)
-    instructor_params: dict[str, float | int | str] = Field(default_factory=dict)
+    instructor_params: dict[str, float | int | str] = Field(
+        default_factory=dict, description="query parameters for every instructor of the experiment")
+    params_by_instructor: dict[str, dict[str, float | int | str]] = Field(
+        default_factory=dict, description='per instructor, on top: {"mixed": {"reliability": 0.7}}')
+    camera: dict[str, Any] = Field(default_factory=dict, description="the simulated camera's model")
 
 
 class ExperimentInfo(BaseModel):

@@ -41,12 +41,13 @@ class SessionConfig:
     instructor_params: dict[str, Any] = field(default_factory=dict)
     run: int | None = None  #: the run's index within its experiment
     scene: dict[str, Any] = field(default_factory=dict)  #: rows, cols, stored_cells, fingerprint
+    camera: dict[str, Any] = field(default_factory=dict)  #: CameraModel fields of a simulated robot
 
     def as_dict(self) -> dict:
         return {"instructor": self.instructor, "iterations": self.iterations, "seed": self.seed,
                 "n_states": self.n_states, "robot": self.robot, "learner": self.learner.as_dict(),
                 "instructor_params": self.instructor_params, "run": self.run,
-                "scene": self.scene}
+                "scene": self.scene, "camera": self.camera}
 
     @classmethod
     def from_dict(cls, d: dict) -> "SessionConfig":

@@ -99,6 +99,8 @@ def test_same_seed_same_session(agent):
     ({"instructor": "reliable", "iterations": 0}, 422, "iterations"),
     ({"instructor": "reliable", "robot": "usb://x"}, 422, "robot"),
     ({"instructor": "reliable", "learner": {"q_low": 0, "q_high": -1}}, 422, "q_low"),
+    ({"instructor": "reliable", "camera": {"zoom": 2}}, 422, "unknown camera setting"),
+    ({"instructor": "reliable", "camera": {"noise_sigma": 99}}, 422, "noise_sigma"),
 ])
 def test_bad_session_requests(agent, body, status, fragment):
     http, _ = agent
@@ -125,3 +127,19 @@ def test_progress_streams_as_server_sent_events(agent):
     steps = [data["step"] for kind, data in events if kind == "step"]
     assert steps == list(range(steps[0], 41))  # every step after the stream opened, in order
     assert events[-1][0] == "end" and events[-1][1]["status"] == "done"
+
+
+def test_camera_model_and_per_instructor_parameters(agent):
+    http, _ = agent
+    quiet = http.post("/sessions", json={"instructor": "reliable", "iterations": 40, "seed": 5}).json()["id"]
+    shaky = http.post("/sessions", json={"instructor": "reliable", "iterations": 40, "seed": 5,
+                                         "camera": {"noise_sigma": 30, "blur_sigma": [2.5, 3.0]}}).json()["id"]
+    wait_done(http, quiet)
+    wait_done(http, shaky)
+    energy = {sid: sum(s["energy_next"] for s in http.get(f"/sessions/{sid}/steps").json()) for sid in (quiet, shaky)}
+    assert energy[shaky] > energy[quiet]  # a worse camera makes recall costlier
+    exp = http.post("/experiments", json={"instructors": ["mixed", "random"], "runs": 1, "iterations": 5,
+                                          "params_by_instructor": {"mixed": {"reliability": 1.0}}}).json()
+    configs = {s["instructor"]: s["config"]["instructor_params"] for s in exp["sessions"]}
+    assert configs == {"mixed": {"reliability": 1.0}, "random": {}}
+    wait_done(http, exp["sessions"][0]["id"])
