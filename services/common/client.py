@@ -11,6 +11,8 @@ from typing import Any
 
 import httpx
 
+from services.common.auth import auth_headers
+
 DEFAULT_TIMEOUT = httpx.Timeout(10.0, connect=3.0)
 
 
@@ -42,6 +44,8 @@ class ServiceClient:
                  headers: dict[str, str] | None = None,
                  http: httpx.AsyncClient | None = None) -> None:
         self.base_url = base_url.rstrip("/")
+        # per request, not on the pool: a shared ``http`` client (in-process wiring) sends it too
+        self._auth = auth_headers()
         self._own = http is None
         self.http = http or httpx.AsyncClient(
             base_url=self.base_url, transport=transport, timeout=timeout, headers=headers,
@@ -50,6 +54,8 @@ class ServiceClient:
 
     async def request(self, method: str, path: str, **kwargs) -> httpx.Response:
         url = f"{self.base_url}{path}"
+        if self._auth:
+            kwargs["headers"] = {**self._auth, **(kwargs.get("headers") or {})}
         try:
             response = await self.http.request(method, url, **kwargs)
         except httpx.TransportError as exc:

@@ -12,8 +12,11 @@ import logging
 from typing import Any
 
 from fastapi import FastAPI, Request
+from fastapi.exception_handlers import http_exception_handler
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel, Field
+from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 log = logging.getLogger("trustlab.http")
@@ -23,6 +26,7 @@ class DomainError(Exception):
     """An error a client caused; ``status`` is the HTTP status to answer with."""
 
     status: int = 422
+    headers: dict[str, str] | None = None  #: sent with the answer (e.g. WWW-Authenticate)
 
     def __init__(self, message: str, *, status: int | None = None) -> None:
         super().__init__(message)
@@ -50,6 +54,19 @@ class WrongMediaType(DomainError):
     status = 415
 
 
+class ValidationIssue(BaseModel):
+    loc: list[str | int]
+    msg: str
+    type: str
+
+
+class ErrorBody(BaseModel):
+    """What every refusal answers: ``detail`` a readable line; ``errors`` for 422s of validation."""
+
+    detail: str = Field(description="what is wrong, for a person to read")
+    errors: list[ValidationIssue] | None = Field(None, description="each invalid field (validation 422s)")
+
+
 def _validation_message(exc: RequestValidationError) -> str:
     parts = []
     for err in exc.errors():
@@ -59,11 +76,16 @@ def _validation_message(exc: RequestValidationError) -> str:
 
 
 def install_error_handlers(app: FastAPI) -> None:
-    """JSON bodies for every refusal, with a one-line ``detail`` a person can read."""
+    """JSON bodies for every refusal, with a one-line ``detail`` a person can read.
+
+    The OpenAPI document says so too: FastAPI's own 422 schema (``detail`` a list) is
+    replaced by :class:`ErrorBody`, so clients and schema checks see what is sent.
+    """
+    _document_error_body(app)
 
     @app.exception_handler(DomainError)
     async def _domain(_: Request, exc: DomainError) -> JSONResponse:
-        return JSONResponse({"detail": exc.message}, status_code=exc.status)
+        return JSONResponse({"detail": exc.message}, status_code=exc.status, headers=exc.headers)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:
@@ -73,6 +95,35 @@ def install_error_handlers(app: FastAPI) -> None:
         return JSONResponse(
             {"detail": _validation_message(exc), "errors": errors}, status_code=422
         )
+
+    @app.exception_handler(HTTPException)
+    async def _http(request: Request, exc: HTTPException):
+        # FastAPI answers 400 "There was an error parsing the body" for a body json.loads
+        # cannot take (nested thousands deep: RecursionError); say what is wrong, as a 422
+        if exc.status_code == 400 and isinstance(exc.__cause__, RecursionError):
+            return JSONResponse({"detail": "request body: JSON nested too deeply to read"}, status_code=422)
+        if exc.status_code == 400 and exc.__cause__ is not None:
+            return JSONResponse({"detail": f"request body could not be read as JSON: {exc.__cause__}"},
+                                status_code=422)
+        return await http_exception_handler(request, exc)
+
+
+def _document_error_body(app: FastAPI) -> None:
+    generate = app.openapi
+
+    def openapi() -> dict[str, Any]:
+        if app.openapi_schema is None:
+            schema = generate()
+            schemas = schema.setdefault("components", {}).setdefault("schemas", {})
+            if "HTTPValidationError" in schemas:
+                body = ErrorBody.model_json_schema(ref_template="#/components/schemas/{model}")
+                schemas.update(body.pop("$defs", {}))
+                schemas["HTTPValidationError"] = body
+                schemas.pop("ValidationError", None)
+            app.openapi_schema = schema
+        return app.openapi_schema
+
+    app.openapi = openapi
 
 
 class BodyLimitMiddleware:

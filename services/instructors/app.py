@@ -22,6 +22,7 @@ import numpy as np
 from fastapi import Depends, FastAPI, Header, Query, Request
 from fastapi.responses import HTMLResponse
 
+from services.common.auth import require_token
 from services.common.http import BodyLimitMiddleware, Invalid, NotFound, install_error_handlers
 from services.instructors.console import HUMAN, HUMAN_DESCRIPTION, Console
 from services.instructors.console_page import console_html
@@ -128,6 +129,7 @@ def create_app(settings: InstructorSettings | None = None,
     )
     app.add_middleware(BodyLimitMiddleware, max_bytes=MAX_BODY_BYTES)
     install_error_handlers(app)
+    token = require_token()
 
     @app.get("/healthz")
     async def healthz() -> Health:
@@ -185,7 +187,7 @@ def create_app(settings: InstructorSettings | None = None,
             ],
         )
 
-    @app.post("/console/answer")
+    @app.post("/console/answer", dependencies=[token])
     async def answer(body: Answer, scenes: CacheDep, console: ConsoleDep) -> Answered:
         _, view = await scenes.get()
         question = console.answer(body.next_state, view.n_cells, body.request)

@@ -12,10 +12,11 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from typing import Annotated
 
-from fastapi import APIRouter, Depends, FastAPI, Header, Request, Response
+from fastapi import APIRouter, Depends, FastAPI, Header, Path, Request, Response
 from fastapi.responses import HTMLResponse
 from sse_starlette import EventSourceResponse
 
+from services.common.auth import require_token
 from services.common.http import BodyLimitMiddleware, install_error_handlers
 from services.common.scene import default_scene, load_scene
 from services.screen.command import parse_command
@@ -36,6 +37,11 @@ def _monitor(request: Request, monitor: str = MAIN) -> Monitor:
     """The monitor a route acts on: ``main``, or the one named in ``/monitors/{monitor}/...``
     (also ``?monitor=`` on the plain routes)."""
     return request.app.state.monitors.get(monitor)
+
+
+def _monitor_path(monitor: Annotated[str, Path(description="a named monitor (1-64 letters, digits, '_', '.', '-')")]) -> None:
+    """Declares ``{monitor}`` on every route under ``/monitors/{monitor}``, also on those that
+    show the same thing on every monitor (the scene, the cells, the kiosk page)."""
 
 
 DisplayDep = Annotated[Display, Depends(_display)]
@@ -70,6 +76,7 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     )
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_error_handlers(app)
+    token = require_token()
 
     @app.get("/healthz")
     async def healthz(display: DisplayDep) -> Health:
@@ -97,11 +104,11 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     async def cell_png(cell: int, display: DisplayDep) -> Response:
         return Response(display.png(cell), media_type=PNG)
 
-    @app_routes.post("/open/{cell}")
+    @app_routes.post("/open/{cell}", dependencies=[token])
     async def open_cell(cell: int, monitor: MonitorDep) -> Frame:
         return _frame(monitor.open(cell))
 
-    @app_routes.post("/command")
+    @app_routes.post("/command", dependencies=[token])
     async def command(body: Command, monitor: MonitorDep) -> Frame:
         """The robot's voice command, e.g. ``{"text": "Open 13"}``."""
         return _frame(monitor.open(parse_command(body.text, monitor.n_cells)))
@@ -131,5 +138,5 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
         return HTMLResponse(KIOSK_HTML)
 
     app.include_router(app_routes)
-    app.include_router(app_routes, prefix="/monitors/{monitor}")
+    app.include_router(app_routes, prefix="/monitors/{monitor}", dependencies=[Depends(_monitor_path)])
     return app
