@@ -18,11 +18,14 @@ x-image: &image
       BASE: ${BASE:-python:3.11-slim}
   network_mode: host
 
-x-urls: &urls
+# for every container: where each service is (the agent and the CLI need them all),
+# and the shared token when one is set
+x-env: &env
   TRUSTLAB_MEMORY_URL: http://127.0.0.1:8001
   TRUSTLAB_INSTRUCTORS_URL: http://127.0.0.1:8002
   TRUSTLAB_SCREEN_URL: http://127.0.0.1:8003
   TRUSTLAB_AGENT_URL: http://127.0.0.1:8004
+  TRUSTLAB_TOKEN: ${TRUSTLAB_TOKEN:-}
 
 x-healthcheck: &healthcheck
   interval: 5s
@@ -35,7 +38,7 @@ services:
     <<: *image
     command: ["serve", "memory", "--host", "${TRUSTLAB_HOST:-127.0.0.1}", "--port", "8001", "--log-level", "warning"]
     environment:
-      <<: *urls
+      <<: *env
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8001/healthz', timeout=4)"]
@@ -45,7 +48,7 @@ services:
     <<: *image
     command: ["serve", "instructors", "--host", "${TRUSTLAB_HOST:-127.0.0.1}", "--port", "8002", "--log-level", "warning"]
     environment:
-      <<: *urls
+      <<: *env
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8002/healthz', timeout=4)"]
@@ -57,7 +60,7 @@ services:
     <<: *image
     command: ["serve", "screen", "--host", "${TRUSTLAB_HOST:-127.0.0.1}", "--port", "8003", "--log-level", "warning"]
     environment:
-      <<: *urls
+      <<: *env
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8003/healthz', timeout=4)"]
@@ -67,7 +70,7 @@ services:
     <<: *image
     command: ["serve", "agent", "--host", "${TRUSTLAB_HOST:-127.0.0.1}", "--port", "8004", "--log-level", "warning"]
     environment:
-      <<: *urls
+      <<: *env
       TRUSTLAB_AGENT_DB: /data/agent.sqlite
       TRUSTLAB_AGENT_ROBOT: ${TRUSTLAB_AGENT_ROBOT:-sim}
     volumes:
@@ -86,7 +89,7 @@ services:
     profiles: ["experiment"]
     entrypoint: ["trustlab", "experiment", "--robot", "${TRUSTLAB_AGENT_ROBOT:-sim}"]
     environment:
-      <<: *urls
+      <<: *env
     volumes:
       - ${TRUSTLAB_RESULTS:-./results}:/work/results
     restart: "no"

@@ -16,12 +16,14 @@ x-image: &image
     args:
       BASE: ${BASE:-python:3.11-slim}
 
-# where each service is, for every container (the agent and the CLI need them all)
-x-urls: &urls
+# for every container: where each service is (the agent and the CLI need them all),
+# and the shared token when one is set
+x-env: &env
   TRUSTLAB_MEMORY_URL: http://memory:8001
   TRUSTLAB_INSTRUCTORS_URL: http://instructors:8002
   TRUSTLAB_SCREEN_URL: http://screen:8003
   TRUSTLAB_AGENT_URL: http://agent:8004
+  TRUSTLAB_TOKEN: ${TRUSTLAB_TOKEN:-}
 
 x-healthcheck: &healthcheck
   interval: 5s
@@ -35,7 +37,7 @@ services:
     command: ["serve", "memory", "--host", "0.0.0.0", "--port", "8001", "--log-level", "warning"]
     ports: ["8001:8001"]
     environment:
-      <<: *urls
+      <<: *env
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8001/healthz', timeout=4)"]
@@ -46,7 +48,7 @@ services:
     command: ["serve", "instructors", "--host", "0.0.0.0", "--port", "8002", "--log-level", "warning"]
     ports: ["8002:8002"]
     environment:
-      <<: *urls
+      <<: *env
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8002/healthz', timeout=4)"]
@@ -59,7 +61,7 @@ services:
     command: ["serve", "screen", "--host", "0.0.0.0", "--port", "8003", "--log-level", "warning"]
     ports: ["8003:8003"]
     environment:
-      <<: *urls
+      <<: *env
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8003/healthz', timeout=4)"]
@@ -70,7 +72,7 @@ services:
     command: ["serve", "agent", "--host", "0.0.0.0", "--port", "8004", "--log-level", "warning"]
     ports: ["8004:8004"]
     environment:
-      <<: *urls
+      <<: *env
       TRUSTLAB_AGENT_DB: /data/agent.sqlite
       TRUSTLAB_AGENT_ROBOT: ${TRUSTLAB_AGENT_ROBOT:-sim}
     volumes:
@@ -90,7 +92,7 @@ services:
     profiles: ["experiment"]
     entrypoint: ["trustlab", "experiment", "--robot", "${TRUSTLAB_AGENT_ROBOT:-sim}"]
     environment:
-      <<: *urls
+      <<: *env
     volumes:
       - ${TRUSTLAB_RESULTS:-./results}:/work/results
     restart: "no"
