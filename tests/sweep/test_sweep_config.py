@@ -72,12 +72,20 @@ def test_a_scene_folder_is_found_beside_the_sweep_file(tmp_path):
 
 @pytest.mark.parametrize(("data", "message"), [
     ({"sweep": {"alpha": [1]}}, "unknown parameter 'alpha'; a sweep varies: runs, iterations"),
-    ({"sweep": {"camera.noise_sigma": [4, 8]}}, "ExperimentCreate has no camera field"),
+    ({"sweep": {"camera.zoom": [2]}}, r"camera.zoom = 2: unknown camera setting\(s\) \['zoom'\]; CameraModel has"),
+    ({"sweep": {"camera.noise_sigma": [8, 99]}}, r"camera.noise_sigma = 99: noise_sigma must be in \[0, 40.0\]"),
+    ({"fixed": {"camera": {"width": 640.5}}}, "camera.width: Input should be a valid integer"),
+    ({"fixed": {"camera.blur_sigma": [2, 1]}}, r"camera.blur_sigma = \[2, 1\]: blur_sigma range is reversed"),
+    ({"fixed": {"camera": 8}}, "camera must be a table of the camera's fields"),
+    ({"fixed": {"camera": {"gain": [1, 1]}, "camera.gain": [1, 1]}}, "'camera.gain' is given twice"),
     ({"sweep": {"epsilon": 0.3}}, "epsilon: a grid needs a non-empty list"),
     ({"fixed": {"epsilon": 0.3}, "sweep": {"epsilon": [0.1]}}, "'epsilon' is both in"),
     ({"sweep": {"epsilon": [0.1, 1.5]}}, "not a valid experiment.*epsilon"),
     ({"fixed": {"q_low": 0.0, "q_high": -1.0}}, "q_low must be below q_high"),
-    ({"sweep": {"reliability": [0.2, 0.8]}}, "'reliable' takes no 'reliability'"),
+    ({"sweep": {"reliability": [0.2, 0.8]}}, r"reliability is a parameter of mixed, and no instructor of the trial "
+                                             r"\(reliable, less-reliable, random\) takes it"),
+    ({"fixed": {"instructors": ["reliable", "mixed"]}, "sweep": {"reliability": [0.5, 1.5]}},
+     r"reliability = 1.5 \(for 'mixed'\): reliability must be within \[0, 1\]"),
     ({"fixed": {"instructors": ["human"]}}, "instructor 'human' cannot be swept"),
     ({"fixed": {"instructors": ["random", "less-reliable"]}}, "reference instructor 'reliable' is in no trial"),
     ({"search": "random", "sweep": {"epsilon": [0.1]}}, "needs trials = N"),
@@ -92,10 +100,61 @@ def test_refusals_name_the_problem(data, message):
         build_sweep(data)
 
 
-def test_mixed_reliability_sweeps_with_instructors_that_take_it():
-    sweep = build_sweep({"reference": "mixed", "fixed": {"instructors": ["mixed"]},
-                         "sweep": {"reliability": [0.2, 0.8]}})
-    assert [t.request().instructor_params for t in sweep.trials] == [{"reliability": 0.2}, {"reliability": 0.8}]
+def test_trials_without_the_new_keys_keep_their_ids():
+    """Ids of trials made before camera settings and per-instructor parameters existed: a rerun resumes."""
+    plain = build_sweep({"fixed": {"runs": 1, "iterations": 20}, "sweep": {"epsilon": [0.1], "seed": [1]}}).trials[0]
+    assert plain.id == "135f7d68a5f277c1"
+    assert plain.request().camera == {} and plain.request().params_by_instructor == {}
+    mixed = build_sweep({"reference": "mixed", "fixed": {"runs": 1, "instructors": ["mixed"]},
+                         "sweep": {"reliability": [0.2]}}).trials[0]
+    assert mixed.id == "8165ed802eea4c35"
+    assert mixed.request().params_by_instructor == {"mixed": {"reliability": 0.2}}
+
+
+def test_reliability_reaches_only_the_instructors_that_take_it():
+    sweep = build_sweep({"reference": "mixed", "fixed": {"instructors": ["reliable", "mixed", "random"]},
+                         "sweep": {"reliability": [0.2, 1]}})
+    requests = [t.request() for t in sweep.trials]
+    assert [r.params_by_instructor for r in requests] == [{"mixed": {"reliability": 0.2}},
+                                                          {"mixed": {"reliability": 1.0}}]
+    assert all(r.instructor_params == {} for r in requests)  # nothing goes to every instructor
+    assert sweep.trials[1].params["reliability"] == 1.0 and isinstance(sweep.trials[1].params["reliability"], float)
+
+
+def test_camera_keys_become_the_requests_camera():
+    sweep = build_sweep({"fixed": {"camera.blur_sigma": [1, 2]}, "sweep": {"camera.noise_sigma": [2, 16]}})
+    assert sweep.swept == ("camera.noise_sigma",)
+    assert [t.request().camera for t in sweep.trials] == [{"blur_sigma": [1.0, 2.0], "noise_sigma": 2.0},
+                                                          {"blur_sigma": [1.0, 2.0], "noise_sigma": 16.0}]
+    assert sweep.trials[0].params["camera.noise_sigma"] == 2.0
+    plain = build_sweep({"sweep": {"seed": [1]}}).trials[0]
+    assert len({plain.id, *(t.id for t in sweep.trials)}) == 3  # the camera is part of the trial's id
+
+
+def test_camera_spellings_give_the_same_trials(tmp_path):
+    files = {
+        "dotted.toml": "[sweep]\ncamera.noise_sigma = [2, 16]\n[fixed]\ncamera.gain = [0.9, 1.0]\n",
+        "quoted.toml": '[sweep]\n"camera.noise_sigma" = [2.0, 16.0]\n[fixed]\n"camera.gain" = [0.9, 1]\n',
+        "tables.toml": "[sweep.camera]\nnoise_sigma = [2, 16]\n[fixed.camera]\ngain = [0.9, 1.0]\n",
+        "nested.yaml": "sweep: {camera: {noise_sigma: [2, 16]}}\nfixed: {camera: {gain: [0.9, 1.0]}}\n",
+        "flat.yaml": "sweep: {camera.noise_sigma: [2, 16]}\nfixed: {camera.gain: [0.9, 1.0]}\n",
+    }
+    ids = set()
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+        sweep = load_sweep(tmp_path / name)
+        assert sweep.swept == ("camera.noise_sigma",), name
+        ids.add(tuple(t.id for t in sweep.trials))
+    (trials,) = ids
+    assert len(trials) == 2
+
+
+def test_a_random_search_draws_camera_fields(tmp_path):
+    (tmp_path / "r.toml").write_text('search = "random"\ntrials = 5\n[sweep]\n'
+                                     'camera.noise_sigma = {uniform = [2, 16]}\ncamera.jpeg_quality = [50, 90]\n')
+    for trial in load_sweep(tmp_path / "r.toml").trials:
+        camera = trial.request().camera
+        assert 2 <= camera["noise_sigma"] <= 16 and camera["jpeg_quality"] in (50, 90)
 
 
 def test_unreadable_files_are_refused(tmp_path):

@@ -8,6 +8,7 @@ import json
 import socket
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 from rich.console import Console
@@ -91,6 +92,44 @@ def test_an_interrupted_sweep_runs_only_what_is_missing_and_the_same(swept):
     assert strip == [{k: v for k, v in r.items() if k != "elapsed_s"} for r in result.rows]  # same seeds, same runs
 
 
+CAMERA_SWEEP = """
+reference = "mixed"
+[fixed]
+runs = 1
+iterations = 20
+instructors = ["reliable", "mixed", "random"]
+reliability = 0.9
+camera.noise_sigma = 12
+[sweep]
+camera.screen_fraction = [0.55, 0.15]
+"""
+
+
+def test_camera_and_reliability_reach_the_experiment(tmp_path, local_ray):
+    """A camera that sees the monitor from farther away (fewer, noisier pixels per cell) costs the
+    memory more energy; reliability reaches mixed alone (reliable and random refuse parameters they
+    do not take, which would fail the trial), and the trial still decides between three instructors."""
+    config = tmp_path / "camera.toml"
+    config.write_text(CAMERA_SWEEP)
+    result = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())
+    assert result.failed == {} and result.ran == 2
+    near, far = result.rows
+    assert (near["camera.screen_fraction"], far["camera.screen_fraction"]) == (0.55, 0.15)
+    assert near["camera.noise_sigma"] == far["camera.noise_sigma"] == 12.0 and near["reliability"] == 0.9
+    for row in result.rows:
+        assert row["reference"] == "mixed" and row["runner_up"] in ("reliable", "random")
+        assert row["margin"] == row["reward_mixed"] - row[f"reward_{row['runner_up']}"]
+        assert row["trusted"] in INSTRUCTORS + ("mixed",)
+    summaries = [json.loads((result.out / "trials" / f"{row['trial']}.json").read_text())["summary"]
+                 for row in result.rows]
+    for name in ("reliable", "mixed", "random"):
+        # each state's mean energy in the one run; compared on the states both runs perceived
+        near_e, far_e = (np.array(s["instructors"][name]["avg_energy"][0], dtype=float) for s in summaries)
+        both = np.isfinite(near_e) & np.isfinite(far_e)
+        assert both.sum() >= 3
+        assert far_e[both].mean() > near_e[both].mean() + 50, name
+
+
 def test_a_failed_trial_is_reported_and_retried_on_rerun(tmp_path, local_ray):
     broken = tmp_path / "broken-scene"
     broken.mkdir()  # a folder without layout.json: the services refuse it inside the worker
@@ -104,10 +143,16 @@ def test_a_failed_trial_is_reported_and_retried_on_rerun(tmp_path, local_ray):
     assert result.rows == [] and not list((tmp_path / "out" / "trials").glob("*.json"))
 
 
-def test_a_bad_sweep_file_exits_2_before_ray(tmp_path):
+@pytest.mark.parametrize(("text", "message"), [
+    ("[sweep]\nalpha = [1, 2]\n", "unknown parameter 'alpha'"),
+    ("[sweep]\ncamera.noise_sigma = [8, 99]\n", "camera.noise_sigma = 99: noise_sigma must be in"),
+])
+def test_a_bad_sweep_file_exits_2_before_ray(tmp_path, text, message):
     config = tmp_path / "bad.toml"
-    config.write_text("[sweep]\nalpha = [1, 2]\n")
-    assert main(config, out=tmp_path / "out", console=quiet()) == 2
+    config.write_text(text)
+    out = io.StringIO()
+    assert main(config, out=tmp_path / "out", console=Console(file=out, width=200)) == 2
+    assert message in out.getvalue()
     assert not (tmp_path / "out").exists()
 
 

@@ -2,9 +2,10 @@
 
 ``trustlab sweep CONFIG [--address A] [--out DIR]``: :func:`main`. The sweep file
 (TOML or YAML, see :mod:`trustlab.sweep.config` and docs/sweeps.md) names a grid or a
-random search over the learner's parameters, the instructors, seeds and the protocol's
-size; each trial is one experiment of the study's protocol on the in-process system,
-run as a Ray task. Ray is imported only when trials are to run (the ``sweep`` extra).
+random search over the learner's parameters, the instructors and their parameters, the
+simulated camera, seeds and the protocol's size; each trial is one experiment of the
+study's protocol on the in-process system, run as a Ray task. Ray is imported only when
+trials are to run (the ``sweep`` extra).
 """
 
 from __future__ import annotations

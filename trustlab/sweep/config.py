@@ -10,8 +10,11 @@
     [sweep]                    # grid: a list of values each; random: a list (a choice)
     epsilon = [0.1, 0.3, 0.5]  # or {uniform = [a, b]}, {loguniform = [a, b]}, {randint = [a, b]}
     gamma = [0.2, 0.4, 0.8]
+    camera.noise_sigma = [2, 8, 16]   # a field of the simulated camera (CameraModel)
 
-A trial's parameters are every name below with its value (defaults filled in), so its
+A trial's parameters are the experiment's and the learner's names with their values
+(defaults filled in), plus the instructors' parameters and ``camera.<field>`` settings
+given (only those: a trial without them keeps the id it had before they existed), so its
 id, a hash of them, changes whenever anything that shapes its experiment does.
 """
 
@@ -28,10 +31,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pydantic import ValidationError
+from pydantic import TypeAdapter, ValidationError
 
+from clients.pepper.camera import CameraModel
+from services.agent.manager import camera_model
 from services.agent.sarsa import LearnerParams
 from services.agent.schemas import ExperimentCreate, Learner
+from services.common.http import Invalid
 from services.instructors.strategies import STRATEGIES
 
 
@@ -41,18 +47,15 @@ class SweepConfigError(ValueError):
 
 EXPERIMENT_KEYS = ("runs", "iterations", "seed", "instructors")
 LEARNER_KEYS = tuple(Learner.model_fields)
-#: the instructors' parameters (``reliability`` of mixed), passed as instructor_params
+#: the instructors' parameters (``reliability`` of mixed), sent only to the instructors that take them
 INSTRUCTOR_KEYS = tuple(dict.fromkeys(p for s in STRATEGIES.values() for p in s.params))
-KNOWN = (*EXPERIMENT_KEYS, *LEARNER_KEYS, *INSTRUCTOR_KEYS, "scene")
+#: ``camera.<field>``: a field of the simulated robot's CameraModel, sent as ExperimentCreate.camera
+CAMERA = "camera."
+KNOWN = (*EXPERIMENT_KEYS, *LEARNER_KEYS, *INSTRUCTOR_KEYS, "scene", CAMERA + "<field>")
 SEARCHES = ("grid", "random")
 DISTRIBUTIONS = ("uniform", "loguniform", "randint")
-
-CAMERA_HOOK = (
-    "the simulated camera cannot be set per experiment yet: the agent's ExperimentCreate has no "
-    "camera field (it needs ExperimentCreate.camera -> SessionConfig -> make_robot(camera="
-    "CameraModel(**camera))). Meanwhile vary the camera on the Gymnasium env "
-    "(trustlab/VisualRecall-v0, camera=CameraModel(noise_sigma=...))"
-)
+#: the camera's fields in the types of their annotations (a float width, a bool sigma: refused)
+CAMERA_TYPES = TypeAdapter(CameraModel)
 
 
 @dataclass(frozen=True)
@@ -70,8 +73,20 @@ class Trial:
         return ExperimentCreate(
             instructors=list(p["instructors"]), runs=p["runs"], iterations=p["iterations"], seed=p["seed"],
             robot="sim", learner=Learner(**{k: p[k] for k in LEARNER_KEYS}),
-            instructor_params={k: p[k] for k in INSTRUCTOR_KEYS if k in p},
+            params_by_instructor=self.params_by_instructor, camera=self.camera,
         )
+
+    @property
+    def params_by_instructor(self) -> dict[str, dict[str, Any]]:
+        """Each instructor's parameters among the trial's (``reliability`` to mixed only)."""
+        p = self.params
+        return {name: taken for name in dict.fromkeys(p["instructors"])
+                if (taken := {k: p[k] for k in STRATEGIES[name].params if k in p})}
+
+    @property
+    def camera(self) -> dict[str, Any]:
+        """The simulated camera's settings: the ``camera.<field>`` parameters, prefix off."""
+        return {k.removeprefix(CAMERA): v for k, v in self.params.items() if k.startswith(CAMERA)}
 
     @property
     def scene(self) -> Path | None:
@@ -159,15 +174,30 @@ def build_sweep(data: Mapping[str, Any], *, name: str = "sweep", base: Path = Pa
 
 
 def _table(data: Mapping[str, Any], key: str) -> dict[str, Any]:
+    """[fixed] or [sweep], a nested camera table (TOML's ``camera.noise_sigma = ...`` is one)
+    flattened into ``camera.<field>`` names."""
     value = data.get(key, {})
     if not isinstance(value, dict):
         raise SweepConfigError(f"[{key}] must be a table of name = value, got {type(value).__name__}")
-    return dict(value)
+    table: dict[str, Any] = {}
+    for name, item in value.items():
+        pairs = {name: item}
+        if name == "camera":
+            if not isinstance(item, dict):
+                raise SweepConfigError(f"[{key}] camera must be a table of the camera's fields "
+                                       f"(camera.noise_sigma = ...), got {item!r}")
+            pairs = {CAMERA + k: v for k, v in item.items()}
+        for flat, v in pairs.items():
+            if flat in table:
+                raise SweepConfigError(f"[{key}] {flat!r} is given twice")
+            table[flat] = v
+    return table
 
 
 def _check_key(key: str) -> None:
-    if key == "camera" or key.startswith("camera.") or key.startswith("camera_"):
-        raise SweepConfigError(f"{key!r}: {CAMERA_HOOK}")
+    """A known name; a camera field's name is checked with its value (by the agent's camera_model)."""
+    if key.startswith(CAMERA) and key != CAMERA:
+        return
     if key not in KNOWN:
         raise SweepConfigError(f"unknown parameter {key!r}; a sweep varies: {', '.join(KNOWN)}")
 
@@ -249,21 +279,56 @@ def _validated(p: dict[str, Any]) -> Trial:
         if name not in STRATEGIES:
             raise SweepConfigError(f"instructor {name!r} cannot be swept: the instructors that answer by "
                                    f"themselves are {', '.join(STRATEGIES)}")
-        for key in INSTRUCTOR_KEYS:
-            if key in p and key not in STRATEGIES[name].params:
-                raise SweepConfigError(
-                    f"{key} goes to every instructor of an experiment (the agent takes one instructor_params "
-                    f"for all) and {name!r} takes no {key!r}: list only instructors that take it, e.g. "
-                    "instructors = ['mixed'], with reference = 'mixed'")
+    tuned = _instructor_params(p)
     try:
-        request = Trial(p).request()
+        request = Trial({**p, **tuned}).request()
         LearnerParams(**request.learner.model_dump())
-        extra = {k: float(v) for k, v in request.instructor_params.items()}
     except (ValidationError, ValueError, TypeError) as exc:
-        why = str(exc)
-        if isinstance(exc, ValidationError):
-            why = "; ".join(f"{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e['input']!r})" for e in exc.errors())
+        why = _errors(exc) if isinstance(exc, ValidationError) else str(exc)
         shown = {k: v for k, v in p.items() if k != "scene"}
         raise SweepConfigError(f"trial {shown} is not a valid experiment: {why}") from exc
     return Trial({**p, **request.model_dump(include={"runs", "iterations", "seed", "instructors"}),
-                  **request.learner.model_dump(), **extra})
+                  **request.learner.model_dump(), **tuned, **_camera(request.camera)})
+
+
+def _errors(exc: ValidationError, prefix: str = "", given: str = "") -> str:
+    """pydantic's errors as ``field: what (got value)``; one of no field (the model's own check) after ``given``."""
+    return "; ".join(f"{prefix}{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e['input']!r})" if e["loc"]
+                     else f"{given}: {e['msg'].removeprefix('Value error, ')}" for e in exc.errors())
+
+
+def _instructor_params(p: Mapping[str, Any]) -> dict[str, float]:
+    """The trial's instructor parameters as floats, each checked by the instructors that take it."""
+    tuned: dict[str, float] = {}
+    for key in (k for k in INSTRUCTOR_KEYS if k in p):
+        value = p[key]
+        takers = [name for name in dict.fromkeys(p["instructors"]) if key in STRATEGIES[name].params]
+        if not takers:
+            owners = [name for name, s in STRATEGIES.items() if key in s.params]
+            raise SweepConfigError(f"{key} is a parameter of {', '.join(owners)}, and no instructor of the trial "
+                                   f"({', '.join(p['instructors'])}) takes it: add {owners[0]!r} to instructors")
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise SweepConfigError(f"{key} must be a number, got {value!r}")
+        for name in takers:
+            try:  # as the instructors service reads its query string
+                STRATEGIES[name].bind({key: repr(float(value))})
+            except Invalid as exc:
+                raise SweepConfigError(f"{key} = {value!r} (for {name!r}): {exc.message}") from exc
+        tuned[key] = float(value)
+    return tuned
+
+
+def _camera(fields: dict[str, Any]) -> dict[str, Any]:
+    """The request's camera checked as the agent checks it, back as ``camera.<field>`` parameters
+    in the model's types (so 8 and 8.0 give one trial id; a (low, high) range as a list)."""
+    if not fields:
+        return {}
+    given = ", ".join(f"{CAMERA}{k} = {v!r}" for k, v in fields.items())
+    try:
+        model = CAMERA_TYPES.validate_json(json.dumps(fields), strict=True)
+        camera_model(fields)  # the agent's own check: it also refuses fields CameraModel lacks
+    except ValidationError as exc:  # a field's type, or a range CameraModel refuses
+        raise SweepConfigError(_errors(exc, CAMERA, given)) from exc
+    except (TypeError, ValueError) as exc:
+        raise SweepConfigError(f"{given}: {exc}") from exc
+    return {CAMERA + k: list(v) if isinstance(v := getattr(model, k), tuple) else v for k in fields}

@@ -25,7 +25,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from .config import Sweep, Trial
 from .table import plot_margin, write_tables
-from .trial import run_trial, trial_row
+from .trial import cell, run_trial, trial_row
 
 #: the local instance's object store: trials pass only small dicts back
 OBJECT_STORE_BYTES = 200 * 1024 * 1024
@@ -108,7 +108,7 @@ def _connect(ray, address: str | None, cpus: int | None) -> bool:
 
 def _describe(trial: Trial, keys: tuple[str, ...]) -> str:
     shown = {k: trial.params[k] for k in keys} or {"seed": trial.params["seed"]}
-    return " ".join(f"{k}={','.join(v) if isinstance(v, list) else v}" for k, v in shown.items())
+    return " ".join(f"{k}={cell(v)}" for k, v in shown.items())
 
 
 def _results(ray, task, todo: list[Trial], parallel: int) -> Iterator[tuple[Trial, dict | None, str | None]]:

@@ -67,6 +67,11 @@ def trust_margin(summary: dict[str, Any], reference: str) -> tuple[float | None,
     return means[reference] - means[best_other], best_other
 
 
+def cell(value: Any) -> Any:
+    """A parameter as the table shows it: a list (instructors, a camera range) joined by commas."""
+    return ",".join(map(str, value)) if isinstance(value, list) else value
+
+
 def trial_row(trial: Trial, result: dict[str, Any], reference: str, swept: tuple[str, ...]) -> dict[str, Any]:
     """The trial's line in the sweep table: swept params first, then the fixed ones, then results."""
     summary = result["summary"]
@@ -75,8 +80,7 @@ def trial_row(trial: Trial, result: dict[str, Any], reference: str, swept: tuple
     row: dict[str, Any] = {"trial": trial.id}
     order = [*swept, *(k for k in trial.params if k not in swept)]
     for key in order:
-        value = trial.params.get(key)
-        row[key] = ",".join(value) if isinstance(value, list) else value
+        row[key] = cell(trial.params.get(key))
     row |= {"trusted": summary["trusted"], "reference": reference, "runner_up": runner_up, "margin": margin,
             "p_value": test.get("p_value")}
     for name in dict.fromkeys(trial.params["instructors"]):
