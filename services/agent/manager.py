@@ -10,6 +10,7 @@ from collections import defaultdict
 
 import httpx
 import numpy as np
+from pydantic import TypeAdapter, ValidationError
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import make_robot
@@ -29,12 +30,20 @@ log = logging.getLogger("trustlab.agent")
 
 
 def camera_model(fields: dict) -> CameraModel:
-    """The simulated camera of a session; JSON lists become the model's (low, high) ranges."""
+    """The simulated camera of a session, its fields checked against the model's own types
+    (JSON lists become its (low, high) ranges)."""
     unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
     if unknown:
         raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
                          f"{[f.name for f in dataclasses.fields(CameraModel)]}")
-    return CameraModel(**{k: tuple(v) if isinstance(v, list) else v for k, v in fields.items()})
+    try:
+        return _CAMERA.validate_python(fields)
+    except ValidationError as exc:
+        raise ValueError("camera: " + "; ".join(
+            f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc
+
+
+_CAMERA = TypeAdapter(CameraModel)
 
 
 def run_seed(seed: int, instructor_index: int, run: int) -> int:

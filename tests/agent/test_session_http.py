@@ -101,6 +101,7 @@ def test_same_seed_same_session(agent):
     ({"instructor": "reliable", "learner": {"q_low": 0, "q_high": -1}}, 422, "q_low"),
     ({"instructor": "reliable", "camera": {"zoom": 2}}, 422, "unknown camera setting"),
     ({"instructor": "reliable", "camera": {"noise_sigma": 99}}, 422, "noise_sigma"),
+    ({"instructor": "reliable", "camera": {"width": 640.5}}, 422, "width"),
 ])
 def test_bad_session_requests(agent, body, status, fragment):
     http, _ = agent
@@ -131,13 +132,19 @@ def test_progress_streams_as_server_sent_events(agent):
 
 def test_camera_model_and_per_instructor_parameters(agent):
     http, _ = agent
-    quiet = http.post("/sessions", json={"instructor": "reliable", "iterations": 40, "seed": 5}).json()["id"]
-    shaky = http.post("/sessions", json={"instructor": "reliable", "iterations": 40, "seed": 5,
-                                         "camera": {"noise_sigma": 30, "blur_sigma": [2.5, 3.0]}}).json()["id"]
-    wait_done(http, quiet)
-    wait_done(http, shaky)
-    energy = {sid: sum(s["energy_next"] for s in http.get(f"/sessions/{sid}/steps").json()) for sid in (quiet, shaky)}
-    assert energy[shaky] > energy[quiet]  # a worse camera makes recall costlier
+    near = http.post("/sessions", json={"instructor": "reliable", "iterations": 40, "seed": 5}).json()["id"]
+    far = http.post("/sessions", json={"instructor": "reliable", "iterations": 40, "seed": 5,
+                                       "camera": {"screen_fraction": 0.15}}).json()["id"]
+    wait_done(http, near)
+    wait_done(http, far)
+    mean = {}
+    for sid in (near, far):  # mean energy per state perceived, so trajectories need not match
+        per_state = {}
+        for s in http.get(f"/sessions/{sid}/steps").json():
+            per_state.setdefault(s["next_state"], []).append(s["energy_next"])
+        mean[sid] = {k: sum(v) / len(v) for k, v in per_state.items()}
+    common = set(mean[near]) & set(mean[far])
+    assert common and all(mean[far][k] > mean[near][k] for k in common)  # a monitor seen from afar costs more
     exp = http.post("/experiments", json={"instructors": ["mixed", "random"], "runs": 1, "iterations": 5,
                                           "params_by_instructor": {"mixed": {"reliability": 1.0}}}).json()
     configs = {s["instructor"]: s["config"]["instructor_params"] for s in exp["sessions"]}
