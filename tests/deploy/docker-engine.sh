@@ -4,6 +4,7 @@
 # --bridge=none, vfs storage), and a local base image built with debootstrap, since
 # no image registry is reachable.
 #
+#   tests/deploy/docker-engine.sh install   install docker.io, docker-compose, debootstrap if missing
 #   tests/deploy/docker-engine.sh start     install if missing, start dockerd unless one answers;
 #                                           prints the PID of the daemon it started (nothing if
 #                                           one was already running)
@@ -43,7 +44,7 @@ start() {
   fi
   [ "$(id -u)" -eq 0 ] || cannot "no engine answers and starting dockerd needs root"
   local log
-  log=$(mktemp /tmp/dockerd.XXXXXX.log)
+  log=${DOCKERD_LOG:-/tmp/trustlab-dockerd.log}
   # setsid + all three streams redirected: the daemon outlives this script and holds
   # no pipe of whoever called it.
   setsid dockerd --storage-driver=vfs --iptables=false --bridge=none \
@@ -102,8 +103,9 @@ stop() {
 }
 
 case "${1:-}" in
+  install) install_missing ;;
   start) start ;;
   base) base "${2:-}" ;;
   stop) stop "${2:-}" ;;
-  *) echo "usage: $0 start | base [IMAGE] | stop PID" >&2; exit 2 ;;
+  *) echo "usage: $0 install | start | base [IMAGE] | stop PID" >&2; exit 2 ;;
 esac

@@ -125,6 +125,10 @@ def test_up_serves_an_experiment_over_http_and_ctrl_c_leaves_nothing(tmp_path):
             assert httpx.get(f"http://127.0.0.1:{port}/healthz").status_code == 200
         kiosk = httpx.get(f"http://127.0.0.1:{ports['screen']}/")
         assert kiosk.status_code == 200 and kiosk.headers["content-type"].startswith("text/html")
+        # the command `up` prints to try: a reliable suggestion is a clean cell of the built-in scene
+        suggest = httpx.get(f"http://127.0.0.1:{ports['instructors']}/instructors/reliable/suggest?state=3")
+        assert f"curl '{suggest.request.url}'" in out
+        assert suggest.json()["next_state"] in {0, 1, 9, 11, 13}
 
         results = tmp_path / "results"
         exp = subprocess.run([*TRUSTLAB, "experiment", "--runs", "1", "--iterations", "30",
