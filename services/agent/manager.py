@@ -24,7 +24,7 @@ from .sarsa import LearnerParams
 from .schemas import ExperimentCreate, SessionCreate
 from .session import RetryPolicy, SessionConfig, SessionRunner, World
 from .settings import AgentSettings
-from .store import Store
+from .store import Store, StoreError
 
 log = logging.getLogger("trustlab.agent")
 
@@ -181,7 +181,10 @@ class SessionManager:
             raise  # the agent is stopping: the session stays "running" and resumes next start
         except Exception as exc:  # noqa: BLE001 - any failure ends the session, its steps kept
             log.exception("session %s failed", session_id)
-            self.store.set_status(session_id, "failed", error=f"{type(exc).__name__}: {exc}")
+            try:
+                self.store.set_status(session_id, "failed", error=f"{type(exc).__name__}: {exc}")
+            except StoreError as unrecorded:  # reported from memory until it can be written
+                log.error("session %s: its failure could not be recorded either: %s", session_id, unrecorded)
         finally:
             if robot is not None:
                 await robot.close()

@@ -14,6 +14,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from services.common.http import DomainError
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
     id TEXT PRIMARY KEY,
@@ -44,8 +46,10 @@ CREATE TABLE IF NOT EXISTS experiments (
 """
 
 
-class StoreError(Exception):
-    pass
+class StoreError(DomainError):
+    """The database cannot be opened or written (a full or read-only disk); answered as a 503."""
+
+    status = 503
 
 
 class Store:
@@ -53,18 +57,21 @@ class Store:
 
     def __init__(self, path: str | Path) -> None:
         self.path = str(path)
-        if self.path != ":memory:":
-            Path(self.path).parent.mkdir(parents=True, exist_ok=True)
         try:
+            if self.path != ":memory:":
+                Path(self.path).parent.mkdir(parents=True, exist_ok=True)
             self.db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
             self.db.execute("PRAGMA journal_mode=WAL")
             self.db.execute("PRAGMA synchronous=NORMAL")
             self.db.execute("PRAGMA foreign_keys=ON")
             self.db.executescript(SCHEMA)
-        except sqlite3.Error as exc:
-            raise StoreError(f"cannot open the agent's database {self.path}: {exc}") from exc
+        except (OSError, sqlite3.Error) as exc:  # OSError: its folder cannot be made
+            raise StoreError(f"cannot open the agent's database {self.path}: {exc} "
+                             "(TRUSTLAB_AGENT_DB must name a file in a writable folder)") from None
         self.db.row_factory = sqlite3.Row
         self._lock = threading.Lock()
+        # statuses that could not be written (the disk is full): reported until they can be
+        self._unwritten: dict[str, dict] = {}
 
     def close(self) -> None:
         self.db.close()
@@ -99,7 +106,12 @@ class Store:
         if final is not None:
             sql += ", final = ?"
             args.append(json.dumps(final))
-        self._write([(sql + " WHERE id = ?", (*args, session_id))])
+        try:
+            self._write([(sql + " WHERE id = ?", (*args, session_id))])
+        except StoreError:
+            self._unwritten[session_id] = {"status": status, "error": error}
+            raise
+        self._unwritten.pop(session_id, None)
 
     def record_step(self, session_id: str, record: dict) -> None:
         """The step and the session's counters, in one transaction."""
@@ -113,7 +125,7 @@ class Store:
 
     def session(self, session_id: str) -> dict | None:
         row = self.db.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
-        return _session_dict(row) if row else None
+        return self._session_dict(row) if row else None
 
     def sessions(self, status: str | None = None, experiment_id: str | None = None) -> list[dict]:
         sql, args = "SELECT * FROM sessions WHERE 1=1", []
@@ -123,7 +135,7 @@ class Store:
         if experiment_id:
             sql += " AND experiment_id = ?"
             args.append(experiment_id)
-        return [_session_dict(r) for r in self.db.execute(sql + " ORDER BY created", args)]
+        return [self._session_dict(r) for r in self.db.execute(sql + " ORDER BY created", args)]
 
     def steps(self, session_id: str, offset: int = 0, limit: int | None = None) -> list[dict]:
         rows = self.db.execute(
@@ -144,8 +156,8 @@ class Store:
                 "sessions": json.loads(row["sessions"]), "created": row["created"]}
 
 
-def _session_dict(row: sqlite3.Row) -> dict:
-    d = dict(row)
-    for key in ("config", "start", "final"):
-        d[key] = json.loads(d[key]) if d[key] else None
-    return d
+    def _session_dict(self, row: sqlite3.Row) -> dict:
+        d = dict(row)
+        for key in ("config", "start", "final"):
+            d[key] = json.loads(d[key]) if d[key] else None
+        return d | self._unwritten.get(d["id"], {})
