@@ -29,6 +29,7 @@ pytestmark = [pytest.mark.docker, pytest.mark.timeout(2700)]
 SCRIPT = Path(__file__).with_name("docker-engine.sh")
 BASE_IMAGE = "local/python-base:bookworm"
 PROJECT = "trustlab-deploy-test"
+IMAGE = load(HOST)["services"]["memory"]["image"]
 PORTS = {"memory": 8001, "instructors": 8002, "screen": 8003, "agent": 8004}
 CANNOT = 3  #: the script's exit code for "no engine can start here"
 
@@ -106,7 +107,11 @@ def system(engine, results):
 
     base = timed("base image", timings, script, "base", BASE_IMAGE, timeout=1200)
     assert base.returncode == 0, base.stderr
+    previous = subprocess.run(["docker", "image", "inspect", "-f", "{{.Id}}", IMAGE], capture_output=True, text=True)
     timed("image build", timings, run, [*compose, "build"], env, timeout=2400)
+    built = run(["docker", "image", "inspect", "-f", "{{.Id}}", IMAGE]).stdout.strip()
+    if previous.returncode == 0 and previous.stdout.strip() != built:  # the old build, now untagged: GBs on vfs
+        subprocess.run(["docker", "rmi", previous.stdout.strip()], capture_output=True)
 
     def ports_free() -> bool:
         return all(port_free("127.0.0.1", p) for p in PORTS.values())
