@@ -113,7 +113,8 @@ class Launcher:
         unknown = set(self.ports) - set(ORDER)
         if unknown:
             raise LaunchError(f"unknown service(s) {', '.join(sorted(unknown))}; choose from {', '.join(ORDER)}")
-        self.ports = {**configured_ports(), **self.ports}
+        if set(self.ports) != set(ORDER):
+            self.ports = {**configured_ports(), **self.ports}
         self._tails: dict[str, collections.deque[str]] = {}
         self._pumps: dict[str, threading.Thread] = {}
 
