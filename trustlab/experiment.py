@@ -59,7 +59,19 @@ class ExperimentError(RuntimeError):
 
 
 def configured_urls() -> dict[str, str]:
-    return {name: os.environ.get(URL_ENV[name], default_url(name)) for name in ORDER}
+    """The services' URLs from TRUSTLAB_*_URL (DESIGN's defaults otherwise), checked."""
+    urls = {}
+    for name in ORDER:
+        url = os.environ.get(URL_ENV[name], default_url(name))
+        try:
+            parsed = httpx.URL(url)
+        except httpx.InvalidURL as exc:
+            raise ExperimentError(f"{URL_ENV[name]}={url!r} is not a URL: {exc}") from exc
+        if parsed.scheme not in ("http", "https") or not parsed.host:
+            raise ExperimentError(f"{URL_ENV[name]}={url!r}: give a URL such as http://127.0.0.1:"
+                                  f"{httpx.URL(default_url(name)).port}")
+        urls[name] = url.rstrip("/")
+    return urls
 
 
 @contextlib.asynccontextmanager
@@ -84,13 +96,13 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console):
         env = {"TRUSTLAB_AGENT_DB": str(out / "agent.sqlite")}
         if opts.scene:
             env |= {"TRUSTLAB_SCREEN_SCENE": str(opts.scene), "TRUSTLAB_MEMORY_SCENE": str(opts.scene)}
-        ports = {name: httpx.URL(url).port for name, url in urls.items()}
-        launcher = Launcher(ports=ports, env=env, log=None)
         console.print("no services answer: starting memory, screen, instructors and agent on loopback")
+        ports = {name: httpx.URL(url).port or 80 for name, url in urls.items()}
+        launcher = Launcher(ports=ports, env=env, log=None)
         try:
             await asyncio.to_thread(launcher.start)
         except LaunchError as exc:
-            raise ExperimentError(str(exc)) from exc
+            raise ExperimentError(f"cannot start the services: {exc}") from exc
         urls = launcher.urls
     else:
         down = ", ".join(f"{n} ({urls[n]})" for n, ok in up.items() if not ok)

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import AliasChoices, Field
+from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 
 def _url(name: str, port: int):
-    return Field(f"http://127.0.0.1:{port}",
-                 validation_alias=AliasChoices(f"TRUSTLAB_{name}_URL", f"{name.lower()}_url"),
+    # read from TRUSTLAB_<NAME>_URL only (DESIGN's variable); the field name works in code
+    return Field(f"http://127.0.0.1:{port}", validation_alias=f"TRUSTLAB_{name}_URL",
                  description=f"the {name.lower()} service (env TRUSTLAB_{name}_URL)")
 
 
@@ -24,5 +24,5 @@ class AgentSettings(BaseSettings):
     robot: str = Field("sim", description='default robot: "sim" or "tcp://HOST:PORT" of a NAOqi robot')
     max_concurrent: int = Field(16, ge=1, description="sessions stepping at the same time")
     retry_for: float = Field(60.0, gt=0, description="seconds a session waits for a lost service")
-    request_timeout: float = Field(10.0, gt=0)
+    request_timeout: float = Field(10.0, gt=0, description="seconds one call to a service may take")
     resume_on_start: bool = Field(True, description="resume the sessions found running at start")

@@ -69,6 +69,14 @@ def test_cli_refuses_bad_options(tmp_path):
     assert r.returncode == 1 and "cannot write results" in r.stderr
 
 
+def test_cli_names_a_malformed_service_url(tmp_path):
+    env = os.environ | {"TRUSTLAB_MEMORY_URL": "localhost:9000"}
+    r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--out", str(tmp_path)],
+                       env=env, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 1 and "TRUSTLAB_MEMORY_URL='localhost:9000'" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
+
+
 def test_analyze_cli_on_the_study_data(tmp_path):
     data = Path(os.environ.get("TRUSTLAB_STUDY_DATA", Path(__file__).parents[3] / "shared" / "icdl2021")) / "Data"
     if not data.is_dir():
