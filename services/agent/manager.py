@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import dataclasses
 import logging
 import uuid
@@ -63,6 +64,8 @@ class SessionManager:
                                              timeout=timeout)
         self.tasks: dict[str, asyncio.Task] = {}
         self.slots = asyncio.Semaphore(settings.max_concurrent)
+        #: one physical robot before one physical monitor: its sessions run one at a time
+        self.robot_locks: dict[str, asyncio.Lock] = defaultdict(asyncio.Lock)
         self.watchers: dict[str, set[asyncio.Queue]] = defaultdict(set)
 
     async def start(self) -> None:
@@ -160,8 +163,11 @@ class SessionManager:
         row = self.store.session(session_id)
         config = SessionConfig.from_dict(row["config"])
         robot = None
+        # a simulated robot has a monitor of its own; a real robot (or robot-sim) looks at the
+        # main monitor, so two of its sessions at once would see each other's frames
+        exclusive = self.robot_locks[config.robot] if config.robot != "sim" else contextlib.nullcontext()
         try:
-            async with self.slots:
+            async with exclusive, self.slots:
                 # a simulated robot looks at a monitor of its own (concurrent sessions never see
                 # each other's frames); a real robot looks at the physical, main monitor
                 monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""

@@ -52,3 +52,18 @@ def test_a_session_through_robot_sim_over_naoqi(services, robot_sim, tmp_path):
     clean = [s["energy_next"] for s in steps if s["next_state"] in scene["stored_cells"]]
     noisy = [s["energy_next"] for s in steps if s["next_state"] not in scene["stored_cells"]]
     assert sum(clean) / len(clean) < sum(noisy) / len(noisy)
+
+
+def test_sessions_of_one_real_robot_take_turns(services, robot_sim, tmp_path):
+    """One robot before one monitor: two sessions asked at once run one after the other."""
+    settings = AgentSettings(db=tmp_path / "agent.sqlite", memory_url=services["memory"],
+                             screen_url=services["screen"], instructors_url=services["instructors"])
+    with running_server(create_app(settings)) as url, httpx.Client(base_url=url, timeout=30) as http:
+        ids = [http.post("/sessions", json={"instructor": "random", "iterations": 30, "seed": s,
+                                            "robot": robot_sim}).json()["id"] for s in (1, 2)]
+        frames = []
+        for session_id in ids:
+            assert wait_done(http, session_id, timeout=300)["status"] == "done"
+            frames.append([s["frame"] for s in http.get(f"/sessions/{session_id}/steps").json()])
+    first, second = sorted(frames)
+    assert max(first) < min(second)  # never interleaved on the monitor
