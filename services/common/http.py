@@ -103,7 +103,8 @@ def install_error_handlers(app: FastAPI) -> None:
         if exc.status_code == 400 and isinstance(exc.__cause__, RecursionError):
             return JSONResponse({"detail": "request body: JSON nested too deeply to read"}, status_code=422)
         if exc.status_code == 400 and exc.__cause__ is not None:
-            return JSONResponse({"detail": f"request body could not be read as JSON: {exc.__cause__}"},
+            cause = exc.__cause__
+            return JSONResponse({"detail": f"request body could not be read: {type(cause).__name__} {cause}"},
                                 status_code=422)
         return await http_exception_handler(request, exc)
 
@@ -151,16 +152,14 @@ class BodyLimitMiddleware:
                     await self._refuse(send, declared)
                     return
         seen = 0
-        refused = False
 
         async def limited_receive() -> Message:
-            nonlocal seen, refused
+            nonlocal seen
             message = await receive()
             if message["type"] == "http.request":
                 seen += len(message.get("body", b""))
                 if seen > self.max_bytes:
-                    refused = True
-                    raise _BodyTooLarge()
+                    raise _BodyTooLarge(seen, self.max_bytes)
             return message
 
         started = False
@@ -178,15 +177,20 @@ class BodyLimitMiddleware:
                 await self._refuse(send, seen)
 
     async def _refuse(self, send: Send, size: int) -> None:
-        response = JSONResponse(
-            {"detail": f"request body too large ({size} bytes; limit {self.max_bytes})"},
-            status_code=413,
-        )
+        response = JSONResponse({"detail": _too_large(size, self.max_bytes)}, status_code=413)
         await response({"type": "http"}, _empty_receive, send)
 
 
-class _BodyTooLarge(Exception):
-    pass
+def _too_large(size: int, limit: int) -> str:
+    return f"request body too large ({size} bytes; limit {limit})"
+
+
+class _BodyTooLarge(HTTPException):
+    """Raised from ``receive``: an HTTPException, so that FastAPI's body parsing passes it on
+    as the 413 it is (any other error there becomes "There was an error parsing the body")."""
+
+    def __init__(self, seen: int, limit: int) -> None:
+        super().__init__(413, _too_large(seen, limit))
 
 
 async def _empty_receive() -> Message:

@@ -375,8 +375,12 @@ def load_scene(path: str | Path) -> Scene:
 
 def _read_bytes(file: Path, root: Path, limit: int) -> bytes:
     rel = file.relative_to(root)
-    if not file.is_file():
+    if not file.exists():
         raise SceneError(f"{root}: missing {rel}")
+    if not file.is_file():  # a FIFO or a device would block or never end
+        raise SceneError(f"{root}/{rel}: not a regular file")
+    if not file.resolve().is_relative_to(root.resolve()):  # a symlink (of it or a folder) leads out
+        raise SceneError(f"{root}/{rel}: points outside the scene folder (to {file.resolve()})")
     try:
         size = file.stat().st_size
         if size > limit:

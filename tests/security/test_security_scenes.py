@@ -1,0 +1,101 @@
+"""Hostile scene folders: path tricks, symlinks out of the folder, special files, huge files.
+
+(tests/common/test_scene.py covers the broken and inconsistent ones: missing cells, ids
+out of range or repeated, bad JSON, decompression bombs in memory/.) Each is refused with
+a SceneError naming the file, and a service given such a folder does not start half-loaded.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from services.common.scene import SceneError, default_scene, load_scene, save_scene
+from services.common.testing import free_port
+
+JPEG_BOMB = (b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01\x01\x00\x00\x01\x00\x01\x00\x00"
+             b"\xff\xc0\x00\x11\x08\xea\x60\xea\x60\x03\x01\x22\x00\x02\x11\x01\x03\x11\x01")
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    path = tmp_path_factory.mktemp("scene") / "default"
+    save_scene(default_scene(), path)
+    return path
+
+
+@pytest.fixture
+def folder(saved, tmp_path):
+    path = tmp_path / "scene"
+    shutil.copytree(saved, path)
+    return path
+
+
+def edit_layout(folder, change):
+    doc = json.loads((folder / "layout.json").read_text())
+    change(doc)
+    (folder / "layout.json").write_text(json.dumps(doc))
+
+
+def outside_image(folder):
+    """A valid image outside the scene folder (what a symlink could smuggle in)."""
+    target = folder.parent / "elsewhere.png"
+    shutil.copy(folder / "cells" / "0.png", target)
+    return target
+
+
+def sparse(path, size):
+    with open(path, "wb") as f:
+        f.truncate(size)
+
+
+@pytest.mark.parametrize("breakage, words", [
+    (lambda f: edit_layout(f, lambda d: d["cells"][3].update(pattern="../memory/ring")),
+     "cell 3 names unknown pattern '../memory/ring'"),
+    (lambda f: edit_layout(f, lambda d: d["cells"][3].update(pattern="/etc/passwd")),
+     "cell 3 names unknown pattern '/etc/passwd'"),
+    (lambda f: ((f / "cells" / "3.png").unlink(), (f / "cells" / "3.png").symlink_to(outside_image(f))),
+     "cells/3.png: points outside the scene folder"),
+    (lambda f: ((f / "memory" / "ring.png").unlink(), (f / "memory" / "ring.png").symlink_to("/etc/hostname")),
+     "memory/ring.png: points outside the scene folder"),
+    (lambda f: (shutil.move(f / "cells", f.parent / "cells-elsewhere"), (f / "cells").symlink_to(f.parent / "cells-elsewhere")),
+     "cells/0.png: points outside the scene folder"),
+    (lambda f: ((f / "layout.json").rename(f.parent / "layout.json"), (f / "layout.json").symlink_to(f.parent / "layout.json")),
+     "layout.json: points outside the scene folder"),
+    (lambda f: ((f / "cells" / "3.png").unlink(), os.mkfifo(f / "cells" / "3.png")), "cells/3.png: not a regular file"),
+    (lambda f: (f / "cells" / "5.png").write_bytes(JPEG_BOMB), "cells/5.png: image too large: 60000x60000"),
+    (lambda f: sparse(f / "cells" / "6.png", 65 * 1024 * 1024), "cells/6.png: file too large"),
+    (lambda f: sparse(f / "layout.json", 2 * 1024 * 1024), "layout.json: file too large"),
+    (lambda f: edit_layout(f, lambda d: d.update(rows=100_000, cols=100_000)), "grid needs 10000000000 cells"),
+    (lambda f: edit_layout(f, lambda d: d["cells"][0].update(id=True)), "cells[0] needs an integer id, got True"),
+    (lambda f: edit_layout(f, lambda d: d["cells"][0].update(id=-1)), "cell id -1 out of range"),
+    (lambda f: edit_layout(f, lambda d: d.update(cells={"0": {}})), "cells must be a list"),
+], ids=lambda v: v if isinstance(v, str) else "")
+def test_hostile_folders_are_refused_by_name(folder, breakage, words):
+    breakage(folder)
+    with pytest.raises(SceneError) as info:
+        load_scene(folder)
+    assert words in info.value.message and str(folder) in info.value.message, info.value.message
+    assert info.value.status == 422
+
+
+def test_a_symlink_inside_the_folder_is_fine(folder):
+    (folder / "cells" / "3.png").unlink()
+    (folder / "cells" / "3.png").symlink_to(folder / "cells" / "0.png")
+    assert load_scene(folder).images[3].shape == load_scene(folder).images[0].shape
+
+
+@pytest.mark.parametrize("service", ["screen", "memory"])
+def test_a_service_given_a_hostile_folder_does_not_start(folder, service):
+    (folder / "cells" / "3.png").unlink()
+    (folder / "cells" / "3.png").symlink_to(outside_image(folder))
+    run = subprocess.run([sys.executable, "-m", "trustlab", "serve", service, "--port", str(free_port()),
+                          "--log-level", "warning"], capture_output=True, text=True, timeout=120,
+                         env=os.environ | {f"TRUSTLAB_{service.upper()}_SCENE": str(folder)})
+    assert run.returncode != 0
+    assert "cells/3.png: points outside the scene folder" in run.stdout + run.stderr
