@@ -56,6 +56,18 @@ def test_cli_starts_the_services_and_stops_them(tmp_path):
     for port in ports.values():  # nothing left listening
         with socket.socket() as s:
             assert s.connect_ex(("127.0.0.1", port)) != 0
+    # in-process, the same seed gives the very same records as over loopback HTTP
+    inproc = tmp_path / "inproc"
+    r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "40",
+                        "--instructors", "reliable,random", "--seed", "5", "--out", str(inproc),
+                        "--transport", "inprocess"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+
+    def records(folder):
+        steps = (folder / "runs" / "random" / "run_0.steps.jsonl").read_text().splitlines()
+        return [{k: v for k, v in json.loads(line).items() if k != "frame"} for line in steps]
+
+    assert records(out) == records(inproc)
 
 
 def test_cli_refuses_bad_options(tmp_path):
