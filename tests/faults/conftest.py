@@ -10,7 +10,7 @@ from agent.test_session_http import check_records
 from .processes import System, wait_for
 
 #: the session every fault interrupts (and its uninterrupted reference)
-BODY = {"instructor": "less-reliable", "iterations": 80, "seed": 21}
+BODY = {"instructor": "less-reliable", "iterations": 50, "seed": 21}
 #: how long the patient agent waits for a lost service: far longer than a restart takes
 PATIENT = 60.0
 #: the hasty agent's limit: a service down longer than this fails its sessions

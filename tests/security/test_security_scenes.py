@@ -99,3 +99,20 @@ def test_a_service_given_a_hostile_folder_does_not_start(folder, service):
                          env=os.environ | {f"TRUSTLAB_{service.upper()}_SCENE": str(folder)})
     assert run.returncode != 0
     assert "cells/3.png: points outside the scene folder" in run.stdout + run.stderr
+
+
+async def test_a_memory_set_with_one_bad_image_leaves_the_stored_set_as_it_was():
+    import base64
+
+    from services.common.imaging import encode_png
+    from services.common.testing import inprocess_client
+    from services.memory.app import create_app
+
+    good = base64.b64encode(encode_png(default_scene().memory["house"])).decode()
+    bomb = base64.b64encode(bytes.fromhex("89504e470d0a1a0a0000000d49484452000100000001000008000000003a7e9b55")).decode()
+    async with inprocess_client(create_app()) as http:
+        before = (await http.get("/memories")).json()
+        r = await http.put("/memories", json={"patterns": [{"name": "house", "image_png_b64": good},
+                                                            {"name": "bomb", "image_png_b64": bomb}]})
+        assert r.status_code == 413 and "image too large: 65536x65536" in r.json()["detail"]
+        assert (await http.get("/memories")).json() == before
