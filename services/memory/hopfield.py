@@ -17,7 +17,7 @@ import numpy as np
 from services.common.http import Invalid
 
 from .kernels import BAD_VALUE, recall2, recall3
-from .permutation import splitmix64
+from .permutation import MASK64
 
 ORDERS = (2, 3)
 DEFAULT_MAX_SWEEPS = 100
@@ -81,6 +81,7 @@ class HopfieldMemory:
         dtype = np.int32 if xi.shape[0] * xi.shape[1] ** 2 < 2**31 else np.int64
         self._xi = np.ascontiguousarray(xi.T, dtype=dtype)  # (N, P), unit-major
         self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)
+        self._kernel = recall3 if order == 3 else recall2
 
     @property
     def n(self) -> int:
@@ -91,19 +92,16 @@ class HopfieldMemory:
         return self.patterns.shape[0]
 
     def recall(self, state, *, seed: int = 0, max_sweeps: int = DEFAULT_MAX_SWEEPS) -> RecallResult:
-        work = np.array(state, dtype=np.int8)  # a copy: the caller's state is never touched
-        if work.ndim != 1 or work.shape[0] != self.n:
+        start = np.asarray(state, dtype=np.int8)  # the kernel works on a copy of it
+        if start.ndim != 1 or start.shape[0] != self.n:
             raise PatternError(f"state must have shape ({self.n},), got {np.shape(state)}")
         if max_sweeps < 1:
             raise PatternError("max_sweeps must be at least 1")
-        overlaps = np.empty(self.count, dtype=np.int64)
-        kernel = recall3 if self.order == 3 else recall2
-        flips, sweeps, converged = kernel(
-            self._xi, self._xi_pn, work, overlaps, np.uint64(splitmix64(int(seed))), int(max_sweeps)
-        )
+        final, overlaps, flips, sweeps, converged = self._kernel(
+            self._xi, self._xi_pn, start, np.uint64(int(seed) & MASK64), int(max_sweeps))
         if flips == BAD_VALUE:
             raise PatternError("state must hold only +1 and -1")
-        return RecallResult(work, int(flips), int(sweeps), bool(converged), overlaps)
+        return RecallResult(final, int(flips), int(sweeps), bool(converged), overlaps)
 
     def overlap_matrix(self) -> np.ndarray:
         xi = self.patterns.astype(np.int64)

@@ -37,6 +37,16 @@ def _next(state):
 
 
 @njit(cache=True, inline="always")
+def splitmix64(seed):
+    """permutation.splitmix64, compiled: a uint64 seed -> a non-zero generator state."""
+    z = seed + uint64(0x9E3779B97F4A7C15)
+    z = (z ^ (z >> uint64(30))) * uint64(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> uint64(27))) * uint64(0x94D049BB133111EB)
+    z ^= z >> uint64(31)
+    return z if z != uint64(0) else uint64(0x9E3779B97F4A7C15)
+
+
+@njit(cache=True, inline="always")
 def _shuffle(order_buf, s):
     for i in range(order_buf.shape[0] - 1, 0, -1):
         s, out = _next(s)
@@ -78,26 +88,29 @@ def _is_fixed_point(xi_by_pattern, state, weights, field):
 
 
 @njit(cache=True, nogil=True)
-def recall3(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
-    """Order-3 dynamics in place on ``state`` (int8 (N,)); returns (flips, sweeps, converged).
+def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
+    """Order-3 dynamics from ``start`` (int8 (N,), not modified).
 
-    xi_by_unit: (N, P); xi_by_pattern: (P, N), the same patterns, both int32 when
-    P * N^2 fits (SIMD-friendly: AVX2 has no 64-bit multiply), else int64;
-    overlaps: int64 (P,) scratch, holds the final overlaps on return.
+    Returns (state, overlaps, flips, sweeps, converged); flips is BAD_VALUE when
+    ``start`` holds a value other than +-1. xi_by_unit: (N, P); xi_by_pattern: (P, N),
+    the same patterns, both int32 when P * N^2 fits (SIMD-friendly: AVX2 has no 64-bit
+    multiply), else int64; seed: uint64, spread by splitmix64 as in permutation.py.
     """
     n, p_count = xi_by_unit.shape
+    state = start.copy()
+    overlaps = np.empty(p_count, dtype=np.int64)
     if not _overlaps(xi_by_pattern, state, overlaps):
-        return BAD_VALUE, 0, False
+        return state, overlaps, BAD_VALUE, 0, False
     order_buf = np.arange(n)
     sq = (overlaps * overlaps).astype(xi_by_unit.dtype)
     field = np.empty(n, dtype=xi_by_unit.dtype)
     flips = 0
     sweeps = 0
-    s = uint64(rng_state)
+    s = splitmix64(seed)
     while sweeps < max_sweeps:
         sweeps += 1
         if _is_fixed_point(xi_by_pattern, state, sq, field):
-            return flips, sweeps, True
+            return state, overlaps, flips, sweeps, True
         s = _shuffle(order_buf, s)
         for k in range(n):
             i = order_buf[k]
@@ -112,20 +125,22 @@ def recall3(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
                     overlaps[p] = m
                     sq[p] = m * m
                 flips += 1
-    return flips, sweeps, False
+    return state, overlaps, flips, sweeps, False
 
 
 @njit(cache=True, nogil=True)
-def recall2(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
+def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling)."""
     n, p_count = xi_by_unit.shape
+    state = start.copy()
+    overlaps = np.empty(p_count, dtype=np.int64)
     if not _overlaps(xi_by_pattern, state, overlaps):
-        return BAD_VALUE, 0, False
+        return state, overlaps, BAD_VALUE, 0, False
     order_buf = np.arange(n)
     field = np.empty(n, dtype=xi_by_unit.dtype)
     flips = 0
     sweeps = 0
-    s = uint64(rng_state)
+    s = splitmix64(seed)
     while sweeps < max_sweeps:
         sweeps += 1
         # without self-coupling the field is sum_p xi_i^p m_p - P S_i
@@ -140,7 +155,7 @@ def recall2(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
                 fixed = False
                 break
         if fixed:
-            return flips, sweeps, True
+            return state, overlaps, flips, sweeps, True
         s = _shuffle(order_buf, s)
         for k in range(n):
             i = order_buf[k]
@@ -155,4 +170,4 @@ def recall2(xi_by_unit, xi_by_pattern, state, overlaps, rng_state, max_sweeps):
                 for p in range(p_count):
                     overlaps[p] += 2 * new * xi_by_unit[i, p]
                 flips += 1
-    return flips, sweeps, False
+    return state, overlaps, flips, sweeps, False

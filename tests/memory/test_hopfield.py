@@ -181,3 +181,14 @@ def test_bad_input_is_refused_with_a_message(patterns, state, message):
 def test_unknown_order_is_refused():
     with pytest.raises(PatternError, match="order"):
         HopfieldMemory(np.ones((2, 8), dtype=np.int8), order=4)
+
+
+@pytest.mark.parametrize("seed", [-1, 0, 2**63, 2**64 + 3, 123456789])
+def test_any_integer_seed_gives_the_reference_orders(seed):
+    """The compiled splitmix64 seeding equals permutation.py's for any Python integer."""
+    rng = np.random.default_rng(2)
+    xi = random_patterns(rng, 4, 128)
+    start = noisy(rng, xi[0], 0.45)
+    fast = recall(xi, start, seed=seed)
+    state, flips, sweeps, converged = recall_reference(xi, start, seed=seed)
+    assert np.array_equal(fast.state, state) and (fast.energy, fast.sweeps) == (flips, sweeps)
