@@ -28,11 +28,8 @@ from dataclasses import dataclass, field
 import httpx
 import numpy as np
 
-from clients.pepper.camera import CameraModel
-from services.common.imaging import encode_jpeg
-from services.common.scene import default_scene
 from services.common.testing import free_port
-from services.memory.preprocess import pattern_vectors
+from workload import recall_workload  # bench/ is on the path when run as a script
 from trustlab.launcher import ORDER, Launcher
 
 INSTRUCTORS = ("reliable", "less-reliable", "random")
@@ -137,15 +134,7 @@ def main() -> None:
     args = ap.parse_args()
 
     rng = np.random.default_rng(0)
-    scene = default_scene()
-    _, vectors = pattern_vectors(scene)
-    bodies = []
-    for k in range(64):
-        v = vectors[k % len(vectors)].copy()
-        v[rng.random(v.shape[0]) < 0.2] *= -1
-        bodies.append({"pattern": v.tolist(), "seed": k})
-    camera = CameraModel()
-    images = [encode_jpeg(camera.film(scene.images[k % scene.n_cells], rng), quality=95) for k in range(32)]
+    bodies, images = recall_workload(rng)
 
     async def recall(http, k):
         return await http.post("/recall", json=bodies[k % len(bodies)])

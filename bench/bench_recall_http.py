@@ -15,11 +15,8 @@ import time
 import httpx
 import numpy as np
 
-from clients.pepper.camera import CameraModel
-from services.common.imaging import encode_jpeg
-from services.common.scene import default_scene
 from services.common.testing import free_port
-from services.memory.preprocess import pattern_vectors
+from workload import recall_workload  # bench/ is on the path when run as a script
 from trustlab.launcher import Launcher
 
 
@@ -33,16 +30,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--requests", type=int, default=2000)
     args = ap.parse_args()
-    scene = default_scene()
-    _, vectors = pattern_vectors(scene)
     rng = np.random.default_rng(0)
-    bodies = []
-    for k in range(64):
-        v = vectors[k % len(vectors)].copy()
-        v[rng.random(v.shape[0]) < 0.2] *= -1
-        bodies.append({"pattern": v.tolist(), "seed": k})
-    camera = CameraModel()
-    images = [encode_jpeg(camera.film(scene.images[k % scene.n_cells], rng), quality=95) for k in range(32)]
+    bodies, images = recall_workload(rng)
     with Launcher(ports={"memory": free_port()}, log=None) as launcher:
         url = launcher.start(["memory"])["memory"]
         with httpx.Client(base_url=url, timeout=10) as http:

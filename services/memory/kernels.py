@@ -73,8 +73,10 @@ def _overlaps(xi_by_pattern, state, overlaps):
 
 
 @njit(cache=True, nogil=True)
-def _is_fixed_point(xi_by_pattern, state, weights, field):
-    """Vectorised: does every unit already agree with sgn(sum_p xi_i^p w_p)?"""
+def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling):
+    """Vectorised: does every unit already agree with sgn(sum_p xi_i^p w_p - c S_i)?
+
+    Order 3: w = m^2, c = 0; order 2: w = m, c = P (the removed self-coupling)."""
     p_count, n = xi_by_pattern.shape
     field[:] = 0
     for p in range(p_count):
@@ -82,7 +84,7 @@ def _is_fixed_point(xi_by_pattern, state, weights, field):
         for i in range(n):
             field[i] += xi_by_pattern[p, i] * w
     for i in range(n):
-        if (1 if field[i] >= 0 else -1) != state[i]:
+        if (1 if field[i] - self_coupling * state[i] >= 0 else -1) != state[i]:
             return False
     return True
 
@@ -109,7 +111,7 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     s = splitmix64(seed)
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, sq, field):
+        if _is_fixed_point(xi_by_pattern, state, sq, field, 0):
             return state, overlaps, flips, sweeps, True
         s = _shuffle(order_buf, s)
         for k in range(n):
@@ -143,18 +145,7 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     s = splitmix64(seed)
     while sweeps < max_sweeps:
         sweeps += 1
-        # without self-coupling the field is sum_p xi_i^p m_p - P S_i
-        fixed = True
-        field[:] = 0
-        for p in range(p_count):
-            w = overlaps[p]
-            for i in range(n):
-                field[i] += xi_by_pattern[p, i] * w
-        for i in range(n):
-            if (1 if field[i] - p_count * state[i] >= 0 else -1) != state[i]:
-                fixed = False
-                break
-        if fixed:
+        if _is_fixed_point(xi_by_pattern, state, overlaps, field, p_count):
             return state, overlaps, flips, sweeps, True
         s = _shuffle(order_buf, s)
         for k in range(n):
