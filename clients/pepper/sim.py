@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import asyncio
 import collections
 import logging
 
@@ -80,9 +79,9 @@ class SimulatedPepper:
         except (KeyError, ValueError) as exc:  # the frame-number header missing or garbled
             raise RobotError(f"GET {url} answered without a frame number: {exc!r}") from exc
         self.last_frame_number = number
-        # decoding and filming release the GIL (OpenCV): off the event loop, so that
-        # concurrent sessions film in parallel and the loop keeps serving
-        return await asyncio.to_thread(self._film, png, url)
+        # filmed on the event loop: handing it to a thread measured ~8% slower over a whole
+        # experiment (the GIL hand-offs cost more than the overlap gains; bench_protocol)
+        return self._film(png, url)
 
     def _film(self, png: bytes, url: str) -> np.ndarray:
         frame = self._frames.get(png)

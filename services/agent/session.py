@@ -8,7 +8,6 @@ the uninterrupted one would have, and the same seed gives the same session.
 
 from __future__ import annotations
 
-import asyncio
 import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
@@ -99,7 +98,7 @@ class World:
         image = await self.robot.capture()
         # JPEG at quality 95: the same bits after preprocessing as PNG, at a twentieth of the
         # cost (a noisy 640x480 camera image takes ~23 ms to PNG-encode, ~1 ms as JPEG)
-        jpeg = await asyncio.to_thread(encode_jpeg, image, 95)  # off the loop: OpenCV frees the GIL
+        jpeg = encode_jpeg(image, 95)
         answer = await self.memory.recall_image(jpeg, media_type="image/jpeg", seed=draws.recall_seed)
         return Perception(cell, answer.energy, answer.relation, answer.recalled, answer.overlap, frame.frame)
 
