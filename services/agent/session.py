@@ -180,6 +180,7 @@ class SessionRunner:
 
     async def _call(self, what: str, fn, *args):
         paused = False
+        last_error: BaseException | None = None
         async for attempt in AsyncRetrying(
             retry=retry_if_exception(_transient),
             wait=wait_random_exponential(multiplier=self.retry.initial, max=self.retry.maximum),
@@ -187,13 +188,16 @@ class SessionRunner:
             reraise=True,
         ):
             with attempt:
-                if attempt.retry_state.attempt_number > 1 and not paused:
+                if last_error is not None and not paused:
                     paused = True
-                    outcome = attempt.retry_state.outcome
-                    reason = f"waiting for {what}: {outcome.exception() if outcome else ''}"
+                    reason = f"waiting for {what}: {last_error}"
                     log.warning("session %s paused, %s", self.id, reason)
                     self.store.set_status(self.id, "paused", error=reason)
-                result = await fn(*args)
+                try:
+                    result = await fn(*args)
+                except Exception as exc:
+                    last_error = exc
+                    raise
         if paused:
             self.store.set_status(self.id, "running")
         return result
