@@ -8,6 +8,7 @@ from typing import Annotated
 from fastapi import Depends, FastAPI, Query, Request
 from starlette.concurrency import run_in_threadpool
 
+from services.common.auth import require_token
 from services.common.http import BodyLimitMiddleware, Invalid, WrongMediaType, install_error_handlers
 from services.common.scene import default_scene, load_scene
 
@@ -44,6 +45,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
                   description="High-order Hopfield memory: the cost of recall is the robot's energy.")
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_error_handlers(app)
+    token = require_token()  # TRUSTLAB_TOKEN: changing the stored set needs it; recalls change nothing
 
     @app.get("/healthz")
     async def healthz(b: Bank) -> dict:
@@ -53,7 +55,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
     async def memories(b: Bank) -> MemoriesInfo:
         return b.info
 
-    @app.put("/memories", response_model=MemoriesInfo)
+    @app.put("/memories", response_model=MemoriesInfo, dependencies=[token])
     async def put_memories(update: MemoriesUpdate, request: Request, b: Bank) -> MemoriesInfo:
         def build() -> MemoryBank:
             import numpy as np
