@@ -87,11 +87,22 @@ async function poll() {
   setTimeout(poll, 700);
 }
 
+// with TRUSTLAB_TOKEN set, open the console as /console#token=...: the token is kept for
+// this tab only (never sent in a URL) and goes with each answer as a bearer token
+const tokenMatch = location.hash.match(/token=([^&]+)/);
+if (tokenMatch) {
+  sessionStorage.setItem("trustlab-token", decodeURIComponent(tokenMatch[1]));
+  history.replaceState(null, "", location.pathname);
+}
+
 async function advise(cell) {
   if (waiting === null) return;
   const request = waiting.request;
+  const headers = {"content-type": "application/json"};
+  const token = sessionStorage.getItem("trustlab-token");
+  if (token) headers["authorization"] = "Bearer " + token;
   const answer = await fetch("console/answer", {
-    method: "POST", headers: {"content-type": "application/json"},
+    method: "POST", headers: headers,
     body: JSON.stringify({request: request, next_state: cell}),
   });
   const body = await answer.json();

@@ -44,3 +44,26 @@ async def test_a_click_in_the_console_is_the_human_suggestion(screen_url, chromi
             await page.wait_for_function(
                 "document.getElementById('status').textContent.startsWith('Sent cell 13')", timeout=WAIT_MS
             )
+
+
+async def test_with_a_shared_token_the_console_answers_with_it(screen_url, chromium, monkeypatch):
+    monkeypatch.setenv("TRUSTLAB_TOKEN", "lab-secret")
+    settings = InstructorSettings(screen_url=screen_url, human_timeout=30)
+    with running_server(create_app(settings)) as url:
+        async with InstructorsClient(url) as client:
+            page = await chromium.new_page()
+            await page.goto(url + "/console#token=lab-secret")
+            asked = asyncio.create_task(client.suggest("human", 2, timeout=30))
+            await page.wait_for_function("!document.querySelector('#grid button').disabled", timeout=WAIT_MS)
+            assert "token" not in page.url  # taken out of the address bar
+            await page.locator('#grid button[data-cell="9"]').click()
+            assert (await asyncio.wait_for(asked, 30)).next_state == 9
+            # a console opened without it is refused, and says why
+            other = await chromium.new_page()
+            await other.goto(url + "/console")
+            asked = asyncio.create_task(client.suggest("human", 2, timeout=5))
+            await other.wait_for_function("!document.querySelector('#grid button').disabled", timeout=WAIT_MS)
+            await other.locator('#grid button[data-cell="9"]').click()
+            await other.wait_for_function(
+                "document.getElementById('status').textContent.startsWith('Not sent')", timeout=WAIT_MS)
+            asked.cancel()
