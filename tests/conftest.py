@@ -6,6 +6,8 @@ import shutil
 
 import pytest
 
+from services.common.scene import default_scene, save_scene
+
 #: what chromium needs on these machines (no sandbox as root, no background networking)
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -26,3 +28,19 @@ async def chromium():
             yield browser
         finally:
             await browser.close()
+
+
+@pytest.fixture(scope="session")
+def saved_scene(tmp_path_factory):
+    """The built-in scene saved as a scene folder (read-only by convention)."""
+    path = tmp_path_factory.mktemp("scenes") / "default"
+    save_scene(default_scene(), path)
+    return path
+
+
+@pytest.fixture
+def scene_folder(saved_scene, tmp_path):
+    """A fresh, writable copy of the saved built-in scene, for a test to break."""
+    path = tmp_path / "scene"
+    shutil.copytree(saved_scene, path)
+    return path

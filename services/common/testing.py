@@ -56,3 +56,14 @@ async def inprocess_client(app, base_url: str = "http://inprocess"):
         transport = httpx.ASGITransport(app=app)
         async with httpx.AsyncClient(transport=transport, base_url=base_url) as client:
             yield client
+
+
+def edit_layout(folder, change) -> None:
+    """Rewrite a scene folder's layout.json through ``change(doc)`` (tests breaking scenes)."""
+    import json
+    from pathlib import Path
+
+    path = Path(folder) / "layout.json"
+    doc = json.loads(path.read_text())
+    change(doc)
+    path.write_text(json.dumps(doc))

@@ -19,6 +19,7 @@ from services.common.scene import (
     salt_and_pepper,
     save_scene,
 )
+from services.common.testing import edit_layout
 from services.memory.preprocess import pattern_vectors, to_bipolar
 
 N = 1024
@@ -246,11 +247,9 @@ def test_scene_checks_itself(scene):
 # --- scene folders ----------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def saved(tmp_path_factory, scene):
-    path = tmp_path_factory.mktemp("scenes") / "default"
-    save_scene(scene, path)
-    return path
+@pytest.fixture
+def saved(saved_scene):
+    return saved_scene
 
 
 def test_save_load_round_trip(saved, scene):
@@ -272,17 +271,8 @@ def test_save_refuses_to_overwrite(saved, scene, tmp_path):
 
 
 @pytest.fixture
-def folder(saved, tmp_path):
-    """A fresh, writable copy of the saved default scene for a test to break."""
-    path = tmp_path / "scene"
-    shutil.copytree(saved, path)
-    return path
-
-
-def edit_layout(folder, change):
-    doc = json.loads((folder / "layout.json").read_text())
-    change(doc)
-    (folder / "layout.json").write_text(json.dumps(doc))
+def folder(scene_folder):
+    return scene_folder
 
 
 def test_other_kinds_and_differing_memory_sizes_load(folder):

@@ -15,31 +15,16 @@ import sys
 
 import pytest
 
-from services.common.scene import SceneError, default_scene, load_scene, save_scene
-from services.common.testing import free_port
+from services.common.scene import SceneError, default_scene, load_scene
+from services.common.testing import edit_layout, free_port
 
 JPEG_BOMB = (b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01\x01\x00\x00\x01\x00\x01\x00\x00"
              b"\xff\xc0\x00\x11\x08\xea\x60\xea\x60\x03\x01\x22\x00\x02\x11\x01\x03\x11\x01")
 
 
-@pytest.fixture(scope="module")
-def saved(tmp_path_factory):
-    path = tmp_path_factory.mktemp("scene") / "default"
-    save_scene(default_scene(), path)
-    return path
-
-
 @pytest.fixture
-def folder(saved, tmp_path):
-    path = tmp_path / "scene"
-    shutil.copytree(saved, path)
-    return path
-
-
-def edit_layout(folder, change):
-    doc = json.loads((folder / "layout.json").read_text())
-    change(doc)
-    (folder / "layout.json").write_text(json.dumps(doc))
+def folder(scene_folder):
+    return scene_folder
 
 
 def outside_image(folder):
