@@ -30,7 +30,9 @@ def test_passes_the_gymnasium_checker_without_warnings():
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         check_env(env.unwrapped)
-    assert [str(w.message) for w in caught] == []
+    # ResourceWarnings are the garbage collector finding files other tests left open,
+    # whenever it happens to run; the checker's own warnings are what this test is about
+    assert [str(w.message) for w in caught if not issubclass(w.category, ResourceWarning)] == []
 
 
 def test_spaces_and_truncation_after_max_steps():
