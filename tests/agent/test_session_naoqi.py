@@ -31,6 +31,7 @@ def robot_sim(services):
     finally:
         proc.terminate()
         proc.wait(timeout=20)
+        proc.stdout.close()
 
 
 def test_a_session_through_robot_sim_over_naoqi(services, robot_sim, tmp_path):
