@@ -9,7 +9,6 @@ images declaring a huge canvas are refused (413) from their header, before decod
 from __future__ import annotations
 
 import base64
-import contextlib
 import json
 import socket
 import struct
@@ -18,13 +17,7 @@ import zlib
 import httpx
 import pytest
 
-from services.agent.app import create_app as agent_app
-from services.agent.settings import AgentSettings
-from services.common.testing import running_server
-from services.instructors.app import create_app as instructors_app
-from services.instructors.settings import InstructorSettings
-from services.memory.app import create_app as memory_app
-from services.screen.app import create_app as screen_app
+from trustlab.system import loopback_system
 
 #: each service's body limit (its settings' defaults)
 LIMITS = {"memory": 16 * 1024 * 1024, "screen": 4096, "instructors": 4096, "agent": 1024 * 1024}
@@ -34,14 +27,8 @@ JSON_ROUTES = {"memory": "/recall", "screen": "/command", "instructors": "/conso
 
 @pytest.fixture(scope="module")
 def urls(tmp_path_factory):
-    with contextlib.ExitStack() as stack:
-        screen = stack.enter_context(running_server(screen_app()))
-        memory = stack.enter_context(running_server(memory_app()))
-        instructors = stack.enter_context(running_server(instructors_app(InstructorSettings(screen_url=screen))))
-        db = tmp_path_factory.mktemp("agent") / "agent.sqlite"
-        agent = stack.enter_context(running_server(agent_app(AgentSettings(
-            db=db, memory_url=memory, screen_url=screen, instructors_url=instructors))))
-        yield {"memory": memory, "screen": screen, "instructors": instructors, "agent": agent}
+    with loopback_system(db=tmp_path_factory.mktemp("agent") / "agent.sqlite") as urls:
+        yield urls
 
 
 def png_declaring(width: int, height: int) -> bytes:

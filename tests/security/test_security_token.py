@@ -18,14 +18,9 @@ import time
 import httpx
 import pytest
 
-from services.agent.app import create_app as agent_app
-from services.agent.settings import AgentSettings
 from services.common.auth import TOKEN_ENV
-from services.common.testing import free_port, running_server
-from services.instructors.app import create_app as instructors_app
-from services.instructors.settings import InstructorSettings
-from services.memory.app import create_app as memory_app
-from services.screen.app import create_app as screen_app
+from services.common.testing import free_port
+from trustlab.system import loopback_system
 
 TOKEN = "tl-0123456789abcdef-secret"
 GUESS = "tl-guessed-wrong-token"
@@ -36,14 +31,8 @@ def urls(tmp_path_factory):
     """The four services made (and so configured) with the token set."""
     with pytest.MonkeyPatch.context() as env:
         env.setenv(TOKEN_ENV, TOKEN)
-        with contextlib.ExitStack() as stack:
-            screen = stack.enter_context(running_server(screen_app()))
-            memory = stack.enter_context(running_server(memory_app()))
-            instructors = stack.enter_context(running_server(instructors_app(InstructorSettings(screen_url=screen))))
-            db = tmp_path_factory.mktemp("agent") / "agent.sqlite"
-            agent = stack.enter_context(running_server(agent_app(AgentSettings(
-                db=db, memory_url=memory, screen_url=screen, instructors_url=instructors, retry_for=5))))
-            yield {"memory": memory, "screen": screen, "instructors": instructors, "agent": agent}
+        with loopback_system(db=tmp_path_factory.mktemp("agent") / "agent.sqlite", retry_for=5) as urls:
+            yield urls
 
 
 GUARDED = [
