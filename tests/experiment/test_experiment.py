@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,18 @@ from rich.console import Console
 from services.common.testing import free_port
 from trustlab.analysis import load_results
 from trustlab.experiment import ExperimentOptions, run_experiment
+
+
+def services_on_free_ports() -> tuple[dict[str, int], dict[str, str]]:
+    """Free ports for the four services, and the environment that points the CLI at them."""
+    ports = {name: free_port() for name in ("memory", "instructors", "screen", "agent")}
+    return ports, os.environ | {f"TRUSTLAB_{n.upper()}_URL": f"http://127.0.0.1:{p}" for n, p in ports.items()}
+
+
+def assert_nothing_listens(ports: dict[str, int]) -> None:
+    for port in ports.values():
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", port)) != 0, f"something still listens on {port}"
 
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
@@ -38,8 +51,7 @@ async def test_the_robot_trusts_the_reliable_instructor_across_seeds(seed, tmp_p
 
 def test_cli_starts_the_services_and_stops_them(tmp_path):
     """`trustlab experiment` with nothing answering: it starts the four services, runs, stops them."""
-    ports = {name: free_port() for name in ("memory", "instructors", "screen", "agent")}
-    env = os.environ | {f"TRUSTLAB_{n.upper()}_URL": f"http://127.0.0.1:{p}" for n, p in ports.items()}
+    ports, env = services_on_free_ports()
     out = tmp_path / "out"
     result = subprocess.run(
         [sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "40",
@@ -51,11 +63,7 @@ def test_cli_starts_the_services_and_stops_them(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert set(summary["instructors"]) == {"reliable", "random"}
     assert summary["instructors"]["reliable"]["interactions"] > 0
-    import socket
-
-    for port in ports.values():  # nothing left listening
-        with socket.socket() as s:
-            assert s.connect_ex(("127.0.0.1", port)) != 0
+    assert_nothing_listens(ports)
     # in-process, the same seed gives the very same records as over loopback HTTP
     inproc = tmp_path / "inproc"
     r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "40",
@@ -105,8 +113,7 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_is_done(tmp_path):
     import signal
     import time
 
-    ports = {name: free_port() for name in ("memory", "instructors", "screen", "agent")}
-    env = os.environ | {f"TRUSTLAB_{n.upper()}_URL": f"http://127.0.0.1:{p}" for n, p in ports.items()}
+    ports, env = services_on_free_ports()
     out = tmp_path / "out"
     proc = subprocess.Popen(
         [sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "5000",
@@ -124,8 +131,4 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_is_done(tmp_path):
     steps = [json.loads(line)["step"] for line in steps_file.read_text().splitlines()]
     assert steps and steps == list(range(1, len(steps) + 1))
     assert (out / "agent.sqlite").exists()  # the sessions themselves, resumable
-    import socket
-
-    for port in ports.values():
-        with socket.socket() as s:
-            assert s.connect_ex(("127.0.0.1", port)) != 0
+    assert_nothing_listens(ports)
