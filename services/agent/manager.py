@@ -129,8 +129,11 @@ class SessionManager:
         experiment_id = uuid.uuid4().hex[:12]
         ids = []
         configs = []
+        index, count = req.shard or (0, 1)
         for i, name in enumerate(req.instructors):
             for run in range(req.runs):
+                if (i * req.runs + run) % count != index:
+                    continue  # another shard's run
                 config = self.config_for(req, name, run_seed(req.seed, i, run), scene, req.iterations, run)
                 configs.append((f"{experiment_id}-{i}-{run}", config))
         self.store.create_experiment(experiment_id, req.model_dump(), [c[0] for c in configs])
@@ -178,7 +181,7 @@ class SessionManager:
                     options = {"name": "trustlab_" + session_id.replace("-", "_")}
                 robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
                                    http=self.screen.http, **options)
-                world = World(robot, screen, self.memory, self.instructors)
+                world = World(robot, screen, self.memory, self.instructors, self.settings.image_format)
                 runner = SessionRunner(session_id, config, self.store, world,
                                        RetryPolicy(give_up_after=self.settings.retry_for),
                                        on_step=lambda record: self._publish(session_id, record))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationInfo, field_validator
 
 Status = Literal["running", "paused", "done", "failed"]
 
@@ -87,6 +87,24 @@ class ExperimentCreate(BaseModel):
     params_by_instructor: dict[str, dict[str, float | int | str]] = Field(
         default_factory=dict, description='per instructor, on top: {"mixed": {"reliability": 0.7}}')
     camera: dict[str, Any] = Field(default_factory=dict, description="the simulated camera's model")
+    shard: tuple[StrictInt, StrictInt] | None = Field(  # lax for the pair: JSON has arrays, not tuples
+        None, strict=False, examples=[[0, 2]], description="[index, count]: only the runs at the positions k of the "
+        "(instructor, run) order with k % count == index, each seeded and configured as in the whole "
+        "experiment (count processes, one shard each, give the whole experiment); default: every run")
+
+    @field_validator("shard")
+    @classmethod
+    def _shard(cls, v: tuple[int, int] | None, info: ValidationInfo) -> tuple[int, int] | None:
+        if v is None:
+            return v
+        index, count = v
+        if not 0 <= index < count <= 1000:
+            raise ValueError(f"shard [{index}, {count}]: give [index, count] with 0 <= index < count <= 1000")
+        total = len(info.data.get("instructors", ())) * info.data.get("runs", 0)
+        if total and index >= total:  # (instructors and runs are checked first; absent if invalid)
+            raise ValueError(f"shard [{index}, {count}] holds no run: the experiment has {total} run(s), "
+                             f"at positions 0 to {total - 1}")
+        return v
 
 
 class ExperimentInfo(BaseModel):
