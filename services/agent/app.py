@@ -21,14 +21,14 @@ from .settings import AgentSettings
 from .store import Store
 
 
-def _manager(request: Request) -> SessionManager:
+async def _manager(request: Request) -> SessionManager:
     return request.app.state.manager
 
 
 Manager = Annotated[SessionManager, Depends(_manager)]
 
 
-def _known_session(session_id: str, m: Manager) -> dict:
+async def _known_session(session_id: str, m: Manager) -> dict:
     row = m.store.session(session_id)
     if row is None:
         raise NotFound(f"no session {session_id!r}")

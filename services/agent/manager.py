@@ -181,7 +181,7 @@ class SessionManager:
                     options = {"name": "trustlab_" + session_id.replace("-", "_")}
                 robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
                                    http=self.screen.http, **options)
-                world = World(robot, screen, self.memory, self.instructors)
+                world = World(robot, screen, self.memory, self.instructors, self.settings.image_format)
                 runner = SessionRunner(session_id, config, self.store, world,
                                        RetryPolicy(give_up_after=self.settings.retry_for),
                                        on_step=lambda record: self._publish(session_id, record))

@@ -18,7 +18,7 @@ from tenacity import AsyncRetrying, retry_if_exception, stop_after_delay, wait_r
 
 from clients.pepper.robot import Robot, RobotError
 from services.common.client import ServiceError
-from services.common.imaging import encode_jpeg
+from services.common.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
@@ -80,12 +80,26 @@ class Perception:
     frame: int
 
 
+def encode_camera_image(image: np.ndarray, image_format: str) -> tuple[bytes, str]:
+    """The camera image as bytes for the memory service, and their media type.
+
+    PNM is the raw pixels (~0.05 ms for 640x480); JPEG at quality 95 gives the same bits
+    after preprocessing at a third of the bytes (~1 ms); PNG of a noisy image is slow (~20 ms).
+    """
+    if image_format == "pnm":
+        return encode_pnm(image), pnm_media_type(image)
+    if image_format == "jpeg":
+        return encode_jpeg(image, 95), "image/jpeg"
+    return encode_png(image), "image/png"
+
+
 class World:
     """What a session acts on: the robot, the screen it looks at, its memory, its instructor."""
 
     def __init__(self, robot: Robot, screen: ScreenClient, memory: MemoryClient,
-                 instructors: InstructorsClient) -> None:
+                 instructors: InstructorsClient, image_format: str = "pnm") -> None:
         self.robot, self.screen, self.memory, self.instructors = robot, screen, memory, instructors
+        self.image_format = image_format
 
     async def perceive(self, cell: int, draws: StepDraws) -> Perception:
         command = f"Open {cell}"
@@ -96,10 +110,8 @@ class World:
         if seed_camera is not None:
             seed_camera(draws.camera_seed)
         image = await self.robot.capture()
-        # JPEG at quality 95: the same bits after preprocessing as PNG, at a twentieth of the
-        # cost (a noisy 640x480 camera image takes ~23 ms to PNG-encode, ~1 ms as JPEG)
-        jpeg = encode_jpeg(image, 95)
-        answer = await self.memory.recall_image(jpeg, media_type="image/jpeg", seed=draws.recall_seed)
+        data, media_type = encode_camera_image(image, self.image_format)
+        answer = await self.memory.recall_image(data, media_type=media_type, seed=draws.recall_seed)
         return Perception(cell, answer.energy, answer.relation, answer.recalled, answer.overlap, frame.frame)
 
     async def advice(self, instructor: str, state: int, seed: int, params: dict) -> int:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
@@ -25,4 +26,7 @@ class AgentSettings(BaseSettings):
     max_concurrent: int = Field(16, ge=1, description="sessions stepping at the same time")
     retry_for: float = Field(60.0, gt=0, description="seconds a session waits for a lost service")
     request_timeout: float = Field(10.0, gt=0, description="seconds one call to a service may take")
+    image_format: Literal["pnm", "jpeg", "png"] = Field(
+        "pnm", description="how camera images travel to the memory service: pnm (raw pixels, "
+        "~0.05 ms to encode), jpeg (quality 95, ~1 ms, 3x smaller: for a slow link) or png")
     resume_on_start: bool = Field(True, description="resume the sessions found running at start")

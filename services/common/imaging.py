@@ -1,4 +1,4 @@
-"""Guarded PNG/JPEG decoding and fast encoding.
+"""Guarded PNG/JPEG/PNM decoding and fast encoding.
 
 Images reach the services from outside (uploads, scene folders), so decoding never
 trusts the data: the width and height are read from the file header first and
@@ -6,9 +6,14 @@ checked against caps *before* any pixel is decoded, so a small file declaring a
 huge canvas (a decompression bomb) is refused without allocating it.
 
 Every refusal is an :class:`ImageError` with a message saying what is wrong. Its
-HTTP status follows DESIGN: 415 when the bytes are not PNG or JPEG at all, 413
+HTTP status follows DESIGN: 415 when the bytes are not PNG, JPEG or PNM at all, 413
 when the declared dimensions exceed the caps, 422 otherwise (empty, truncated,
 undecodable).
+
+PNM (binary PGM ``P5`` for gray, PPM ``P6`` for colour) is the camera's raw pixels
+behind a one-line header: encoding and decoding a 640x480 frame costs ~0.05 ms, where
+JPEG costs ~1 ms each way and PNG of a noisy frame ~20 ms. The agent sends its
+camera images so; PNG and JPEG stay for people and for slow links.
 """
 
 from __future__ import annotations
@@ -25,6 +30,9 @@ MAX_PIXELS = 40_000_000
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 JPEG_SIGNATURE = b"\xff\xd8\xff"
+#: binary Netpbm magic numbers -> media type (P5 gray, P6 RGB)
+PNM_TYPES = {b"P5": "image/x-portable-graymap", b"P6": "image/x-portable-pixmap"}
+_PNM_SPACE = b" \t\r\n\x0b\x0c"
 
 # JPEG start-of-frame markers carry the dimensions; C4 (DHT), C8 (JPG) and CC (DAC)
 # share the range but are not frames.
@@ -38,22 +46,53 @@ class ImageError(Invalid):
 
 
 def sniff_media_type(data: bytes) -> str | None:
-    """``"image/png"`` or ``"image/jpeg"`` from the magic bytes, else None."""
+    """``"image/png"``, ``"image/jpeg"`` or a PNM type from the magic bytes, else None."""
     if data.startswith(PNG_SIGNATURE):
         return "image/png"
     if data.startswith(JPEG_SIGNATURE):
         return "image/jpeg"
+    if len(data) > 2 and data[2] in _PNM_SPACE:
+        return PNM_TYPES.get(data[:2])
     return None
 
 
 def image_size(data: bytes) -> tuple[int, int] | None:
-    """(width, height) from a PNG IHDR or JPEG SOFn header, without decoding; None if unreadable."""
+    """(width, height) from a PNG IHDR, JPEG SOFn or PNM header, without decoding; None if unreadable."""
     media_type = sniff_media_type(data)
     if media_type == "image/png":
         return _png_size(data)
     if media_type == "image/jpeg":
         return _jpeg_size(data)
+    if media_type in PNM_TYPES.values():
+        header = pnm_header(data)
+        return header[:2] if header else None
     return None
+
+
+def pnm_header(data: bytes) -> tuple[int, int, int, int] | None:
+    """(width, height, maxval, pixel offset) of a binary PGM/PPM, or None if the header is
+    malformed; ``#`` comments are allowed between the fields, as Netpbm allows."""
+    fields: list[int] = []
+    pos, end = 2, min(len(data), 1024)
+    while len(fields) < 3:
+        while pos < end and data[pos] in _PNM_SPACE:
+            pos += 1
+        if pos < end and data[pos] == ord("#"):
+            newline = data.find(b"\n", pos, end)
+            if newline < 0:
+                return None
+            pos = newline + 1
+            continue
+        start = pos
+        while pos < end and 48 <= data[pos] <= 57:
+            pos += 1
+        if pos == start or pos - start > 9 or pos >= end or data[pos] not in _PNM_SPACE:
+            return None
+        fields.append(int(data[start:pos]))
+    width, height, maxval = fields
+    if not 1 <= maxval <= 65535:
+        return None
+    return width, height, maxval, pos + 1  # exactly one whitespace byte before the pixels
 
 
 def _png_size(data: bytes) -> tuple[int, int] | None:
@@ -100,12 +139,12 @@ def decode_image(
     max_side: int = MAX_SIDE,
     max_pixels: int = MAX_PIXELS,
 ) -> np.ndarray:
-    """Decode PNG/JPEG bytes to uint8 BGR (H, W, 3), or gray (H, W) when ``grayscale``."""
+    """Decode PNG/JPEG/PNM bytes to uint8 BGR (H, W, 3), or gray (H, W) when ``grayscale``."""
     if not data:
         raise ImageError("empty image data")
     media_type = sniff_media_type(data)
     if media_type is None:
-        raise ImageError("not a PNG or JPEG image (unrecognised leading bytes)", status=415)
+        raise ImageError("not a PNG, JPEG or PNM image (unrecognised leading bytes)", status=415)
     size = image_size(data)
     if size is None:
         raise ImageError(f"{media_type} header is truncated or malformed: no image dimensions")
@@ -118,6 +157,8 @@ def decode_image(
             f"(limits: {max_side} pixels a side, {max_pixels} pixels in all)",
             status=413,
         )
+    if media_type in PNM_TYPES.values():
+        _check_pnm_length(data, media_type, width, height)
     flags = cv2.IMREAD_GRAYSCALE if grayscale else cv2.IMREAD_COLOR
     image = cv2.imdecode(np.frombuffer(data, dtype=np.uint8), flags)
     if image is None:
@@ -125,6 +166,14 @@ def decode_image(
     if image.dtype != np.uint8:  # 16-bit PNG: keep the high byte
         image = (image >> 8).astype(np.uint8)
     return image
+
+
+def _check_pnm_length(data: bytes, media_type: str, width: int, height: int) -> None:
+    _, _, maxval, offset = pnm_header(data)
+    channels = 1 if media_type == PNM_TYPES[b"P5"] else 3
+    need = width * height * channels * (1 if maxval < 256 else 2)
+    if len(data) - offset < need:
+        raise ImageError(f"{media_type} is truncated: {len(data) - offset} of {need} pixel bytes")
 
 
 def _check_encodable(img: np.ndarray) -> None:
@@ -150,3 +199,21 @@ def encode_jpeg(img: np.ndarray, quality: int = 90) -> bytes:
     if not ok:
         raise ImageError("JPEG encoding failed")
     return buf.tobytes()
+
+
+def encode_pnm(img: np.ndarray) -> bytes:
+    """Binary PGM (gray) or PPM (BGR) bytes: the raw pixels, no compression."""
+    _check_encodable(img)
+    if img.ndim == 3 and img.shape[2] == 1:
+        img = img[:, :, 0]
+    if img.ndim == 3 and img.shape[2] == 4:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2BGR)
+    ok, buf = cv2.imencode(".pgm" if img.ndim == 2 else ".ppm", img)
+    if not ok:
+        raise ImageError("PNM encoding failed")
+    return buf.tobytes()
+
+
+def pnm_media_type(img: np.ndarray) -> str:
+    """The media type :func:`encode_pnm` gives ``img``."""
+    return PNM_TYPES[b"P5"] if img.ndim == 2 or img.shape[2] == 1 else PNM_TYPES[b"P6"]

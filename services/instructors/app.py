@@ -96,11 +96,11 @@ def _parse_ask(name: str, state: str | None, seed: str | None, params: dict[str,
     return _Ask(strategy, current, given_seed, strategy.bind(params))
 
 
-def _cache(request: Request) -> SceneCache:
+async def _cache(request: Request) -> SceneCache:
     return request.app.state.scenes
 
 
-def _console(request: Request) -> Console:
+async def _console(request: Request) -> Console:
     return request.app.state.console
 
 

@@ -10,6 +10,7 @@ from starlette.concurrency import run_in_threadpool
 
 from services.common.auth import require_token
 from services.common.http import BodyLimitMiddleware, Invalid, WrongMediaType, install_error_handlers
+from services.common.imaging import PNM_TYPES
 from services.common.scene import default_scene, load_scene
 
 from .bank import MemoryBank, decode_b64
@@ -17,10 +18,11 @@ from .preprocess import Preprocessing
 from .schemas import MemoriesInfo, MemoriesUpdate, RecallRequest, RecallResponse
 from .settings import MemorySettings
 
-IMAGE_TYPES = ("image/png", "image/jpeg")
+#: PNM (binary PGM/PPM) is the camera's raw pixels: what the agent sends, ~20x cheaper than JPEG
+IMAGE_TYPES = ("image/png", "image/jpeg", *PNM_TYPES.values())
 
 
-def _bank(request: Request) -> MemoryBank:
+async def _bank(request: Request) -> MemoryBank:
     return request.app.state.bank
 
 
@@ -90,7 +92,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
                            ) -> RecallResponse:
         media_type = request.headers.get("content-type", "").split(";")[0].strip().lower()
         if media_type not in IMAGE_TYPES:
-            raise WrongMediaType(f"send the image as image/png or image/jpeg, not {media_type or 'nothing'!r}")
+            raise WrongMediaType(f"send the image as one of {', '.join(IMAGE_TYPES)}, not {media_type or 'nothing'!r}")
         data = await request.body()
         if not data:
             raise Invalid("empty body: send the image bytes")

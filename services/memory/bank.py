@@ -44,7 +44,8 @@ class MemoryBank:
         return cls(names, vectors, order=order, prep=prep, max_sweeps=max_sweeps)
 
     def vector_from_image(self, data: bytes) -> np.ndarray:
-        return to_bipolar(decode_image(data), self.prep)
+        # decoded straight to gray: the preprocessing's first step, and cheaper for JPEG
+        return to_bipolar(decode_image(data, grayscale=True), self.prep)
 
     def recall(self, vector, *, seed: int = 0, max_sweeps: int | None = None) -> RecallResponse:
         start = np.asarray(vector)

@@ -29,17 +29,17 @@ from services.screen.settings import ScreenSettings
 PNG = "image/png"
 
 
-def _display(request: Request) -> Display:
+async def _display(request: Request) -> Display:
     return request.app.state.display
 
 
-def _monitor(request: Request, monitor: str = MAIN) -> Monitor:
+async def _monitor(request: Request, monitor: str = MAIN) -> Monitor:
     """The monitor a route acts on: ``main``, or the one named in ``/monitors/{monitor}/...``
     (also ``?monitor=`` on the plain routes)."""
     return request.app.state.monitors.get(monitor)
 
 
-def _monitor_path(monitor: Annotated[str, Path(description="a named monitor (1-64 letters, digits, '_', '.', '-')")]) -> None:
+async def _monitor_path(monitor: Annotated[str, Path(description="a named monitor (1-64 letters, digits, '_', '.', '-')")]) -> None:
     """Declares ``{monitor}`` on every route under ``/monitors/{monitor}``, also on those that
     show the same thing on every monitor (the scene, the cells, the kiosk page)."""
 

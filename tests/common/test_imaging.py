@@ -11,7 +11,9 @@ from services.common.imaging import (
     decode_image,
     encode_jpeg,
     encode_png,
+    encode_pnm,
     image_size,
+    pnm_media_type,
     sniff_media_type,
 )
 
@@ -79,7 +81,7 @@ def test_jpeg_round_trip_is_close():
     "data, status, words",
     [
         (b"", 422, "empty"),
-        (b"just some text, not a picture", 415, "not a PNG or JPEG"),
+        (b"just some text, not a picture", 415, "not a PNG, JPEG or PNM"),
         (b"\x89PNG\r\n\x1a\n\x00\x00", 422, "header is truncated"),
         (crafted_png(100_000, 100_000), 413, "too large: 100000x100000"),
         (crafted_png(8000, 8000), 413, "too large"),  # sides under the cap, pixels over it
@@ -115,3 +117,42 @@ def test_encoders_refuse_what_is_not_an_image():
             encode_png(bad)
         with pytest.raises(ImageError):
             encode_jpeg(bad)
+
+
+def test_pnm_round_trips_exactly(bgr):
+    gray = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)
+    for img, media in ((gray, "image/x-portable-graymap"), (bgr, "image/x-portable-pixmap")):
+        data = encode_pnm(img)
+        assert sniff_media_type(data) == media == pnm_media_type(img)
+        assert image_size(data) == (70, 30)
+        back = decode_image(data, grayscale=img.ndim == 2)
+        assert back.dtype == np.uint8 and np.array_equal(back, img)
+    # a PPM decoded to gray is the usual luma conversion
+    assert np.abs(decode_image(encode_pnm(bgr), grayscale=True).astype(int)
+                  - cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY)).max() <= 1
+
+
+def test_pnm_header_with_comments_is_read():
+    pixels = bytes(range(12))
+    data = b"P5\n# made by hand\n4 # width\n3\n255\n" + pixels
+    assert image_size(data) == (4, 3)
+    assert decode_image(data, grayscale=True).tolist() == [[0, 1, 2, 3], [4, 5, 6, 7], [8, 9, 10, 11]]
+
+
+@pytest.mark.parametrize(
+    "data, status, words",
+    [
+        (b"P5\n70000 70000\n255\n" + b"\0" * 16, 413, "too large: 70000x70000"),
+        (b"P5\n64 64\n255\n" + b"\0" * 100, 422, "truncated: 100 of 4096 pixel bytes"),
+        (b"P6\n64 64\n255\n" + b"\0" * 4096, 422, "truncated: 4096 of 12288 pixel bytes"),
+        (b"P5\n64 64\n70000\n" + b"\0" * 64, 422, "header is truncated or malformed"),
+        (b"P5\n64\n", 422, "header is truncated or malformed"),
+        (b"P5 -4 4 255 " + b"\0" * 16, 422, "header is truncated or malformed"),
+        (b"P5\n0 4\n255\n", 422, "empty image (0x4)"),
+    ],
+)
+def test_pnm_refusals_name_the_problem(data, status, words):
+    with pytest.raises(ImageError) as info:
+        decode_image(data, grayscale=True)
+    assert words in info.value.message
+    assert info.value.status == status

@@ -313,7 +313,7 @@ HUGE_PNG = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x01\x00\x00\x00\x01\x00\x00
          "layout.json: cell 7 names unknown pattern 'star'"),
         (lambda f: (f / "cells" / "7.png").unlink(), "missing cells/7.png"),
         (lambda f: (f / "cells" / "20.png").write_bytes(b""), "cells/20.png: not a cell of the layout"),
-        (lambda f: (f / "cells" / "3.png").write_text("hello"), "cells/3.png: not a PNG or JPEG"),
+        (lambda f: (f / "cells" / "3.png").write_text("hello"), "cells/3.png: not a PNG, JPEG or PNM"),
         (lambda f: (f / "cells" / "3.png").write_bytes((f / "cells" / "3.png").read_bytes()[:300]),
          "cells/3.png: image/png data could not be decoded"),
         (lambda f: (f / "memory" / "ring.png").write_bytes(HUGE_PNG), "memory/ring.png: image too large: 65536x65536"),

@@ -108,7 +108,7 @@ async def test_a_frame_that_is_not_an_image_is_a_robot_error():
     with running_server(broken_screen()) as url:
         robot = SimulatedPepper(f"{url}/bad", seed=0)
         try:
-            with pytest.raises(RobotError, match="not a PNG or JPEG") as info:
+            with pytest.raises(RobotError, match="not a PNG, JPEG or PNM") as info:
                 await robot.capture()
             assert f"{url}/bad/frame.png" in str(info.value)
         finally:

@@ -42,16 +42,23 @@ def jpeg_declaring(width: int, height: int) -> bytes:
     return b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01\x01\x00\x00\x01\x00\x01\x00\x00" + sof + b"\x00" * 64
 
 
-BOMBS = {"png": (png_declaring(60_000, 60_000), "image/png"), "jpeg": (jpeg_declaring(60_000, 60_000), "image/jpeg")}
+BOMBS = {"png": (png_declaring(60_000, 60_000), "image/png"), "jpeg": (jpeg_declaring(60_000, 60_000), "image/jpeg"),
+         "pgm": (b"P5\n60000 60000\n255\n" + b"\x00" * 64, "image/x-portable-graymap")}
 
 
 REFUSALS = [
     ("memory", "POST", "/recall", {"json": {}}, 422, "exactly one of 'pattern' or 'image_png_b64'"),
     ("memory", "POST", "/recall", {"json": {"pattern": [1] * 10}}, 422, "pattern has 10 values"),
     ("memory", "POST", "/recall/image", {"content": b"abc", "headers": {"content-type": "text/plain"}}, 415,
-     "send the image as image/png or image/jpeg"),
+     "send the image as one of image/png, image/jpeg, image/x-portable-graymap"),
     ("memory", "POST", "/recall/image", {"content": b"GIF89a....", "headers": {"content-type": "image/png"}}, 415,
-     "not a PNG or JPEG"),
+     "not a PNG, JPEG or PNM"),
+    ("memory", "POST", "/recall/image", {"content": b"P5\n640 480\n255\n" + b"\x80" * 1000,
+                                         "headers": {"content-type": "image/x-portable-graymap"}}, 422,
+     "truncated: 1000 of 307200 pixel bytes"),
+    ("memory", "POST", "/recall/image", {"content": b"P6\n64 x\n255\n" + b"\x80" * 100,
+                                         "headers": {"content-type": "image/x-portable-pixmap"}}, 422,
+     "header is truncated or malformed"),
     *[("memory", "POST", "/recall/image", {"content": data, "headers": {"content-type": media}}, 413,
        "image too large: 60000x60000") for data, media in BOMBS.values()],
     *[("memory", "POST", "/recall", {"json": {"image_png_b64": base64.b64encode(data).decode()}}, 413,
