@@ -14,6 +14,8 @@ Cost: about 0.6-1 ms for a 640x480 camera frame (the search runs on a half-size 
 
 from __future__ import annotations
 
+import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -28,11 +30,13 @@ if TYPE_CHECKING:
 # Screen detection: bright pieces within this fraction of the screen's size of each
 # other belong to one screen (salt-and-pepper grains and the icon itself cut its white
 # into pieces); the screen must cover this share of the frame and be at least this
-# share white; its outline is simplified at this tolerance before fitting 4 corners.
+# share white; its hull is simplified at this tolerance (a fraction of its perimeter)
+# before fitting 4 corners: fine enough that a corner cut off by a dark grain stays a
+# short edge of its own, which :func:`_to_quad` extends back into the corner.
 _JOIN = 0.08
 _MIN_AREA = 0.02
 _MIN_WHITE = 0.2
-_APPROX_EPS = 0.01
+_APPROX_EPS = 0.003
 # The located screen is warped to a square this many times the output size, then
 # area-averaged down, so each output bit averages 4x4 samples rather than one.
 _OVERSAMPLE = 4
@@ -45,6 +49,8 @@ _OUTWARD = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32)
 _PROFILES = 24
 _REACH = 5.0
 _MIN_STEP = 40.0
+_ALONG = np.linspace(0.15, 0.85, _PROFILES, dtype=np.float32)  # where the profiles cross each edge
+_STEPS = np.arange(_REACH, -_REACH - 0.25, -0.5, dtype=np.float32)  # from outside to inside
 # Images at least this many pixels on their short side are searched at half size.
 _HALVE_FROM = 400
 
@@ -114,49 +120,39 @@ def _gray(image: np.ndarray) -> np.ndarray:
 
 def _order_corners(pts: np.ndarray) -> np.ndarray:
     """(tl, tr, br, bl): clockwise on screen, starting nearest the top-left."""
-    centre = pts.mean(axis=0)
-    angles = np.arctan2(pts[:, 1] - centre[1], pts[:, 0] - centre[0])
-    pts = pts[np.argsort(angles)]  # y points down, so ascending angle runs clockwise
-    start = int(np.argmin(pts.sum(axis=1)))
-    return np.roll(pts, -start, axis=0).astype(np.float32)
+    cx, cy = pts.mean(axis=0).tolist()
+    # y points down, so ascending angle runs clockwise
+    ring = sorted(pts.tolist(), key=lambda p: math.atan2(p[1] - cy, p[0] - cx))
+    start = min(range(len(ring)), key=lambda i: ring[i][0] + ring[i][1])
+    return np.array(ring[start:] + ring[:start], dtype=np.float32)
 
 
-def _otsu(hist: np.ndarray) -> float:
-    """Otsu's threshold from a 256-bin histogram (the level maximising between-class variance)."""
-    levels = np.arange(256, dtype=np.float64)
-    weight = np.cumsum(hist)
-    mass = np.cumsum(hist * levels)
-    total, total_mass = weight[-1], mass[-1]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        between = (total_mass * weight - total * mass) ** 2 / (weight * (total - weight))
-    between[~np.isfinite(between)] = -1.0
-    return float(np.argmax(between))
+def _masks(gray: np.ndarray) -> Iterator[np.ndarray]:
+    """Bright masks at the candidate brightness cuts: Otsu's, then up to two higher ones
+    (between the darkest and brightest percent) for a screen on a light surround that
+    Otsu's cut lets in.
 
-
-def _levels(gray: np.ndarray) -> list[float]:
-    """Candidate brightness cuts: Otsu's, then up to two higher ones (between the darkest
-    and brightest percent) for a screen on a light surround that Otsu's cut lets in.
-
-    Cuts that would pick out exactly the same pixels as an earlier one are dropped
-    (a two-tone image needs only one).
+    The higher cuts (and the histogram they need) are made only when asked for: Otsu's
+    cut finds nearly every screen. A cut that would pick out exactly the same pixels as
+    an earlier one is skipped (a two-tone image needs only one).
     """
-    hist = cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel()
-    cdf = np.cumsum(hist)
-    total = cdf[-1]
-    lo = float(np.searchsorted(cdf, 0.01 * total))
-    hi = float(np.searchsorted(cdf, 0.99 * total))
-    otsu = _otsu(hist)
-    levels, seen = [], set()
-    for level in (otsu, lo + 0.6 * (hi - lo), lo + 0.8 * (hi - lo)):
-        below = cdf[int(level)]  # pixels <= level: the same count means the same mask
+    otsu, mask = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    yield mask
+    cdf = np.cumsum(cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel())
+    lo = float(np.searchsorted(cdf, 0.01 * cdf[-1]))
+    hi = float(np.searchsorted(cdf, 0.99 * cdf[-1]))
+    seen = {cdf[int(otsu)]}  # pixels <= level: the same count means the same mask
+    for level in (lo + 0.6 * (hi - lo), lo + 0.8 * (hi - lo)):
+        below = cdf[int(level)]
         if level >= otsu and below not in seen:
             seen.add(below)
-            levels.append(level)
-    return levels
+            yield cv2.threshold(gray, level, 255, cv2.THRESH_BINARY)[1]
 
 
 def _join_pieces(boxes: np.ndarray) -> list[int]:
     """Indices of the bright pieces that make up one screen, grown from the largest."""
+    if len(boxes) == 1:
+        return [0]
     areas = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
     x0, y0, x1, y1 = boxes[int(np.argmax(areas))]
     members = np.zeros(len(boxes), dtype=bool)
@@ -173,14 +169,21 @@ def _join_pieces(boxes: np.ndarray) -> list[int]:
         x1, y1 = boxes[members, 2].max(), boxes[members, 3].max()
 
 
-def _intersect(p1: np.ndarray, p2: np.ndarray, p3: np.ndarray, p4: np.ndarray) -> np.ndarray | None:
-    """Where line p1-p2 meets line p3-p4, or None when they are (nearly) parallel."""
-    d1, d2 = p2 - p1, p4 - p3
-    det = d1[0] * d2[1] - d1[1] * d2[0]
-    if abs(det) < 1e-6 * (np.hypot(*d1) * np.hypot(*d2)):
+Point = tuple[float, float]
+
+
+def _intersect(p1: Point, p2: Point, p3: Point, p4: Point) -> Point | None:
+    """Where line p1-p2 meets line p3-p4, or None when they are (nearly) parallel.
+
+    Plain floats: for single points this is several times faster than numpy.
+    """
+    d1x, d1y = p2[0] - p1[0], p2[1] - p1[1]
+    d2x, d2y = p4[0] - p3[0], p4[1] - p3[1]
+    det = d1x * d2y - d1y * d2x
+    if abs(det) < 1e-6 * math.hypot(d1x, d1y) * math.hypot(d2x, d2y):
         return None
-    t = ((p3[0] - p1[0]) * d2[1] - (p3[1] - p1[1]) * d2[0]) / det
-    return p1 + t * d1
+    t = ((p3[0] - p1[0]) * d2y - (p3[1] - p1[1]) * d2x) / det
+    return p1[0] + t * d1x, p1[1] + t * d1y
 
 
 def _to_quad(poly: np.ndarray) -> np.ndarray | None:
@@ -189,10 +192,10 @@ def _to_quad(poly: np.ndarray) -> np.ndarray | None:
     A screen corner cut off by a dark grain leaves a short edge; meeting the two
     neighbouring sides restores the corner where the screen's edges really meet.
     """
-    poly = list(poly.astype(np.float64))
+    poly = [tuple(p) for p in poly.tolist()]
     while len(poly) > 4:
         k = len(poly)
-        i = min(range(k), key=lambda j: np.hypot(*(poly[(j + 1) % k] - poly[j])))
+        i = min(range(k), key=lambda j: math.dist(poly[j], poly[(j + 1) % k]))
         corner = _intersect(poly[i - 1], poly[i], poly[(i + 1) % k], poly[(i + 2) % k])
         if corner is None:
             return None
@@ -201,54 +204,8 @@ def _to_quad(poly: np.ndarray) -> np.ndarray | None:
     return np.array(poly, dtype=np.float32) if len(poly) == 4 else None
 
 
-def _refine(quad: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Corners where lines fitted to the screen's four edges meet.
-
-    Each edge is fitted to the outline points along its middle part (the corners may
-    be rounded by blur or cut by a dark grain), keeping the outermost ones: dark grains
-    only ever bite into the screen, never stick out of it.
-    """
-    ends = np.roll(quad, -1, axis=0)
-    length = np.hypot(*(ends - quad).T)
-    if (length < 4).any():
-        return quad
-    along = (ends - quad) / length[:, None]
-    outward = np.stack([along[:, 1], -along[:, 0]], axis=1)  # for clockwise corners
-    rel = points[None, :, :] - quad[:, None, :]
-    t = np.einsum("kmd,kd->km", rel, along)
-    s = np.einsum("kmd,kd->km", rel, outward)
-    span = length[:, None]
-    near = (t > 0.1 * span) & (t < 0.9 * span) & (np.abs(s) < 0.03 * span)
-    lines = []
-    for k in range(4):
-        on_edge = points[near[k]]
-        if len(on_edge) < 8:
-            return quad
-        for _ in range(2):
-            vx, vy, cx, cy = cv2.fitLine(on_edge, cv2.DIST_L2, 0, 0.01, 0.01).ravel()
-            # signed distance from the fitted line, > 0 on the outside of the screen
-            sign = 1.0 if vy * outward[k, 0] - vx * outward[k, 1] >= 0 else -1.0
-            beyond = sign * ((on_edge[:, 0] - cx) * vy - (on_edge[:, 1] - cy) * vx)
-            outer = beyond > -1.0
-            if outer.all() or outer.sum() < 8:
-                break
-            on_edge = on_edge[outer]
-        lines.append((np.array([cx, cy]), np.array([cx + vx, cy + vy])))
-    corners = []
-    for k in range(4):
-        corner = _intersect(*lines[k - 1], *lines[k])
-        if corner is None:
-            return quad
-        corners.append(corner)
-    refined = np.array(corners, dtype=np.float32)
-    # a refinement that moves a corner far is a misfit: keep the polygon's corners
-    if np.abs(refined - quad).max() > 0.05 * np.hypot(*(quad[2] - quad[0])):
-        return quad
-    return refined
-
-
 def _locate(gray: np.ndarray) -> np.ndarray | None:
-    """Screen corners (4, 2) float32 in tl, tr, br, bl order, or None.
+    """Screen corners (4, 2) float32 in tl, tr, br, bl order, to about a pixel, or None.
 
     Tries each brightness cut in turn. Bright pieces reaching all four edges of the
     frame mean the frame *is* the screen (a pattern image given directly), which is
@@ -256,9 +213,9 @@ def _locate(gray: np.ndarray) -> np.ndarray | None:
     """
     h, w = gray.shape
     spans_frame = False
-    for level in _levels(gray):
-        _, mask = cv2.threshold(gray, level, 255, cv2.THRESH_BINARY)
-        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    for mask in _masks(gray):
+        # the hull and the areas need only the outline's turning points
+        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         if not contours:
             continue
         boxes = np.array([cv2.boundingRect(c) for c in contours])
@@ -269,18 +226,17 @@ def _locate(gray: np.ndarray) -> np.ndarray | None:
         if x0 <= 1 and y0 <= 1 and x1 >= w - 1 and y1 >= h - 1:
             spans_frame = True
             continue
-        points = np.concatenate([contours[i] for i in members])
-        hull = cv2.convexHull(points)
+        pieces = [contours[i] for i in members]
+        hull = cv2.convexHull(pieces[0] if len(pieces) == 1 else np.concatenate(pieces))
         hull_area = cv2.contourArea(hull)
-        white = sum(cv2.contourArea(contours[i]) for i in members)
+        white = sum(cv2.contourArea(c) for c in pieces)
         if hull_area < _MIN_AREA * h * w or white < _MIN_WHITE * hull_area:
             continue
         poly = cv2.approxPolyDP(hull, _APPROX_EPS * cv2.arcLength(hull, True), True)
         quad = _to_quad(poly.reshape(-1, 2))
         if quad is None or not cv2.isContourConvex(quad) or cv2.contourArea(quad) > 1.2 * hull_area:
             continue
-        quad = _order_corners(quad)
-        return _refine(quad, points.reshape(-1, 2).astype(np.float32))
+        return _order_corners(quad)
     return _frame(h, w) if spans_frame else None
 
 
@@ -315,39 +271,35 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
     screen's edge, a reflection) are left out; an edge with too few good profiles keeps
     its corners.
     """
-    ends = np.roll(quad, -1, axis=0)
+    ends = quad[[1, 2, 3, 0]]
     along = ends - quad
-    length = np.hypot(*along.T)
-    outward = np.stack([along[:, 1], -along[:, 0]], axis=1) / length[:, None]
-    t = np.linspace(0.15, 0.85, _PROFILES)
-    steps = np.arange(_REACH, -_REACH - 0.25, -0.5)  # from outside to inside
-    starts = quad[:, None, :] + t[None, :, None] * along[:, None, :]  # (4, P, 2)
-    samples = starts[:, :, None, :] + steps[None, None, :, None] * outward[:, None, None, :]
-    flat = samples.reshape(-1, len(steps), 2).astype(np.float32)
+    outward = along[:, ::-1] * np.float32([1, -1]) / np.hypot(along[:, 0], along[:, 1])[:, None]
+    starts = quad[:, None, :] + _ALONG[None, :, None] * along[:, None, :]  # (4, P, 2)
+    samples = starts[:, :, None, :] + _STEPS[None, None, :, None] * outward[:, None, None, :]
     values = cv2.remap(
-        gray, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        gray, samples.reshape(4 * _PROFILES, len(_STEPS), 2), None, cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
     ).astype(np.float32)
     outside, inside = values[:, :3].mean(axis=1), values[:, -3:].mean(axis=1)
     middle = (outside + inside) / 2
-    above = values >= middle[:, None]
-    j = np.argmax(above, axis=1)
+    j = np.argmax(values >= middle[:, None], axis=1)
     good = (inside - outside > _MIN_STEP) & (j > 0)
     j = np.maximum(j, 1)
     rows = np.arange(len(values))
     v0, v1 = values[rows, j - 1], values[rows, j]
     frac = (middle - v0) / np.maximum(v1 - v0, 1e-3)
-    crossing = steps[j - 1] - 0.5 * frac  # signed distance outward from the edge guess
+    crossing = _STEPS[j - 1] - 0.5 * frac  # signed distance outward from the edge guess
     points = starts.reshape(-1, 2) + crossing[:, None] * np.repeat(outward, _PROFILES, axis=0)
     lines = []
     for k in range(4):
         side = slice(k * _PROFILES, (k + 1) * _PROFILES)
-        edge = points[side][good[side]].astype(np.float32)
+        edge = points[side][good[side]]
         if len(edge) < _PROFILES // 2:
             return quad
-        vx, vy, cx, cy = cv2.fitLine(edge, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel()
-        lines.append((np.array([cx, cy]), np.array([cx + vx, cy + vy])))
+        vx, vy, cx, cy = cv2.fitLine(edge, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel().tolist()
+        lines.append(((cx, cy), (cx + vx, cy + vy)))
     corners = [_intersect(*lines[k - 1], *lines[k]) for k in range(4)]
-    if any(c is None for c in corners):
+    if None in corners:
         return quad
     # the fitted lines are the edges themselves: step back to boundary-pixel centres
     refined = np.array(corners, dtype=np.float32) - 0.5 * _OUTWARD
