@@ -10,6 +10,7 @@ from __future__ import annotations
 from typing import Any
 
 import httpx
+from httpx_aiohttp import AiohttpTransport
 
 from services.common.auth import auth_headers
 
@@ -47,9 +48,12 @@ class ServiceClient:
         # per request, not on the pool: a shared ``http`` client (in-process wiring) sends it too
         self._auth = auth_headers()
         self._own = http is None
+        limits = httpx.Limits(max_keepalive_connections=32, max_connections=64)
+        # over the network, aiohttp's connection pool under httpx's API: ~0.6 ms less per
+        # loopback request than httpx's own (httpcore) and less CPU (bench/bench_client.py)
         self.http = http or httpx.AsyncClient(
-            base_url=self.base_url, transport=transport, timeout=timeout, headers=headers,
-            limits=httpx.Limits(max_keepalive_connections=32, max_connections=64),
+            base_url=self.base_url, transport=transport or AiohttpTransport(limits=limits),
+            timeout=timeout, headers=headers, limits=limits,
         )
 
     async def request(self, method: str, path: str, **kwargs) -> httpx.Response:
