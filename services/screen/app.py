@@ -137,6 +137,8 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     async def kiosk() -> HTMLResponse:
         return HTMLResponse(KIOSK_HTML)
 
-    app.include_router(app_routes)
+    # the named monitors first: simulated sessions call them every step, and the routes are
+    # matched in order (no root route starts with /monitors/, so the order changes no answer)
     app.include_router(app_routes, prefix="/monitors/{monitor}", dependencies=[Depends(_monitor_path)])
+    app.include_router(app_routes)
     return app
