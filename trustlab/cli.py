@@ -82,6 +82,8 @@ def experiment(
     mu: float = typer.Option(0.7, min=0, max=1, help="learning rate"),
     gamma: float = typer.Option(0.4, min=0, max=1, help="discount"),
     reliability: float = typer.Option(None, min=0, max=1, help="for the 'mixed' instructor"),
+    workers: int = typer.Option(None, min=1, help="processes sharing the runs, each with an in-process system "
+                                "of its own (inprocess only; default: min(cores, runs))"),
 ) -> None:
     """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts."""
     from rich.console import Console
@@ -98,8 +100,12 @@ def experiment(
     opts = ExperimentOptions(
         runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene, robot=robot,
         transport=transport, learner=Learner(epsilon=epsilon, mu=mu, gamma=gamma),
-        instructor_params={"reliability": reliability} if reliability is not None else {},
+        instructor_params={"reliability": reliability} if reliability is not None else {}, workers=workers,
     )
+    try:
+        opts.processes()
+    except ExperimentError as exc:
+        _fail(str(exc), 2)
     console = Console()
     out_dir = opts.out_dir()
     opts.out = out_dir

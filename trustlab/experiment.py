@@ -1,7 +1,8 @@
 """The study's protocol end to end: every instructor x runs x iterations, then the analysis.
 
 Runs over HTTP against the services at their URLs (``TRUSTLAB_*_URL``), starting them
-on loopback itself when none answer, or inside this process (``transport="inprocess"``).
+on loopback itself when none answer, or inside this process (``transport="inprocess"``),
+or split over worker processes with an in-process system each (trustlab/workers.py).
 Writes the results folder that `trustlab analyze` reads, plus summary.json, report.md
 and the figures. Interrupted (Ctrl-C), it keeps what has finished and says how to resume.
 """
@@ -22,13 +23,17 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from services.agent.client import AgentClient
-from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner
+from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
 from services.common.serve import URL_ENV, default_url
 from services.screen.client import ScreenClient
 from trustlab.analysis import RunRecord, analyze, run_path
 from trustlab.launcher import ORDER, LaunchError, Launcher, healthy
 
 STUDY_INSTRUCTORS = ("reliable", "less-reliable", "random")
+
+
+class ExperimentError(RuntimeError):
+    pass
 
 
 @dataclass
@@ -44,18 +49,36 @@ class ExperimentOptions:
     learner: Learner = field(default_factory=Learner)
     instructor_params: dict[str, Any] = field(default_factory=dict)
     poll: float = 0.25
+    #: processes of an in-process experiment, each running its share of the runs in a system of
+    #: its own; None: as many as useful, min(cores, runs)
+    workers: int | None = 1
 
     def out_dir(self) -> Path:
         return self.out or Path("results") / datetime.now().strftime("%Y%m%d-%H%M%S")
 
-    def request(self) -> ExperimentCreate:
+    @property
+    def total_runs(self) -> int:
+        return len(self.instructors) * self.runs
+
+    def processes(self) -> int:
+        """How many worker processes run the experiment (1: this process alone)."""
+        if self.workers is not None and self.workers < 1:
+            raise ExperimentError(f"--workers must be at least 1, not {self.workers}")
+        if self.transport != "inprocess":
+            if (self.workers or 1) > 1:
+                raise ExperimentError("--workers is for --transport inprocess: over http the services are "
+                                      "separate processes already (their agent runs every session)")
+            return 1
+        return min(self.workers or os.cpu_count() or 1, self.total_runs)
+
+    def run_label(self, k: int) -> str:
+        """The run at position k of the (instructor, run) order, as the progress bars name it."""
+        return f"{self.instructors[k // self.runs]} run {k % self.runs + 1}"
+
+    def request(self, shard: tuple[int, int] | None = None) -> ExperimentCreate:
         return ExperimentCreate(instructors=list(self.instructors), runs=self.runs, iterations=self.iterations,
                                 seed=self.seed, robot=self.robot, learner=self.learner,
-                                instructor_params=self.instructor_params)
-
-
-class ExperimentError(RuntimeError):
-    pass
+                                instructor_params=self.instructor_params, shard=shard)
 
 
 def configured_urls() -> dict[str, str]:
@@ -75,12 +98,13 @@ def configured_urls() -> dict[str, str]:
 
 
 @contextlib.asynccontextmanager
-async def connected(opts: ExperimentOptions, out: Path, console: Console):
-    """Yields (agent client, screen client), starting the services when needed."""
+async def connected(opts: ExperimentOptions, out: Path, console: Console, db: str = "agent.sqlite"):
+    """Yields (agent client, screen client), starting the services when needed (their
+    agent's database: ``out / db``)."""
     if opts.transport == "inprocess":
         from trustlab.system import inprocess_system
 
-        async with inprocess_system(scene=opts.scene, db=out / "agent.sqlite") as clients:
+        async with inprocess_system(scene=opts.scene, db=out / db) as clients:
             yield (AgentClient("http://agent.inprocess", http=clients["agent"]),
                    ScreenClient("http://screen.inprocess", http=clients["screen"]))
         return
@@ -93,7 +117,7 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console):
             console.print("[yellow]--scene is ignored: the services are already running with their own "
                           "scene[/yellow]")
     elif not any(up.values()):
-        env = {"TRUSTLAB_AGENT_DB": str(out / "agent.sqlite")}
+        env = {"TRUSTLAB_AGENT_DB": str(out / db)}
         if opts.scene:
             env |= {"TRUSTLAB_SCREEN_SCENE": str(opts.scene), "TRUSTLAB_MEMORY_SCENE": str(opts.scene)}
         console.print("no services answer: starting memory, screen, instructors and agent on loopback")
@@ -118,29 +142,55 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console):
             await asyncio.to_thread(launcher.stop)
 
 
+class RunsProgress:
+    """The progress bars: one per run, in the (instructor, run) order, and one for all runs."""
+
+    def __init__(self, opts: ExperimentOptions, console: Console) -> None:
+        columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                   TextColumn("{task.fields[reward]}"), TimeElapsedColumn(), TimeRemainingColumn())
+        self.progress = Progress(*columns, console=console, transient=False)
+        self.overall = self.progress.add_task("[bold]all runs", total=opts.total_runs * opts.iterations, reward="")
+        self.bars = [self.progress.add_task(f"{name:>13} run {run + 1}", total=opts.iterations, reward="")
+                     for name in opts.instructors for run in range(opts.runs)]
+        self.done = [0] * len(self.bars)
+
+    def __enter__(self) -> RunsProgress:
+        self.progress.start()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.progress.stop()
+
+    def show(self, k: int, s: SessionInfo) -> None:
+        """The session of the run at position k, as last seen."""
+        self.progress.update(self.bars[k], completed=s.steps_done,
+                             reward=f"reward {s.cumulative_reward:+d}  asked {s.interactions}"
+                             + ("  [red]failed[/red]" if s.status == "failed" else ""))
+        self.done[k] = s.steps_done
+        self.progress.update(self.overall, completed=sum(self.done))
+
+
+def failure(s: SessionInfo) -> str:
+    return f"{s.instructor} run {s.config.get('run', 0) + 1}: {s.error}"
+
+
 async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptions, console: Console) -> ExperimentInfo:
     """Progress bars until every session has finished (or one failed)."""
-    columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-               TextColumn("{task.fields[reward]}"), TimeElapsedColumn(), TimeRemainingColumn())
-    with Progress(*columns, console=console, transient=False) as progress:
-        overall = progress.add_task("[bold]all runs", total=info.steps_total, reward="")
-        bars = {s.id: progress.add_task(f"{s.instructor:>13} run {s.config.get('run', 0) + 1}",
-                                        total=s.iterations, reward="") for s in info.sessions}
+    with RunsProgress(opts, console) as progress:
         while True:
             info = await agent.experiment(info.id)
-            for s in info.sessions:
-                progress.update(bars[s.id], completed=s.steps_done,
-                                reward=f"reward {s.cumulative_reward:+d}  asked {s.interactions}"
-                                + ("  [red]failed[/red]" if s.status == "failed" else ""))
-            progress.update(overall, completed=info.steps_done)
+            for k, s in enumerate(info.sessions):
+                progress.show(k, s)
             if info.status in ("done", "failed"):
                 return info
             await asyncio.sleep(opts.poll)
 
 
-async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo, out: Path) -> int:
-    """Write every run's steps so far, and the record of each finished run; returns how many
-    runs finished (an interrupted run keeps its steps here and in the agent's database)."""
+async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo, out: Path,
+                  scene: bool = True) -> int:
+    """Write every run's steps so far, and the record of each finished run (and the scene's
+    picture); returns how many runs finished (an interrupted run keeps its steps here and in
+    the agent's database)."""
     written = 0
     for s in info.sessions:
         path = run_path(out, s.instructor, s.config.get("run") or 0)
@@ -152,13 +202,15 @@ async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo
         if s.status == "done":
             RunRecord.from_dict(await agent.record(s.id), source=f"session {s.id}").save(path)
             written += 1
-    (out / "scene.png").write_bytes(await screen.scene_png())
+    if scene:
+        (out / "scene.png").write_bytes(await screen.scene_png())
     return written
 
 
 async def run_experiment(opts: ExperimentOptions, console: Console | None = None) -> dict:
     console = console or Console()
     out = opts.out_dir()
+    workers = opts.processes()
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".write-test"
@@ -166,6 +218,17 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
         probe.unlink()
     except OSError as exc:
         raise ExperimentError(f"cannot write results to {out}: {exc}") from exc
+    if workers > 1:
+        from trustlab.workers import run_in_workers
+
+        await run_in_workers(opts, out, workers, console)
+    else:
+        await run_here(opts, out, console)
+    return await asyncio.to_thread(analyze, out, out)
+
+
+async def run_here(opts: ExperimentOptions, out: Path, console: Console) -> None:
+    """The whole experiment from this process: every run's files in ``out``."""
     async with connected(opts, out, console) as (agent, screen):
         info = await agent.create_experiment(opts.request())
         (out / "experiment.json").write_text(json.dumps({"id": info.id, **opts.request().model_dump()}, indent=2))
@@ -175,11 +238,11 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
         finally:
             written = await collect(agent, screen, await agent.experiment(info.id), out)
         if info.status == "failed":
-            failed = [f"{s.instructor} run {s.config.get('run', 0) + 1}: {s.error}" for s in info.sessions
-                      if s.status == "failed"]
-            raise ExperimentError(f"{len(failed)} run(s) failed ({written} written to {out}):\n  " + "\n  ".join(failed))
-    summary = await asyncio.to_thread(analyze, out, out)
-    return summary
+            raise runs_failed([failure(s) for s in info.sessions if s.status == "failed"], written, out)
+
+
+def runs_failed(failures: list[str], written: int, out: Path) -> ExperimentError:
+    return ExperimentError(f"{len(failures)} run(s) failed ({written} written to {out}):\n  " + "\n  ".join(failures))
 
 
 def print_decision(summary: dict, out: Path, console: Console) -> None:
