@@ -4,20 +4,28 @@
 as a bright screen inside a dark bezel in front of a dimmer room, seen from a small
 random head pose (a homography ``K R K^-1`` of the camera's rotation, plus a distance
 jitter), then blurs it, changes the lighting, adds sensor noise and optionally
-JPEG-compresses it. Every draw comes from the ``rng`` handed in, so one seed gives one
-film. The noise makes repeated perceptions of one cell differ a little, as on the robot.
+JPEG-compresses it. Every draw comes from the ``rng`` handed in, in one fixed order
+whatever the colour, so one seed gives one film, and a gray and a BGR film of the same
+draws show the same picture. The noise makes repeated perceptions of one cell differ a
+little, as on the robot.
 
-Speed (about 1 ms at 640x480 for a gray frame, 2 ms for a BGR one): the room and the
-sensor noise bank are made once and cached; a call warps only the screen's bounding
-box, renders a gray frame in one channel until the per-channel lighting lookup tables
-turn it into BGR, and adds a randomly shifted window of the noise bank instead of
-drawing fresh noise.
+``color="gray"`` films the luma channel only, as NAOqi's kYuvColorSpace (0) gives it:
+one lighting curve whose gain is the white balance and tint weighed as a luma
+conversion weighs B, G and R. ``color="bgr"`` films kBGR: one curve per channel.
+
+Speed (640x480, the monitor's frame; ``bench/bench_camera.py``): about 0.25 ms in gray
+and 0.4 ms in BGR. The panel-levelled frame is kept per read-only frame; the room and
+the sensor noise bank are made once; a call warps only the screen's bounding box,
+blurs only the screen and bezel (the room around them is smooth), renders a gray frame
+in one channel, and lights each output channel and adds a randomly shifted window of
+the noise bank in one pass (``addWeighted``) instead of drawing fresh noise.
 """
 
 from __future__ import annotations
 
 import functools
 import math
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -26,13 +34,17 @@ import numpy as np
 #: Pepper's top camera (OV5640): 56.3 x 43.7 degrees field of view.
 HFOV_DEG = 56.3
 VFOV_DEG = 43.7
+#: what a film can be: one luma channel (kYuvColorSpace) or BGR (kBGRColorSpace)
+COLORS = ("gray", "bgr")
 
 # How the monitor looks: plastic bezel and panel black/white levels (uint8).
 _BEZEL = 22.0
 _PANEL_BLACK = 28.0
 _PANEL_WHITE = 235.0
 # Warm indoor light as the camera's fixed white balance sees it (B, G, R gains).
-_WHITE_BALANCE = np.array([0.93, 1.0, 1.06])
+_WHITE_BALANCE = (0.93, 1.0, 1.06)
+# How luma weighs B, G, R (ITU-R BT.601, as cv2.COLOR_BGR2GRAY and a camera's Y).
+_LUMA = (0.114, 0.587, 0.299)
 # Extra room around the noise bank so a random shift gives a fresh noise window.
 _NOISE_PAD = 61
 # The noise bank is stored as uint8 around this bias (room for +-127, ~3 sigma of 40).
@@ -41,6 +53,10 @@ _MAX_NOISE_SIGMA = 40.0
 _NOISE_BANK_SEED = 20210823
 # Sub-pixel bits for drawing the bezel polygon.
 _SHIFT = 4
+# Below this sigma the blur would not change a pixel.
+_MIN_BLUR = 0.05
+# Panel-levelled frames kept (a scene shows a handful of frames; several robots share them).
+_SCREENS_KEPT = 64
 
 
 @dataclass(frozen=True)
@@ -64,8 +80,10 @@ class CameraModel:
     max_tint: float = 0.04
     offset: tuple[float, float] = (-12.0, 12.0)
     noise_sigma: float = 4.0
-    #: None: raw frames (kBGR); an int 1-100: JPEG-compress each film at that quality
+    #: None: raw frames; an int 1-100: JPEG-compress each film at that quality
     jpeg_quality: int | None = None
+    #: "gray": uint8 (H, W), the Y of kYuvColorSpace; "bgr": uint8 (H, W, 3), kBGRColorSpace
+    color: str = "gray"
 
     def __post_init__(self) -> None:
         if self.width < 16 or self.height < 16:
@@ -84,71 +102,70 @@ class CameraModel:
             raise ValueError(f"max_scale_jitter must be in [0, 0.5), got {self.max_scale_jitter}")
         if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
             raise ValueError(f"jpeg_quality must be 1-100 or None, got {self.jpeg_quality}")
+        if self.color not in COLORS:
+            raise ValueError(f"color must be 'gray' (kYuv, luma only) or 'bgr' (kBGR), got {self.color!r}")
 
     @property
     def focal(self) -> tuple[float, float]:
         """(fx, fy) in pixels from the field of view."""
-        fx = (self.width / 2) / math.tan(math.radians(HFOV_DEG) / 2)
-        fy = (self.height / 2) / math.tan(math.radians(VFOV_DEG) / 2)
-        return fx, fy
+        return _focal(self.width, self.height)
 
     def film(self, frame: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """The camera image (uint8 BGR, height x width x 3) of the monitor showing ``frame``.
+        """The camera image of the monitor showing ``frame``: uint8 gray (height, width) for
+        ``color="gray"``, uint8 BGR (height, width, 3) for ``color="bgr"``.
 
         ``frame`` is a uint8 gray (H, W) or BGR (H, W, 3) image of any size; its aspect
-        ratio is kept on the screen.
+        ratio is kept on the screen. A read-only frame is taken to stay as it is: its
+        panel-levelled pixels are kept for the next film of it.
         """
-        screen = _screen_pixels(frame)
-        yaw, pitch, roll = rng.uniform(-1.0, 1.0, 3) * (
-            self.max_yaw_deg,
-            self.max_pitch_deg,
-            self.max_roll_deg,
-        )
-        scale = 1.0 + rng.uniform(-self.max_scale_jitter, self.max_scale_jitter)
-        sigma = rng.uniform(*self.blur_sigma)
-        tint = 1.0 + rng.uniform(-self.max_tint, self.max_tint, 3)
-        gain = rng.uniform(*self.gain) * _WHITE_BALANCE * tint
-        offset = rng.uniform(*self.offset)
-        shift_y, shift_x = rng.integers(0, _NOISE_PAD, 2)
+        gray = self.color == "gray"
+        screen = _screen_pixels(frame, gray)
+        # every draw in one call (a uniform draw is low + (high - low) * u, as in
+        # Generator.uniform), in this order: yaw, pitch, roll, distance, blur, the three
+        # channels' tints, gain, offset, the noise window's row and column
+        u = rng.random(12).tolist()
+        turns = (self.max_yaw_deg, self.max_pitch_deg, self.max_roll_deg)
+        yaw, pitch, roll = (_between(v, -m, m) for v, m in zip(u, turns))
+        scale = 1.0 + _between(u[3], -self.max_scale_jitter, self.max_scale_jitter)
+        sigma = _between(u[4], *self.blur_sigma)
+        light = _between(u[8], *self.gain)
+        gains = [
+            light * balance * (1.0 + _between(v, -self.max_tint, self.max_tint))
+            for balance, v in zip(_WHITE_BALANCE, u[5:8])
+        ]
+        if gray:  # one curve, weighed as the luma of the BGR film of these draws
+            gains = [sum(w * g for w, g in zip(_LUMA, gains))]
+        offset = _between(u[9], *self.offset)
+        shift_y, shift_x = int(u[10] * _NOISE_PAD), int(u[11] * _NOISE_PAD)
 
+        fh, fw = screen.shape[:2]
         pose = self._pose_homography(yaw, pitch, roll)
-        place = self._placement(screen.shape[1], screen.shape[0], scale)
-        bezel = self._bezel_corners(screen.shape[1], screen.shape[0], scale)
+        quad, bezel = self._outlines(fw, fh, scale, pose)
 
-        # A gray frame is rendered in one channel (a third of the work) and only the
-        # lighting curves, which differ per channel, turn it into BGR.
-        gray = screen.ndim == 2
-        image = _room(self.width, self.height, gray).copy()
-        bezel_value = _BEZEL if gray else (_BEZEL,) * 3
-        cv2.fillConvexPoly(
-            image, _project(pose, bezel), bezel_value, lineType=cv2.LINE_AA, shift=_SHIFT
-        )
-        _warp_into(image, screen, pose @ place)
-        if sigma > 0.05:
-            image = cv2.GaussianBlur(image, (0, 0), sigma)
-        lut = _lighting_lut(gain, offset)
-        if gray:
-            image = cv2.merge([cv2.LUT(image, lut[:, :, c]) for c in range(3)])
-        else:
-            image = cv2.LUT(image, lut)
-        if self.noise_sigma > 0:
-            bank = _noise_bank(self.width, self.height, self.noise_sigma)
-            window = bank[shift_y : shift_y + self.height, shift_x : shift_x + self.width]
-            # saturate(image + (window - bias)) in one pass
-            image = cv2.addWeighted(image, 1.0, window, 1.0, -_NOISE_BIAS)
+        # A gray frame is rendered in one channel (a third of the work) up to the lighting,
+        # which makes each output channel from it.
+        one_channel = screen.ndim == 2
+        image = _room(self.width, self.height, one_channel).copy()
+        colour = _BEZEL if one_channel else (_BEZEL,) * 3
+        cv2.fillConvexPoly(image, _fixed(bezel), colour, lineType=cv2.LINE_AA, shift=_SHIFT)
+        _warp_into(image, screen, pose @ self._placement(fw, fh, scale), quad, bezel)
+        if sigma > _MIN_BLUR:
+            _blur_around(image, bezel, sigma)
+        bank = _noise_bank(self.width, self.height, self.noise_sigma, len(gains))
+        window = (slice(shift_y, shift_y + self.height), slice(shift_x, shift_x + self.width))
+        image = _expose(image, gains, offset, [plane[window] for plane in bank])
         if self.jpeg_quality is not None:
             _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-            image = cv2.imdecode(buf, cv2.IMREAD_COLOR)
+            image = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
         return image
 
     # -- geometry ---------------------------------------------------------------------
 
     def _pose_homography(self, yaw: float, pitch: float, roll: float) -> np.ndarray:
         """Image-to-image map of a pure camera rotation: ``K R K^-1``."""
-        fx, fy = self.focal
-        k = np.array([[fx, 0, self.width / 2], [0, fy, self.height / 2], [0, 0, 1]])
+        k, k_inv = _intrinsics(self.width, self.height)
         r, _ = cv2.Rodrigues(np.radians([pitch, yaw, roll]))
-        return k @ r @ np.linalg.inv(k)
+        return k @ r @ k_inv
 
     def _screen_size(self, fw: int, fh: int, scale: float) -> tuple[float, float]:
         h = self.screen_fraction * self.height * scale
@@ -162,55 +179,159 @@ class CameraModel:
         # pixel centres: frame pixel (0, 0) covers [0, 1), so its centre lands half a step in
         return np.array([[sx, 0, x0 + 0.5 * sx - 0.5], [0, sy, y0 + 0.5 * sy - 0.5], [0, 0, 1]])
 
-    def _bezel_corners(self, fw: int, fh: int, scale: float) -> np.ndarray:
+    def _outlines(
+        self, fw: int, fh: int, scale: float, pose: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The screen's outer corners and the bezel's in the image under ``pose`` ((4, 2) each)."""
         w, h = self._screen_size(fw, fh, scale)
         b = self.bezel_fraction * h
-        x0, y0 = (self.width - w) / 2 - b, (self.height - h) / 2 - b
-        x1, y1 = x0 + w + 2 * b, y0 + h + 2.6 * b  # monitors have a deeper bottom bezel
-        return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+        x0, y0 = (self.width - w) / 2, (self.height - h) / 2
+        # the screen's pixels reach half a pixel out from the first and last pixel centres
+        sx0, sy0, sx1, sy1 = x0 - 0.5, y0 - 0.5, x0 + w - 0.5, y0 + h - 0.5
+        bx0, by0, bx1, by1 = x0 - b, y0 - b, x0 + w + b, y0 + h + 1.6 * b  # a deeper bottom bezel
+        corners = np.array(
+            [[sx0, sy0], [sx1, sy0], [sx1, sy1], [sx0, sy1], [bx0, by0], [bx1, by0], [bx1, by1], [bx0, by1]]
+        )
+        p = cv2.perspectiveTransform(corners.reshape(-1, 1, 2), pose).reshape(-1, 2)
+        return p[:4], p[4:]
 
 
-def _project(h: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Integer polygon (fixed point, ``_SHIFT`` fractional bits) of ``points`` under ``h``."""
-    p = cv2.perspectiveTransform(points.reshape(-1, 1, 2).astype(np.float64), h).reshape(-1, 2)
-    return np.round(p * (1 << _SHIFT)).astype(np.int32)
+def _between(u: float, low: float, high: float) -> float:
+    """The uniform draw in [low, high) of ``u`` in [0, 1)."""
+    return low + (high - low) * u
 
 
-def _warp_into(image: np.ndarray, screen: np.ndarray, h: np.ndarray) -> None:
-    """Draw ``screen`` through homography ``h`` onto ``image``, touching only its bounding box."""
-    fh, fw = screen.shape[:2]
-    corners = np.array([[-0.5, -0.5], [fw - 0.5, -0.5], [fw - 0.5, fh - 0.5], [-0.5, fh - 0.5]])
-    p = cv2.perspectiveTransform(corners.reshape(-1, 1, 2), h).reshape(-1, 2)
-    x0, y0 = np.maximum(np.floor(p.min(axis=0)).astype(int), 0)
-    x1, y1 = np.minimum(np.ceil(p.max(axis=0)).astype(int) + 1, (image.shape[1], image.shape[0]))
+def _focal(width: int, height: int) -> tuple[float, float]:
+    fx = (width / 2) / math.tan(math.radians(HFOV_DEG) / 2)
+    fy = (height / 2) / math.tan(math.radians(VFOV_DEG) / 2)
+    return fx, fy
+
+
+@functools.lru_cache(maxsize=8)
+def _intrinsics(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """The camera matrix K and its inverse."""
+    fx, fy = _focal(width, height)
+    k = np.array([[fx, 0, width / 2], [0, fy, height / 2], [0, 0, 1]])
+    return k, np.linalg.inv(k)
+
+
+def _fixed(points: np.ndarray) -> np.ndarray:
+    """Integer polygon (fixed point, ``_SHIFT`` fractional bits) of float ``points``."""
+    return np.round(points * (1 << _SHIFT)).astype(np.int32)
+
+
+def _box(points: np.ndarray, margin: int, image: np.ndarray) -> tuple[int, int, int, int]:
+    """(x0, y0, x1, y1): the pixels covering ``points`` and ``margin`` more, inside ``image``."""
+    xs, ys = points.T.tolist()  # plain floats: numpy's reductions cost more on 4 points
+    return (
+        max(math.floor(min(xs)) - margin, 0),
+        max(math.floor(min(ys)) - margin, 0),
+        min(math.ceil(max(xs)) + margin + 1, image.shape[1]),
+        min(math.ceil(max(ys)) + margin + 1, image.shape[0]),
+    )
+
+
+def _warp_into(
+    image: np.ndarray, screen: np.ndarray, h: np.ndarray, quad: np.ndarray, bezel: np.ndarray
+) -> None:
+    """Draw ``screen`` through homography ``h`` (its outline: ``quad``) onto ``image``, which
+    already shows the ``bezel`` polygon, touching only the screen's bounding box.
+
+    Beyond the screen's edge the warp samples the bezel's colour: the edge blends into the
+    bezel as a camera sees it, and a constant border warps twice as fast as a transparent
+    one. When the box pokes out of the bezel (a thin bezel, a strong roll), only the
+    screen and its soft edge are copied in, so the room and the bezel's rim stay as drawn.
+    """
+    x0, y0, x1, y1 = _box(quad, 0, image)
     if x1 <= x0 or y1 <= y0:
         return
     roi = image[y0:y1, x0:x1]
     to_roi = np.array([[1, 0, -x0], [0, 1, -y0], [0, 0, 1]], dtype=np.float64) @ h
-    cv2.warpPerspective(
+    outline = bezel.astype(np.float32)
+    inside = all(
+        cv2.pointPolygonTest(outline, (float(x), float(y)), True) > 1.0
+        for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
+    )
+    warped = cv2.warpPerspective(
         screen,
         to_roi,
         (x1 - x0, y1 - y0),
-        dst=roi,
+        dst=roi if inside else None,
         flags=cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_TRANSPARENT,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=(_BEZEL,) * 3,
     )
+    if not inside:
+        # the screen grown by its soft edge (1.5 px)
+        out = quad - quad.mean(axis=0)
+        grown = quad + 1.5 * np.sqrt(2) * out / np.linalg.norm(out, axis=1, keepdims=True)
+        mask = np.zeros(roi.shape[:2], np.uint8)
+        cv2.fillConvexPoly(mask, _fixed(grown - (x0, y0)), 255, shift=_SHIFT)
+        cv2.copyTo(warped, mask, roi)
+
+
+def _blur_around(image: np.ndarray, polygon: np.ndarray, sigma: float) -> None:
+    """Gaussian-blur ``image`` in place inside ``polygon``'s bounding box and the kernel's
+    reach around it.
+
+    Outside lies only the room, whose light changes by a fraction of a level per pixel:
+    blurring it would change nothing, and the box's mirrored border stays as smooth. The
+    kernel is GaussianBlur's for uint8 (3 sigma each side); a separable float filter runs
+    it twice as fast as GaussianBlur's fixed-point one.
+    """
+    size = round(6 * sigma + 1) | 1
+    x0, y0, x1, y1 = _box(polygon, size // 2 + 1, image)
+    if x1 > x0 and y1 > y0:
+        roi = image[y0:y1, x0:x1]
+        kernel = cv2.getGaussianKernel(size, sigma)
+        roi[...] = cv2.sepFilter2D(roi, -1, kernel, kernel)
+
+
+def _expose(image: np.ndarray, gains: list[float], offset: float, noise: list[np.ndarray]) -> np.ndarray:
+    """Each output channel ``saturate(v * gain_c + offset + noise_c)`` in one pass.
+
+    ``image`` has one channel (made into ``len(gains)`` channels) or one per gain;
+    ``noise`` holds one plane per gain, around ``_NOISE_BIAS``.
+    """
+    planes = (image,) * len(gains) if image.ndim == 2 else cv2.split(image)
+    lit = [
+        cv2.addWeighted(plane, gain, bank, 1.0, offset - _NOISE_BIAS)
+        for plane, gain, bank in zip(planes, gains, noise)
+    ]
+    return lit[0] if len(lit) == 1 else cv2.merge(lit)
 
 
 # -- the picture --------------------------------------------------------------------
 
 
-def _screen_pixels(frame: np.ndarray) -> np.ndarray:
-    """The frame as the panel emits it (gray or BGR), with the panel's black and white levels."""
+_SCREENS: dict[tuple[int, bool], tuple[np.ndarray, np.ndarray]] = {}
+_SCREENS_LOCK = threading.Lock()
+
+
+def _screen_pixels(frame: np.ndarray, gray: bool) -> np.ndarray:
+    """The frame as the panel emits it, with the panel's black and white levels: gray
+    (H, W) for a gray frame or a gray film, else BGR; kept for a read-only frame."""
     if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8:
         raise ValueError("frame must be a uint8 numpy image")
-    if frame.ndim == 3 and frame.shape[2] == 1:
-        frame = frame[:, :, 0]
-    if not (frame.ndim == 2 or (frame.ndim == 3 and frame.shape[2] == 3)):
+    key = (id(frame), gray)
+    kept = _SCREENS.get(key)
+    if kept is not None:  # the entry holds the frame, so its id is not reused meanwhile
+        return kept[1]
+    image = frame[:, :, 0] if frame.ndim == 3 and frame.shape[2] == 1 else frame
+    if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
         raise ValueError(f"frame must be gray (H, W) or BGR (H, W, 3), got shape {frame.shape}")
-    if min(frame.shape[:2]) < 2:
-        raise ValueError(f"frame is too small to show: {frame.shape[1]}x{frame.shape[0]}")
-    return cv2.LUT(frame, _PANEL_LUT)
+    if min(image.shape[:2]) < 2:
+        raise ValueError(f"frame is too small to show: {image.shape[1]}x{image.shape[0]}")
+    if gray and image.ndim == 3:
+        image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+    screen = cv2.LUT(image, _PANEL_LUT)
+    screen.setflags(write=False)
+    if not frame.flags.writeable:
+        with _SCREENS_LOCK:
+            if len(_SCREENS) >= _SCREENS_KEPT:
+                del _SCREENS[next(iter(_SCREENS))]
+            _SCREENS[key] = (frame, screen)
+    return screen
 
 
 _PANEL_LUT = np.round(np.linspace(_PANEL_BLACK, _PANEL_WHITE, 256)).astype(np.uint8)
@@ -230,20 +351,15 @@ def _room(width: int, height: int, gray: bool) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
-def _noise_bank(width: int, height: int, sigma: float) -> np.ndarray:
-    """Gaussian sensor noise a little larger than the image, as uint8 around ``_NOISE_BIAS``.
+def _noise_bank(width: int, height: int, sigma: float, channels: int) -> np.ndarray:
+    """Gaussian sensor noise a little larger than the image, one plane per channel, as
+    uint8 around ``_NOISE_BIAS`` (all ``_NOISE_BIAS`` for no noise).
 
     Drawing fresh normal noise for 921,600 values costs ~10 ms; a randomly shifted
-    window of one fixed bank gives a different noise image per film for one addition.
+    window of one fixed bank gives a different noise image per film for no extra pass.
     """
     rng = np.random.default_rng(_NOISE_BANK_SEED)
-    shape = (height + _NOISE_PAD, width + _NOISE_PAD, 3)
+    shape = (channels, height + _NOISE_PAD, width + _NOISE_PAD)
     bank = np.clip(np.round(rng.normal(_NOISE_BIAS, sigma, shape)), 0, 255).astype(np.uint8)
     bank.setflags(write=False)
     return bank
-
-
-def _lighting_lut(gain: np.ndarray, offset: float) -> np.ndarray:
-    """One 256-entry curve per channel: ``v * gain_c + offset``, saturated."""
-    v = np.arange(256, dtype=np.float64)[:, None] * gain[None, :] + offset
-    return np.clip(np.round(v), 0, 255).astype(np.uint8).reshape(1, 256, 3)

@@ -2,6 +2,9 @@
 
 ``say`` is ``ALTextToSpeech.say``; ``capture`` subscribes the camera once (lazily) with
 ``ALVideoDevice.subscribeCamera`` and then calls ``getImageRemote`` per image. The
+camera is subscribed in kYuvColorSpace (0) unless told otherwise: its one layer, the
+luma, is what the memory reduces an image to, and a third of kBGR's bytes on the wire;
+``color_space=13`` (kBGR) or ``11`` (kRGB) gives BGR images. The
 subscription is always released (``unsubscribe`` on close, and on reconnect for the
 handle of the lost session): NAOqi lets one name be subscribed only six times.
 
@@ -31,7 +34,7 @@ K_VGA = 2
 K_YUV, K_RGB, K_BGR = 0, 11, 13
 #: NAOqi resolution ids this client knows the size of
 RESOLUTIONS = {8: (40, 30), 7: (80, 60), 0: (160, 120), 1: (320, 240), 2: (640, 480), 3: (1280, 960)}
-#: colour spaces the client can turn into BGR -> layers
+#: colour spaces the client reads -> layers (kYuv: the Y only)
 COLOR_SPACES = {K_YUV: 1, K_RGB: 3, K_BGR: 3}
 # getImageRemote may answer None while the camera starts up: ask again a few times.
 _EMPTY_IMAGE_RETRIES = 5
@@ -62,7 +65,8 @@ def _qi_message(error: str) -> str:
 
 
 def decode_alimage(value: Any) -> np.ndarray:
-    """The uint8 BGR (height, width, 3) image in NAOqi's ALImage array; RobotError if malformed.
+    """The image in NAOqi's ALImage array: uint8 gray (height, width) for kYuv, BGR
+    (height, width, 3) for kBGR and kRGB; RobotError if malformed.
 
     ``value[6]`` must be bytes-like (libqi-python gives a bytearray for a raw buffer); a
     ``str`` means the bytes were sent as text and mangled on the way, so it is refused.
@@ -96,12 +100,11 @@ def decode_alimage(value: Any) -> np.ndarray:
             f"ALImage colour space {color_space} with {layers} layer(s) is not one this client "
             "reads; subscribe with 13 (kBGR), 11 (kRGB) or 0 (kYuv)"
         )
-    image = np.frombuffer(data, dtype=np.uint8).reshape(height, width, layers)
-    if color_space == K_BGR:
-        return image if image.flags.writeable else image.copy()
+    shape = (height, width) if layers == 1 else (height, width, layers)
+    image = np.frombuffer(data, dtype=np.uint8).reshape(shape)
     if color_space == K_RGB:
         return cv2.cvtColor(image, cv2.COLOR_RGB2BGR)
-    return cv2.cvtColor(image[:, :, 0], cv2.COLOR_GRAY2BGR)
+    return image if image.flags.writeable else image.copy()
 
 
 class _Authenticator:
@@ -126,8 +129,9 @@ class NaoqiPepper:
     """A :class:`~clients.pepper.robot.Robot` over NAOqi at ``url`` (``tcp://`` or ``tcps://``).
 
     Nothing connects before the first call. ``user``/``password`` log in to NAOqi 2.9
-    (``tcps://HOST:9503``). ``call_timeout`` bounds each qi call, ``connect_timeout``
-    each connection attempt.
+    (``tcps://HOST:9503``). ``color_space``: 0 (kYuv, the default) captures gray
+    (H, W), 13 (kBGR) or 11 (kRGB) captures BGR (H, W, 3). ``call_timeout`` bounds each
+    qi call, ``connect_timeout`` each connection attempt.
     """
 
     def __init__(
@@ -138,7 +142,7 @@ class NaoqiPepper:
         password: str | None = None,
         camera: int = TOP_CAMERA,
         resolution: int = K_VGA,
-        color_space: int = K_BGR,
+        color_space: int = K_YUV,
         fps: int = 5,
         name: str = "trustlab",
         connect_retries: int = 5,

@@ -37,7 +37,8 @@ class Robot(Protocol):
         """Speak ``text`` (returns when the robot has said it)."""
 
     async def capture(self) -> np.ndarray:
-        """One camera image: uint8 BGR, (480, 640, 3) for the top camera at kVGA."""
+        """One camera image, uint8: gray (H, W) or BGR (H, W, 3) as the robot's camera is
+        set up (by default gray, (480, 640) for the top camera at kVGA in kYuv)."""
 
     async def close(self) -> None:
         """Release the camera and connections; the robot object is not used afterwards."""

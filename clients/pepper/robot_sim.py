@@ -18,6 +18,11 @@ value, libqi-python would send the bytes as a string and mangle them.
 The camera films the screen service's ``GET /frame.png`` through the same
 :class:`~clients.pepper.camera.CameraModel` as the in-process simulated robot, so
 ``--robot tcp://127.0.0.1:9559`` exercises the real-robot client on the same pictures.
+Each subscription films in its own colour space: kYuv (0) in gray, one layer (the Y
+that NAOqi's kYuvColorSpace gives), kBGR (13) in BGR and kRGB (11) in BGR swapped to
+RGB, three layers. Every film draws from one generator in the same order whatever its
+colour, so a kYuv and a kBGR film of the same draws show the same picture (the kYuv
+one is its luma, but for the sensor noise, drawn per channel).
 Run it with ``python -m clients.pepper.robot_sim`` or through the CLI, in a process of
 its own (see :func:`run`).
 """
@@ -41,7 +46,7 @@ import httpx
 import numpy as np
 
 from clients.pepper.camera import HFOV_DEG, VFOV_DEG, CameraModel
-from clients.pepper.sim import decode_frame
+from clients.pepper.sim import FRAMES
 from services.common.imaging import ImageError
 
 try:
@@ -58,8 +63,9 @@ UTTERANCES_KEPT = 100
 
 #: NAOqi resolution ids -> (width, height)
 RESOLUTIONS = {8: (40, 30), 7: (80, 60), 0: (160, 120), 1: (320, 240), 2: (640, 480), 3: (1280, 960)}
+K_YUV, K_RGB, K_BGR = 0, 11, 13
 #: NAOqi colour space ids simulated here -> number of layers
-COLOR_SPACES = {0: 1, 11: 3, 13: 3}  # kYuv (Y only), kRGB, kBGR
+COLOR_SPACES = {K_YUV: 1, K_RGB: 3, K_BGR: 3}  # kYuv (Y only), kRGB, kBGR
 TOP_CAMERA = 0
 
 #: the ALImage signature: 6 ints, the raw buffer, the camera id, 4 angles
@@ -69,7 +75,8 @@ FrameSource = Callable[[], np.ndarray]
 
 
 class ScreenFrames:
-    """The monitor frame, fetched from ``{screen_url}/frame.png`` over one pooled client."""
+    """The monitor frame, fetched from ``{screen_url}/frame.png`` over one pooled client
+    (each picture decoded once: :data:`clients.pepper.sim.FRAMES`)."""
 
     def __init__(self, screen_url: str, *, timeout: float = 5.0) -> None:
         self.url = f"{screen_url.rstrip('/')}/frame.png"
@@ -85,7 +92,7 @@ class ScreenFrames:
         if response.status_code != 200:
             raise RuntimeError(f"the screen service answered {response.status_code} to GET {self.url}")
         try:
-            return decode_frame(response.content)
+            return FRAMES.decode(response.content)
         except ImageError as exc:
             raise RuntimeError(f"GET {self.url} did not return a usable image: {exc.message}") from exc
 
@@ -99,6 +106,8 @@ class _Subscription:
     resolution: int
     color_space: int
     fps: int
+    #: the camera model at this resolution, filming in this colour space's colour
+    model: CameraModel
 
 
 class TextToSpeech:
@@ -118,7 +127,11 @@ class TextToSpeech:
 
 
 class VideoDevice:
-    """ALVideoDevice with one simulated top camera filming the monitor."""
+    """ALVideoDevice with one simulated top camera filming the monitor.
+
+    ``camera`` is the model of every subscription but for its size and colour, which
+    come from the subscription's resolution and colour space.
+    """
 
     def __init__(self, frame_source: FrameSource, camera: CameraModel, seed: int) -> None:
         self._frames = frame_source
@@ -143,10 +156,14 @@ class VideoDevice:
             )
         if not 1 <= fps <= 30:
             raise ValueError(f"subscribeCamera: fps must be 1..30, got {fps}")
+        width, height = RESOLUTIONS[resolution]
+        model = dataclasses.replace(
+            self._camera, width=width, height=height, color="gray" if colorSpace == K_YUV else "bgr"
+        )
         for n in range(MAX_SUBSCRIPTIONS_PER_NAME):
             handle = f"{name}_{n}"
             if handle not in self._subscriptions:
-                self._subscriptions[handle] = _Subscription(cameraIndex, resolution, colorSpace, fps)
+                self._subscriptions[handle] = _Subscription(cameraIndex, resolution, colorSpace, fps, model)
                 log.info("camera subscribed: %s", handle)
                 return handle
         raise RuntimeError(
@@ -170,14 +187,15 @@ class VideoDevice:
         sub = self._subscriptions.get(handle)
         if sub is None:
             raise RuntimeError(f"getImageRemote: no subscriber {handle!r}; call subscribeCamera first")
-        width, height = RESOLUTIONS[sub.resolution]
-        image = _film(self._camera, self._frames(), self._rng, width, height, sub.color_space)
+        image = sub.model.film(self._frames(), self._rng)
+        if sub.color_space == K_RGB:
+            image = cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
         now = time.time()
         sec = int(now)
         half_h, half_v = math.radians(HFOV_DEG) / 2, math.radians(VFOV_DEG) / 2
         return [
-            width,
-            height,
+            sub.model.width,
+            sub.model.height,
             COLOR_SPACES[sub.color_space],
             sub.color_space,
             sec,
@@ -189,18 +207,6 @@ class VideoDevice:
             -half_h,
             -half_v,
         ]
-
-
-def _film(camera: CameraModel, frame: np.ndarray, rng: np.random.Generator, width: int, height: int,
-          color_space: int) -> np.ndarray:
-    if (camera.width, camera.height) != (width, height):
-        camera = dataclasses.replace(camera, width=width, height=height)
-    image = camera.film(frame, rng)
-    if color_space == 0:
-        return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    if color_space == 11:
-        return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
-    return image
 
 
 def run(

@@ -1,9 +1,14 @@
-"""The simulated Pepper: speaks into a log and films the screen service's monitor frame."""
+"""The simulated Pepper: speaks into a log and films the screen service's monitor frame.
+
+Its camera films in gray by default (uint8 (H, W), the luma a real Pepper's camera gives
+in kYuvColorSpace); ``camera=CameraModel(color="bgr")`` films BGR (H, W, 3).
+"""
 
 from __future__ import annotations
 
 import collections
 import logging
+import threading
 
 import httpx
 import numpy as np
@@ -23,13 +28,44 @@ FRAMES_KEPT = 64
 
 
 def decode_frame(data: bytes) -> np.ndarray:
-    """The monitor frame as uint8 gray (a gray PNG) or BGR; ImageError if it is not an image."""
-    return decode_image(data, grayscale=_is_gray_png(data))
+    """The monitor frame as read-only uint8 gray (a gray PNG) or BGR; ImageError if it is
+    not an image. Read-only, so the camera may keep its panel-levelled pixels."""
+    frame = decode_image(data, grayscale=_is_gray_png(data))
+    frame.setflags(write=False)
+    return frame
 
 
 def _is_gray_png(data: bytes) -> bool:
     # IHDR colour type (byte 25): 0 gray, 4 gray + alpha; a gray frame is filmed in one channel
     return data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 25 and data[25] in (0, 4)
+
+
+class FrameCache:
+    """Decoded monitor frames by their PNG bytes, the oldest dropped past ``kept``.
+
+    The screen shows a handful of images, so each is decoded once; one cache serves every
+    robot of a process (:data:`FRAMES`), so they also share the camera's kept pixels.
+    """
+
+    def __init__(self, kept: int = FRAMES_KEPT) -> None:
+        self.kept = kept
+        self._frames: dict[bytes, np.ndarray] = {}
+        self._lock = threading.Lock()  # robot-sim films on qi's threads
+
+    def decode(self, png: bytes) -> np.ndarray:
+        """The frame of ``png`` (see :func:`decode_frame`); ImageError if it is not an image."""
+        frame = self._frames.get(png)
+        if frame is None:
+            frame = decode_frame(png)
+            with self._lock:
+                if len(self._frames) >= self.kept:
+                    del self._frames[next(iter(self._frames))]
+                self._frames[png] = frame
+        return frame
+
+
+#: the frames of this process's simulated robots
+FRAMES = FrameCache()
 
 
 class SimulatedPepper:
@@ -52,8 +88,6 @@ class SimulatedPepper:
         self.screen = ScreenClient(screen_url, http=http, timeout=timeout)
         self.camera = camera
         self.rng = np.random.default_rng(seed)
-        #: decoded monitor frames by their PNG bytes: the screen shows a handful of images
-        self._frames: dict[bytes, np.ndarray] = {}
         self.utterances: collections.deque[str] = collections.deque(maxlen=UTTERANCES_KEPT)
         #: the screen's frame number of the last capture (None before the first)
         self.last_frame_number: int | None = None
@@ -84,15 +118,10 @@ class SimulatedPepper:
         return self._film(png, url)
 
     def _film(self, png: bytes, url: str) -> np.ndarray:
-        frame = self._frames.get(png)
-        if frame is None:
-            try:
-                frame = decode_frame(png)
-            except ImageError as exc:
-                raise RobotError(f"GET {url} did not return a usable image: {exc.message}") from exc
-            if len(self._frames) >= FRAMES_KEPT:
-                self._frames.pop(next(iter(self._frames)))
-            self._frames[png] = frame
+        try:
+            frame = FRAMES.decode(png)
+        except ImageError as exc:
+            raise RobotError(f"GET {url} did not return a usable image: {exc.message}") from exc
         return self.camera.film(frame, self.rng)
 
     async def close(self) -> None:

@@ -10,6 +10,7 @@ from services.memory.preprocess import find_screen, to_bipolar
 
 SCENE = default_scene()
 CAMERA = CameraModel()
+BGR = CameraModel(color="bgr")
 
 
 def films(frame, n, seed=0, camera=CAMERA):
@@ -17,10 +18,11 @@ def films(frame, n, seed=0, camera=CAMERA):
     return [camera.film(frame, rng) for _ in range(n)]
 
 
-def test_films_a_vga_bgr_image_of_a_monitor_in_a_room():
-    image = CAMERA.film(SCENE.images[1], np.random.default_rng(0))
-    assert image.shape == (480, 640, 3) and image.dtype == np.uint8
-    gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+@pytest.mark.parametrize("camera, shape", [(CAMERA, (480, 640)), (BGR, (480, 640, 3))])
+def test_films_a_vga_image_of_a_monitor_in_a_room(camera, shape):
+    image = camera.film(SCENE.images[1], np.random.default_rng(0))
+    assert image.shape == shape and image.dtype == np.uint8
+    gray = image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     corners = find_screen(image)
     assert corners is not None, "the bright screen must be findable"
     x0, y0 = corners.min(axis=0).astype(int)
@@ -35,13 +37,50 @@ def test_films_a_vga_bgr_image_of_a_monitor_in_a_room():
     assert np.median(gray[(y0 + y1) // 2, x0 - 12 : x0 - 4]) < 50
 
 
-def test_same_seed_same_film_and_repeated_films_differ():
-    a = films(SCENE.images[0], 3, seed=7)
-    b = films(SCENE.images[0], 3, seed=7)
+@pytest.mark.parametrize("camera", [CAMERA, BGR], ids=["gray", "bgr"])
+def test_same_seed_same_film_and_repeated_films_differ(camera):
+    a = films(SCENE.images[0], 3, seed=7, camera=camera)
+    b = films(SCENE.images[0], 3, seed=7, camera=camera)
     assert all(np.array_equal(x, y) for x, y in zip(a, b))
     assert not np.array_equal(a[0], a[1]) and not np.array_equal(a[1], a[2])
-    c = films(SCENE.images[0], 1, seed=8)[0]
+    c = films(SCENE.images[0], 1, seed=8, camera=camera)[0]
     assert not np.array_equal(a[0], c)
+
+
+def test_a_film_draws_twelve_numbers_whatever_its_colour():
+    for camera in (CAMERA, BGR, CameraModel(noise_sigma=0, blur_sigma=(0, 0), jpeg_quality=80)):
+        rng = np.random.default_rng(3)
+        camera.film(SCENE.images[0], rng)
+        after = rng.random()
+        rng = np.random.default_rng(3)
+        rng.random(12)
+        assert rng.random() == after
+
+
+def test_gray_is_the_luma_of_the_bgr_film_of_the_same_draws():
+    for seed, cell in enumerate((0, 4, 9, 13, 19)):
+        frame = SCENE.images[cell]
+        quiet = dict(noise_sigma=0.0)
+        gray = CameraModel(**quiet).film(frame, np.random.default_rng(seed))
+        bgr = CameraModel(color="bgr", **quiet).film(frame, np.random.default_rng(seed))
+        luma = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(int)
+        diff = np.abs(gray.astype(int) - luma)
+        clipped = (bgr == 255).any(axis=2) | (bgr == 0).any(axis=2)
+        # rounding only; a channel clipped at white loses what luma would have weighed in
+        assert diff[~clipped].max() <= 1 and diff.max() <= 8
+        # with sensor noise (independent per channel): the same picture, a few levels apart
+        gray = CAMERA.film(frame, np.random.default_rng(seed)).astype(int)
+        luma = cv2.cvtColor(BGR.film(frame, np.random.default_rng(seed)), cv2.COLOR_BGR2GRAY).astype(int)
+        assert np.abs(gray - luma).mean() < 5 and abs((gray - luma).mean()) < 0.5
+        located = [find_screen(image.astype(np.uint8)) for image in (gray, luma)]
+        np.testing.assert_allclose(*located, atol=1.0)
+
+
+def test_a_bgr_frame_is_filmed_in_gray_as_its_luma():
+    frame = cv2.cvtColor(SCENE.images[5], cv2.COLOR_GRAY2BGR)
+    assert np.array_equal(
+        CAMERA.film(frame, np.random.default_rng(1)), CAMERA.film(SCENE.images[5], np.random.default_rng(1))
+    )
 
 
 @pytest.mark.parametrize("cell", range(SCENE.n_cells))
@@ -82,14 +121,36 @@ def test_any_frame_size_gray_or_bgr_keeps_the_aspect_ratio():
     h = corners[:, 1].max() - corners[:, 1].min()
     assert w / h == pytest.approx(3.0, rel=0.05)
     bgr = cv2.cvtColor(SCENE.images[1], cv2.COLOR_GRAY2BGR)
-    assert CAMERA.film(bgr, np.random.default_rng(0)).shape == (480, 640, 3)
-    assert CAMERA.film(SCENE.images[1][:, :, None], np.random.default_rng(0)).shape == (480, 640, 3)
+    for frame in (bgr, SCENE.images[1][:, :, None]):
+        assert CAMERA.film(frame, np.random.default_rng(0)).shape == (480, 640)
+        assert BGR.film(frame, np.random.default_rng(0)).shape == (480, 640, 3)
 
 
-def test_jpeg_and_other_sizes():
-    small = CameraModel(width=320, height=240, jpeg_quality=60)
+def test_a_frame_changed_in_place_is_filmed_as_it_now_is():
+    frame = SCENE.images[2].copy()  # writeable: the camera keeps nothing of it
+    first = CAMERA.film(frame, np.random.default_rng(4))
+    frame[:] = 255 - frame
+    again = CAMERA.film(frame, np.random.default_rng(4))
+    assert not np.array_equal(first, again)
+    assert np.array_equal(again, CAMERA.film(frame.copy(), np.random.default_rng(4)))
+
+
+def test_without_a_bezel_the_room_stays_room_round_a_rolled_screen():
+    # the screen's bounding box then reaches past the bezel: only the screen is drawn there
+    camera = CameraModel(bezel_fraction=0.0, noise_sigma=0, blur_sigma=(0, 0), gain=(1, 1), offset=(0, 0),
+                         max_tint=0)
+    white = np.full((300, 300), 255, np.uint8)
+    perimeter = 4 * camera.screen_fraction * camera.height * (1 + camera.max_scale_jitter)
+    for seed in range(6):
+        image = camera.film(white, np.random.default_rng(seed))
+        assert (image < 40).sum() < 2 * perimeter  # a dark rim of 1-2 px, no bezel-dark corners
+
+
+@pytest.mark.parametrize("color, shape", [("gray", (240, 320)), ("bgr", (240, 320, 3))])
+def test_jpeg_and_other_sizes(color, shape):
+    small = CameraModel(width=320, height=240, jpeg_quality=60, color=color)
     image = small.film(SCENE.images[11], np.random.default_rng(0))
-    assert image.shape == (240, 320, 3) and image.dtype == np.uint8
+    assert image.shape == shape and image.dtype == np.uint8
     assert int((to_bipolar(image) != to_bipolar(SCENE.images[11])).sum()) <= 60
 
 
@@ -110,8 +171,13 @@ def test_refuses_what_is_not_an_image(frame, message):
 @pytest.mark.parametrize(
     "kwargs",
     [dict(width=8), dict(screen_fraction=0.95), dict(blur_sigma=(2.0, 1.0)), dict(gain=(0.0, 1.0)),
-     dict(jpeg_quality=0), dict(noise_sigma=80.0), dict(max_scale_jitter=0.6)],
+     dict(jpeg_quality=0), dict(noise_sigma=80.0), dict(max_scale_jitter=0.6), dict(color="rgb")],
 )
 def test_refuses_nonsense_settings(kwargs):
     with pytest.raises(ValueError):
         CameraModel(**kwargs)
+
+
+def test_refuses_an_unknown_colour_saying_which_it_knows():
+    with pytest.raises(ValueError, match="'gray'.*'bgr'.*got 'yuv'"):
+        CameraModel(color="yuv")

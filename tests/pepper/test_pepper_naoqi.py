@@ -10,6 +10,7 @@ import multiprocessing
 import signal
 import threading
 
+import cv2
 import httpx
 import numpy as np
 import pytest
@@ -53,7 +54,7 @@ async def test_say_and_capture_the_monitor(robot_sim, screen_url):
             await robot.say(f"Open {cell}")
             await open_cell(screen_url, cell)
             image = await robot.capture()
-            assert image.shape == (480, 640, 3) and image.dtype == np.uint8
+            assert image.shape == (480, 640) and image.dtype == np.uint8  # kYuv: the luma
             distance = int((to_bipolar(image) != to_bipolar(SCENE.images[cell])).sum())
             assert distance <= 48
         with qi_session(robot_sim.url) as session:
@@ -98,13 +99,14 @@ async def test_a_seventh_subscription_of_a_name_is_refused(robot_sim):
 
 
 async def test_other_resolutions_and_colour_spaces(robot_sim):
-    for color_space in (0, 11):  # kYuv (Y only), kRGB: both come back as BGR
+    # kYuv (Y only) comes back gray, kRGB and kBGR as BGR
+    for color_space, shape in ((0, (240, 320)), (11, (240, 320, 3)), (13, (240, 320, 3))):
         robot = NaoqiPepper(robot_sim.url, resolution=1, color_space=color_space)
         try:
             image = await robot.capture()
         finally:
             await robot.close()
-        assert image.shape == (240, 320, 3) and image.dtype == np.uint8
+        assert image.shape == shape and image.dtype == np.uint8
     with qi_session(robot_sim.url) as session:
         video = session.service("ALVideoDevice")
         handle = video.subscribeCamera("raw", 0, 1, 0, 5)
@@ -117,6 +119,28 @@ async def test_other_resolutions_and_colour_spaces(robot_sim):
     assert alimage[8] > 0 > alimage[10] and alimage[9] > 0 > alimage[11]  # left/top, right/bottom
 
 
+async def test_kyuv_is_the_luma_of_the_kbgr_film_of_the_same_draws(start_robot_sim, screen_url):
+    await open_cell(screen_url, 7)
+    gray_sim, bgr_sim = start_robot_sim(), start_robot_sim()  # both --seed 0: the same draws
+    gray, bgr = NaoqiPepper(gray_sim.url), NaoqiPepper(bgr_sim.url, color_space=13)
+    try:
+        y, image = await gray.capture(), await bgr.capture()
+    finally:
+        await gray.close()
+        await bgr.close()
+    assert y.shape == (480, 640) and image.shape == (480, 640, 3)
+    luma = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(int)
+    assert np.abs(y.astype(int) - luma).mean() < 5  # the sensor noise is drawn per channel
+    assert int((to_bipolar(y) != to_bipolar(image)).sum()) <= 16
+    with qi_session(gray_sim.url) as session:  # and on the wire: one layer for kYuv, three for kBGR
+        video = session.service("ALVideoDevice")
+        handles = [video.subscribeCamera("wire", 0, 0, space, 5) for space in (0, 13)]
+        layers = [list(video.getImageRemote(h)[2:4]) for h in handles]
+        for h in handles:
+            video.unsubscribe(h)
+    assert layers == [[1, 0], [3, 13]]
+
+
 async def test_reconnects_when_the_robot_comes_back(robot_sim):
     robot = NaoqiPepper(robot_sim.url, **FAST)
     try:
@@ -124,7 +148,7 @@ async def test_reconnects_when_the_robot_comes_back(robot_sim):
         robot_sim.kill()
         robot_sim.start()  # a new process: the old session and subscription are gone
         image = await robot.capture()
-        assert image.shape == (480, 640, 3)
+        assert image.shape == (480, 640)
         await robot.say("back again")
         with qi_session(robot_sim.url) as session:
             assert session.service("ALVideoDevice").getSubscribers() == [robot.handle]
@@ -233,10 +257,12 @@ def test_decodes_bgr_bytes_in_row_order():
     assert readonly.flags.writeable and readonly[1, 0].tolist() == [12, 13, 14]
 
 
-def test_decodes_rgb_and_y_to_bgr():
+def test_decodes_rgb_to_bgr_and_y_to_gray():
     assert decode_alimage(alimage(color_space=11))[0, 0].tolist() == [2, 1, 0]
     gray = decode_alimage(alimage(layers=1, color_space=0))
-    assert gray.shape == (2, 4, 3) and gray[1, 1].tolist() == [5, 5, 5]
+    assert gray.shape == (2, 4) and gray[1, 1] == 5
+    readonly = decode_alimage(alimage(layers=1, color_space=0, data=bytes(range(8))))
+    assert readonly.flags.writeable and readonly[1].tolist() == [4, 5, 6, 7]
 
 
 @pytest.mark.parametrize(

@@ -7,10 +7,11 @@ from fastapi import FastAPI, Response
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import RobotError
-from clients.pepper.sim import SimulatedPepper
+from clients.pepper.sim import FRAMES, FrameCache, SimulatedPepper
 from services.common.scene import default_scene
 from services.common.testing import free_port, running_server
 from services.memory.preprocess import to_bipolar
+from services.screen.display import Display
 
 SCENE = default_scene()
 
@@ -28,7 +29,7 @@ async def test_capture_films_the_cell_the_screen_shows(screen_url, http):
             await robot.say(f"Open {cell}")
             opened = (await http.post(f"{screen_url}/command", json={"text": f"Open {cell}"})).json()
             image = await robot.capture()
-            assert image.shape == (480, 640, 3) and image.dtype == np.uint8
+            assert image.shape == (480, 640) and image.dtype == np.uint8  # gray, as kYuv
             assert robot.last_frame_number == opened["frame"]
             distance = int((to_bipolar(image) != to_bipolar(SCENE.images[cell])).sum())
             assert distance <= 48
@@ -54,9 +55,35 @@ async def test_same_seed_same_images_and_the_noise_differs_between_captures(scre
 async def test_camera_model_is_used(screen_url):
     robot = SimulatedPepper(screen_url, seed=0, camera=CameraModel(width=320, height=240))
     try:
-        assert (await robot.capture()).shape == (240, 320, 3)
+        assert (await robot.capture()).shape == (240, 320)
     finally:
         await robot.close()
+
+
+async def test_a_bgr_camera_films_what_the_gray_one_does_in_colour(screen_url, http):
+    await http.post(f"{screen_url}/open/6")
+    gray = SimulatedPepper(screen_url, seed=2, http=http)
+    bgr = SimulatedPepper(screen_url, seed=2, http=http, camera=CameraModel(color="bgr"))
+    try:
+        y, image = await gray.capture(), await bgr.capture()
+    finally:
+        await gray.close()
+        await bgr.close()
+    assert image.shape == (480, 640, 3)
+    # the same draws: the same picture, but for sensor noise drawn per channel
+    assert int((to_bipolar(y) != to_bipolar(image)).sum()) <= 16
+
+
+def test_decoded_frames_are_read_only_and_shared():
+    png = Display.of(SCENE).png(3)
+    frame = FRAMES.decode(png)
+    assert not frame.flags.writeable and np.array_equal(frame, SCENE.images[3])
+    assert FRAMES.decode(bytes(png)) is frame
+    small = FrameCache(kept=2)
+    first = small.decode(Display.of(SCENE).png(0))
+    for cell in (1, 2):
+        small.decode(Display.of(SCENE).png(cell))
+    assert small.decode(Display.of(SCENE).png(0)) is not first  # the oldest was dropped
 
 
 async def test_no_screen_service_is_a_robot_error_naming_the_url():
