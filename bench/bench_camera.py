@@ -36,7 +36,7 @@ def old_film(camera: CameraModel, frame: np.ndarray, rng: np.random.Generator) -
     scale = 1.0 + rng.uniform(-camera.max_scale_jitter, camera.max_scale_jitter)
     sigma = rng.uniform(*camera.blur_sigma)
     tint = 1.0 + rng.uniform(-camera.max_tint, camera.max_tint, 3)
-    gain = rng.uniform(*camera.gain) * cam._WHITE_BALANCE * tint
+    gain = rng.uniform(*camera.gain) * np.array(cam._WHITE_BALANCE) * tint
     offset = rng.uniform(*camera.offset)
     shift_y, shift_x = rng.integers(0, cam._NOISE_PAD, 2)
 
