@@ -69,6 +69,11 @@ class ExperimentOptions:
                 raise ExperimentError("--workers is for --transport inprocess: over http the services are "
                                       "separate processes already (their agent runs every session)")
             return 1
+        if self.robot != "sim":
+            if (self.workers or 1) > 1:
+                raise ExperimentError(f"--workers is for the simulated robot: the sessions of {self.robot} take "
+                                      "turns before its one monitor, in one agent")
+            return 1
         return min(self.workers or os.cpu_count() or 1, self.total_runs)
 
     def run_label(self, k: int) -> str:

@@ -105,6 +105,9 @@ def test_workers_are_for_the_inprocess_transport_only(tmp_path):
     assert r.returncode == 2 and "--workers" in r.stderr
     with pytest.raises(ExperimentError, match="--workers is for --transport inprocess"):
         ExperimentOptions(workers=3).processes()
+    with pytest.raises(ExperimentError, match="--workers is for the simulated robot"):
+        ExperimentOptions(transport="inprocess", robot="tcp://127.0.0.1:9559", workers=2).processes()
+    assert ExperimentOptions(transport="inprocess", robot="tcp://127.0.0.1:9559", workers=None).processes() == 1
     # the default: as many as useful, never more processes than runs
     assert ExperimentOptions(workers=None).processes() == 1
     assert ExperimentOptions(transport="inprocess", workers=None).processes() == min(os.cpu_count(), 15)
