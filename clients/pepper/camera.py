@@ -141,14 +141,15 @@ class CameraModel:
         fh, fw = screen.shape[:2]
         pose = self._pose_homography(yaw, pitch, roll)
         quad, bezel = self._outlines(fw, fh, scale, pose)
+        rim = _fixed(bezel)
 
         # A gray frame is rendered in one channel (a third of the work) up to the lighting,
         # which makes each output channel from it.
         one_channel = screen.ndim == 2
         image = _room(self.width, self.height, one_channel).copy()
         colour = _BEZEL if one_channel else (_BEZEL,) * 3
-        cv2.fillConvexPoly(image, _fixed(bezel), colour, lineType=cv2.LINE_AA, shift=_SHIFT)
-        _warp_into(image, screen, pose @ self._placement(fw, fh, scale), quad, bezel)
+        cv2.fillConvexPoly(image, rim, colour, lineType=cv2.LINE_AA, shift=_SHIFT)
+        _warp_into(image, screen, pose @ self._placement(fw, fh, scale), quad, rim)
         if sigma > _MIN_BLUR:
             _blur_around(image, bezel, sigma)
         bank = _noise_bank(self.width, self.height, self.noise_sigma, len(gains))
@@ -189,10 +190,8 @@ class CameraModel:
         # the screen's pixels reach half a pixel out from the first and last pixel centres
         sx0, sy0, sx1, sy1 = x0 - 0.5, y0 - 0.5, x0 + w - 0.5, y0 + h - 0.5
         bx0, by0, bx1, by1 = x0 - b, y0 - b, x0 + w + b, y0 + h + 1.6 * b  # a deeper bottom bezel
-        corners = np.array(
-            [[sx0, sy0], [sx1, sy0], [sx1, sy1], [sx0, sy1], [bx0, by0], [bx1, by0], [bx1, by1], [bx0, by1]]
-        )
-        p = cv2.perspectiveTransform(corners.reshape(-1, 1, 2), pose).reshape(-1, 2)
+        corners = np.array([sx0, sy0, sx1, sy0, sx1, sy1, sx0, sy1, bx0, by0, bx1, by0, bx1, by1, bx0, by1])
+        p = cv2.perspectiveTransform(corners.reshape(8, 1, 2), pose).reshape(8, 2)
         return p[:4], p[4:]
 
 
@@ -232,10 +231,11 @@ def _box(points: np.ndarray, margin: int, image: np.ndarray) -> tuple[int, int, 
 
 
 def _warp_into(
-    image: np.ndarray, screen: np.ndarray, h: np.ndarray, quad: np.ndarray, bezel: np.ndarray
+    image: np.ndarray, screen: np.ndarray, h: np.ndarray, quad: np.ndarray, rim: np.ndarray
 ) -> None:
     """Draw ``screen`` through homography ``h`` (its outline: ``quad``) onto ``image``, which
-    already shows the ``bezel`` polygon, touching only the screen's bounding box.
+    already shows the bezel (polygon ``rim``, fixed point), touching only the screen's
+    bounding box.
 
     Beyond the screen's edge the warp samples the bezel's colour: the edge blends into the
     bezel as a camera sees it, and a constant border warps twice as fast as a transparent
@@ -247,9 +247,9 @@ def _warp_into(
         return
     roi = image[y0:y1, x0:x1]
     to_roi = np.array([[1, 0, -x0], [0, 1, -y0], [0, 0, 1]], dtype=np.float64) @ h
-    outline = bezel.astype(np.float32)
+    one = 1 << _SHIFT  # a pixel in fixed point
     inside = all(
-        cv2.pointPolygonTest(outline, (float(x), float(y)), True) > 1.0
+        cv2.pointPolygonTest(rim, (x * one, y * one), True) > one
         for x, y in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
     )
     warped = cv2.warpPerspective(
