@@ -5,7 +5,12 @@ The baseline is the first commit at which both transports ran the protocol (394f
 where the first full in-process protocol was timed); it is checked out into a temporary
 git worktree and run with the same virtual environment, so both are measured on the
 same machine in the same minutes. Each timing runs `trustlab experiment` in a fresh
-process (services started by its launcher for HTTP), analysis included.
+process (services started by its launcher for HTTP) with each tree's defaults (today:
+the in-process runs spread over one worker process per core).
+
+Two figures per run: the protocol (from the first session's creation to the last step
+written, read from the agent's databases: what the targets are about) and the whole
+command (start-up, the protocol, the analysis and its figures).
 
     .venv/bin/python bench/bench_protocol.py [--iterations 500] [--runs 5] [--baseline REV]
 """
@@ -13,7 +18,9 @@ process (services started by its launcher for HTTP), analysis included.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
+import sqlite3
 import subprocess
 import sys
 import tempfile
@@ -24,9 +31,20 @@ from services.common.testing import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 BASELINE = "394f2d6"
+TARGETS = {"http": 30.0, "inprocess": 5.0}
 
 
-def run(tree: Path, transport: str, args, out: Path) -> float:
+def protocol_seconds(out: Path) -> float:
+    """First session created to last session updated (its last step), over the agent's databases."""
+    spans = []
+    for db in out.glob("agent*.sqlite"):
+        with contextlib.closing(sqlite3.connect(db)) as con:
+            spans.append(con.execute("SELECT MIN(created), MAX(updated) FROM sessions").fetchone())
+    return max(s[1] for s in spans) - min(s[0] for s in spans)
+
+
+def run(tree: Path, transport: str, args, out: Path) -> tuple[float, float]:
+    """(protocol seconds, whole command seconds)."""
     env = os.environ | {"PYTHONPATH": str(tree)}
     env |= {f"TRUSTLAB_{n.upper()}_URL": f"http://127.0.0.1:{free_port()}"
             for n in ("memory", "instructors", "screen", "agent")}
@@ -34,7 +52,7 @@ def run(tree: Path, transport: str, args, out: Path) -> float:
            str(args.iterations), "--transport", transport, "--out", str(out)]
     t = time.perf_counter()
     subprocess.run(cmd, cwd=tree, env=env, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    return time.perf_counter() - t
+    return protocol_seconds(out), time.perf_counter() - t
 
 
 def main() -> None:
@@ -53,8 +71,11 @@ def main() -> None:
             for transport in ("http", "inprocess"):
                 before = run(base, transport, args, Path(tmp) / f"base-{transport}")
                 now = run(REPO, transport, args, Path(tmp) / f"now-{transport}")
-                print(f"{transport:>9}: {now:6.1f} s now ({steps / now:5.0f} steps/s), baseline {args.baseline} "
-                      f"{before:6.1f} s: {before / now:4.2f}x", flush=True)
+                target = TARGETS[transport] if steps == 7500 else TARGETS[transport] * steps / 7500
+                print(f"{transport:>9}: protocol {now[0]:6.1f} s now ({steps / now[0]:5.0f} steps/s; target < "
+                      f"{target:.1f} s: {'met' if now[0] < target else 'NOT met'}), baseline {args.baseline} "
+                      f"{before[0]:6.1f} s: {before[0] / now[0]:5.2f}x | whole command {now[1]:6.1f} s now, "
+                      f"baseline {before[1]:6.1f} s: {before[1] / now[1]:5.2f}x", flush=True)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=REPO, check=False)
 

@@ -20,6 +20,10 @@ from .settings import MemorySettings
 
 #: PNM (binary PGM/PPM) is the camera's raw pixels: what the agent sends, ~20x cheaper than JPEG
 IMAGE_TYPES = ("image/png", "image/jpeg", *PNM_TYPES.values())
+#: images up to this size (a VGA camera frame in any of those, raw PPM included) are recalled on
+#: the event loop: ~0.5 ms, less than a hop to the thread pool, and no threads contending for
+#: the GIL with the caller's; bigger uploads go to the pool so that the loop keeps serving
+INLINE_IMAGE_BYTES = 1_000_000
 
 
 async def _bank(request: Request) -> MemoryBank:
@@ -27,6 +31,12 @@ async def _bank(request: Request) -> MemoryBank:
 
 
 Bank = Annotated[MemoryBank, Depends(_bank)]
+
+
+async def _recall_image(bank: MemoryBank, data: bytes, **options) -> RecallResponse:
+    if len(data) <= INLINE_IMAGE_BYTES:
+        return bank.recall_image(data, **options)
+    return await run_in_threadpool(bank.recall_image, data, **options)
 
 
 def _preprocessing(settings: MemorySettings) -> Preprocessing:
@@ -81,7 +91,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
         if req.pattern is not None:
             return b.recall(req.pattern, seed=req.seed, max_sweeps=req.max_sweeps)
         data = decode_b64(req.image_png_b64, "image_png_b64")
-        return await run_in_threadpool(b.recall_image, data, seed=req.seed, max_sweeps=req.max_sweeps)
+        return await _recall_image(b, data, seed=req.seed, max_sweeps=req.max_sweeps)
 
     @app.post("/recall/image", response_model=RecallResponse,
               openapi_extra={"requestBody": {"required": True, "content": {
@@ -96,6 +106,6 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
         data = await request.body()
         if not data:
             raise Invalid("empty body: send the image bytes")
-        return await run_in_threadpool(b.recall_image, data, seed=seed, max_sweeps=max_sweeps)
+        return await _recall_image(b, data, seed=seed, max_sweeps=max_sweeps)
 
     return app
