@@ -13,12 +13,14 @@ little, as on the robot.
 one lighting curve whose gain is the white balance and tint weighed as a luma
 conversion weighs B, G and R. ``color="bgr"`` films kBGR: one curve per channel.
 
-Speed (640x480, the monitor's frame; ``bench/bench_camera.py``): about 0.25 ms in gray
-and 0.4 ms in BGR. The panel-levelled frame is kept per read-only frame; the room and
-the sensor noise bank are made once; a call warps only the screen's bounding box,
-blurs only the screen and bezel (the room around them is smooth), renders a gray frame
-in one channel, and lights each output channel and adds a randomly shifted window of
-the noise bank in one pass (``addWeighted``) instead of drawing fresh noise.
+Speed (640x480, the monitor's frame, ``bench/bench_camera.py`` on the shared 2-core
+machine): about 0.4 ms in gray and 0.7 ms in BGR, where the path before gray films took
+1.2 ms. The panel-levelled frame is kept per read-only frame; the room and the sensor
+noise bank are made once; a call warps only the screen's bounding box (a constant
+border: twice as fast as a transparent one), blurs only the screen and bezel (the room
+around them is smooth), renders a gray frame in one channel, and lights each output
+channel and adds a randomly shifted window of the noise bank in one pass
+(``addWeighted``) instead of drawing fresh noise. All draws are one ``rng.random`` call.
 """
 
 from __future__ import annotations
