@@ -27,6 +27,8 @@ from services.common.http import Invalid
 if TYPE_CHECKING:
     from services.common.scene import Scene
 
+Point = tuple[float, float]
+
 # Screen detection: bright pieces within this fraction of the screen's size of each
 # other belong to one screen (salt-and-pepper grains and the icon itself cut its white
 # into pieces); the screen must cover this share of the frame and be at least this
@@ -47,12 +49,25 @@ _OUTWARD = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32)
 # Sub-pixel edges: profiles per edge, how far each reaches either side of the edge
 # guess (pixels), and the least dark-to-bright step (gray levels) that counts.
 _PROFILES = 24
-_REACH = 5.0
+_REACH = 6.0
 _MIN_STEP = 40.0
 _ALONG = np.linspace(0.15, 0.85, _PROFILES, dtype=np.float32)  # where the profiles cross each edge
+_ALONG_POWERS = np.stack([np.ones_like(_ALONG), _ALONG, _ALONG * _ALONG], axis=1)  # 1, t, t^2
 _STEPS = np.arange(_REACH, -_REACH - 0.25, -0.5, dtype=np.float32)  # from outside to inside
-# Images at least this many pixels on their short side are searched at half size.
+# (t, step, 1) of every sample point, profile-major: times (along, outward, corner) per edge
+_PROFILE_TS = np.stack(
+    [np.repeat(_ALONG, len(_STEPS)), np.tile(_STEPS, _PROFILES), np.ones(_PROFILES * len(_STEPS))],
+    axis=1,
+).astype(np.float32)
+# means of a profile's 3 outermost and 3 innermost samples, as one matrix product
+_ENDS = np.zeros((len(_STEPS), 2), dtype=np.float32)
+_ENDS[:3, 0] = _ENDS[-3:, 1] = 1 / 3
+_ROW_STARTS = np.arange(4 * _PROFILES) * len(_STEPS)  # flat index of each profile's first sample
+_FLAT_STEPS = np.tile(_STEPS, 4 * _PROFILES)  # the step of every sample, flat
+# Images at least this many pixels on their short side are searched at half size;
+# half-size boundary pixels reach half a half-size pixel further out than full-size ones.
 _HALVE_FROM = 400
+_HALF_TO_FULL = 0.5 + 0.5 * _OUTWARD
 
 
 @dataclass(frozen=True)
@@ -118,13 +133,14 @@ def _gray(image: np.ndarray) -> np.ndarray:
     raise Invalid(f"image must be gray (H, W) or BGR (H, W, 3), got shape {image.shape}")
 
 
-def _order_corners(pts: np.ndarray) -> np.ndarray:
-    """(tl, tr, br, bl): clockwise on screen, starting nearest the top-left."""
-    cx, cy = pts.mean(axis=0).tolist()
-    # y points down, so ascending angle runs clockwise
-    ring = sorted(pts.tolist(), key=lambda p: math.atan2(p[1] - cy, p[0] - cx))
-    start = min(range(len(ring)), key=lambda i: ring[i][0] + ring[i][1])
-    return np.array(ring[start:] + ring[:start], dtype=np.float32)
+def _from_top_left(quad: list[Point]) -> np.ndarray:
+    """The corners as (4, 2) float32, starting with the one nearest the top-left.
+
+    They come clockwise on screen already: OpenCV's hulls turn counter-clockwise with y
+    up, which is clockwise with y down, and the simplification keeps their order.
+    """
+    start = min(range(4), key=lambda i: quad[i][0] + quad[i][1])
+    return np.array(quad[start:] + quad[:start], dtype=np.float32)
 
 
 def _masks(gray: np.ndarray) -> Iterator[np.ndarray]:
@@ -132,12 +148,16 @@ def _masks(gray: np.ndarray) -> Iterator[np.ndarray]:
     (between the darkest and brightest percent) for a screen on a light surround that
     Otsu's cut lets in.
 
-    The higher cuts (and the histogram they need) are made only when asked for: Otsu's
-    cut finds nearly every screen. A cut that would pick out exactly the same pixels as
-    an earlier one is skipped (a two-tone image needs only one).
+    Otsu's cut is taken from a half-size copy (its histogram is most of its cost, and
+    the screen and its surround are far apart in gray). The higher cuts (and the full
+    histogram they need) are made only when asked for: Otsu's cut finds nearly every
+    screen. A cut that would pick out exactly the same pixels as an earlier one is
+    skipped (a two-tone image needs only one).
     """
-    otsu, mask = cv2.threshold(gray, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    yield mask
+    h, w = gray.shape
+    small = cv2.resize(gray, (max(w // 2, 1), max(h // 2, 1)), interpolation=cv2.INTER_AREA)
+    otsu, _ = cv2.threshold(small, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
+    yield cv2.threshold(gray, otsu, 255, cv2.THRESH_BINARY)[1]
     cdf = np.cumsum(cv2.calcHist([gray], [0], None, [256], [0, 256]).ravel())
     lo = float(np.searchsorted(cdf, 0.01 * cdf[-1]))
     hi = float(np.searchsorted(cdf, 0.99 * cdf[-1]))
@@ -149,10 +169,11 @@ def _masks(gray: np.ndarray) -> Iterator[np.ndarray]:
             yield cv2.threshold(gray, level, 255, cv2.THRESH_BINARY)[1]
 
 
-def _join_pieces(boxes: np.ndarray) -> list[int]:
-    """Indices of the bright pieces that make up one screen, grown from the largest."""
+def _join_pieces(boxes: np.ndarray) -> tuple[list[int], list[int]]:
+    """Indices of the bright pieces that make up one screen, grown from the largest, and
+    their joint box (x0, y0, x1, y1)."""
     if len(boxes) == 1:
-        return [0]
+        return [0], boxes[0].tolist()
     areas = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
     x0, y0, x1, y1 = boxes[int(np.argmax(areas))]
     members = np.zeros(len(boxes), dtype=bool)
@@ -163,13 +184,10 @@ def _join_pieces(boxes: np.ndarray) -> list[int]:
             & (boxes[:, 1] <= y1 + tol) & (boxes[:, 3] >= y0 - tol)
         )
         if np.array_equal(near, members):
-            return np.flatnonzero(members).tolist()
+            return np.flatnonzero(members).tolist(), [x0, y0, x1, y1]
         members = near
         x0, y0 = boxes[members, 0].min(), boxes[members, 1].min()
         x1, y1 = boxes[members, 2].max(), boxes[members, 3].max()
-
-
-Point = tuple[float, float]
 
 
 def _intersect(p1: Point, p2: Point, p3: Point, p4: Point) -> Point | None:
@@ -186,7 +204,7 @@ def _intersect(p1: Point, p2: Point, p3: Point, p4: Point) -> Point | None:
     return p1[0] + t * d1x, p1[1] + t * d1y
 
 
-def _to_quad(poly: np.ndarray) -> np.ndarray | None:
+def _to_quad(poly: np.ndarray) -> list[Point] | None:
     """Reduce a convex polygon to 4 corners by extending the sides around its shortest edges.
 
     A screen corner cut off by a dark grain leaves a short edge; meeting the two
@@ -201,7 +219,7 @@ def _to_quad(poly: np.ndarray) -> np.ndarray | None:
             return None
         poly[i] = corner
         del poly[(i + 1) % k]
-    return np.array(poly, dtype=np.float32) if len(poly) == 4 else None
+    return poly if len(poly) == 4 else None
 
 
 def _locate(gray: np.ndarray) -> np.ndarray | None:
@@ -220,9 +238,7 @@ def _locate(gray: np.ndarray) -> np.ndarray | None:
             continue
         boxes = np.array([cv2.boundingRect(c) for c in contours])
         boxes[:, 2:] += boxes[:, :2]  # x0, y0, x1, y1 (exclusive)
-        members = _join_pieces(boxes)
-        x0, y0 = boxes[members, :2].min(axis=0)
-        x1, y1 = boxes[members, 2:].max(axis=0)
+        members, (x0, y0, x1, y1) = _join_pieces(boxes)
         if x0 <= 1 and y0 <= 1 and x1 >= w - 1 and y1 >= h - 1:
             spans_frame = True
             continue
@@ -233,10 +249,13 @@ def _locate(gray: np.ndarray) -> np.ndarray | None:
         if hull_area < _MIN_AREA * h * w or white < _MIN_WHITE * hull_area:
             continue
         poly = cv2.approxPolyDP(hull, _APPROX_EPS * cv2.arcLength(hull, True), True)
-        quad = _to_quad(poly.reshape(-1, 2))
-        if quad is None or not cv2.isContourConvex(quad) or cv2.contourArea(quad) > 1.2 * hull_area:
+        corners = _to_quad(poly.reshape(-1, 2))
+        if corners is None:
             continue
-        return _order_corners(quad)
+        quad = _from_top_left(corners)
+        if not cv2.isContourConvex(quad) or cv2.contourArea(quad) > 1.2 * hull_area:
+            continue
+        return quad
     return _frame(h, w) if spans_frame else None
 
 
@@ -258,8 +277,7 @@ def _find_quad(gray: np.ndarray) -> np.ndarray | None:
             return None
         if _is_frame(quad, (h // 2, w // 2)):
             return _frame(h, w)
-        # half-size boundary pixels reach half a half-size pixel further out than full-size ones
-        quad = quad * 2.0 + 0.5 + 0.5 * _OUTWARD
+        quad = quad * 2.0 + _HALF_TO_FULL
     return _subpixel(gray, quad)
 
 
@@ -268,37 +286,39 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
     the surround to the screen along short profiles across it.
 
     Profiles that do not cross from dark outside to bright inside (a dark grain at the
-    screen's edge, a reflection) are left out; an edge with too few good profiles keeps
-    its corners.
+    screen's edge, a reflection, the frame's border) are left out; an edge with too few
+    good profiles keeps its guess. Each edge is a line ``offset = a + b * t`` in its
+    own frame (t along the edge guess, offset outward from it), fitted by least squares
+    for all four edges at once, then again without the crossings more than a pixel
+    inside the first fit: a dark grain only ever pulls a crossing into the screen.
     """
-    ends = quad[[1, 2, 3, 0]]
-    along = ends - quad
+    along = quad[[1, 2, 3, 0]] - quad
     outward = along[:, ::-1] * np.float32([1, -1]) / np.hypot(along[:, 0], along[:, 1])[:, None]
-    starts = quad[:, None, :] + _ALONG[None, :, None] * along[:, None, :]  # (4, P, 2)
-    samples = starts[:, :, None, :] + _STEPS[None, None, :, None] * outward[:, None, None, :]
+    # every sample point at once: corner + t * along + step * outward
+    samples = np.matmul(_PROFILE_TS, np.stack([along, outward, quad], axis=1))
     values = cv2.remap(
         gray, samples.reshape(4 * _PROFILES, len(_STEPS), 2), None, cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_REPLICATE,
     ).astype(np.float32)
-    outside, inside = values[:, :3].mean(axis=1), values[:, -3:].mean(axis=1)
-    middle = (outside + inside) / 2
-    j = np.argmax(values >= middle[:, None], axis=1)
-    good = (inside - outside > _MIN_STEP) & (j > 0)
-    j = np.maximum(j, 1)
-    rows = np.arange(len(values))
-    v0, v1 = values[rows, j - 1], values[rows, j]
+    outside, inside = (values @ _ENDS).T
+    middle = (outside + inside) * 0.5
+    past = np.argmax(values >= middle[:, None], axis=1)  # first sample at or past the middle
+    good = (inside - outside > _MIN_STEP) & (past > 0)
+    at = _ROW_STARTS + np.maximum(past, 1)  # flat index of that sample
+    v0, v1 = values.ravel()[at - 1], values.ravel()[at]
     frac = (middle - v0) / np.maximum(v1 - v0, 1e-3)
-    crossing = _STEPS[j - 1] - 0.5 * frac  # signed distance outward from the edge guess
-    points = starts.reshape(-1, 2) + crossing[:, None] * np.repeat(outward, _PROFILES, axis=0)
-    lines = []
-    for k in range(4):
-        side = slice(k * _PROFILES, (k + 1) * _PROFILES)
-        edge = points[side][good[side]]
-        if len(edge) < _PROFILES // 2:
-            return quad
-        vx, vy, cx, cy = cv2.fitLine(edge, cv2.DIST_HUBER, 0, 0.01, 0.01).ravel().tolist()
-        lines.append(((cx, cy), (cx + vx, cy + vy)))
-    corners = [_intersect(*lines[k - 1], *lines[k]) for k in range(4)]
+    offset = (_FLAT_STEPS[at - 1] - 0.5 * frac).reshape(4, _PROFILES)
+    weight = good.reshape(4, _PROFILES).astype(np.float32)
+    a, b = _fit_lines(offset, weight)
+    inner = offset - (a[:, None] + b[:, None] * _ALONG) < -1.0
+    if (inner & good.reshape(4, _PROFILES)).any():
+        weight[inner] = 0.0
+        a, b = _fit_lines(offset, weight)
+    # each edge line through its points at t = 0 and t = 1
+    starts = quad + a[:, None] * outward
+    ends = starts + along + b[:, None] * outward
+    starts, ends = starts.tolist(), ends.tolist()
+    corners = [_intersect(starts[k - 1], ends[k - 1], starts[k], ends[k]) for k in range(4)]
     if None in corners:
         return quad
     # the fitted lines are the edges themselves: step back to boundary-pixel centres
@@ -306,6 +326,21 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
     if np.abs(refined - quad).max() > _REACH:
         return quad
     return refined
+
+
+def _fit_lines(offset: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted least-squares ``offset = a + b * t`` per edge (t = :data:`_ALONG`): (a, b).
+
+    An edge with fewer than half its profiles to fit gets its guess back: the line half
+    a pixel outside its boundary-pixel centres (a = 0.5, b = 0).
+    """
+    n, st, stt = (weight @ _ALONG_POWERS).T
+    so, sto = ((weight * offset) @ _ALONG_POWERS[:, :2]).T
+    enough = n >= _PROFILES // 2
+    n = np.maximum(n, 1.0)  # an edge with none gets its guess back below
+    b = (n * sto - st * so) / np.maximum(n * stt - st * st, 1e-6)
+    a = (so - b * st) / n
+    return np.where(enough, a, 0.5), np.where(enough, b, 0.0)
 
 
 def find_screen(image: np.ndarray) -> np.ndarray | None:
@@ -318,7 +353,8 @@ def find_screen(image: np.ndarray) -> np.ndarray | None:
 
 
 def _is_frame(quad: np.ndarray, shape: tuple[int, int]) -> bool:
-    return bool(np.array_equal(quad, _frame(*shape)))
+    h, w = shape
+    return quad.tolist() == [[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]]
 
 
 def _crop_margin(gray: np.ndarray, margin: float) -> np.ndarray:
@@ -369,7 +405,7 @@ def to_bipolar(image: np.ndarray, prep: Preprocessing = Preprocessing()) -> np.n
     small = cv2.resize(roi, (prep.size, prep.size), interpolation=cv2.INTER_AREA)
     if prep.threshold is not None:
         level = prep.threshold
-    elif int(small.max()) - int(small.min()) < _FLAT:
+    elif np.ptp(small) < _FLAT:
         level = 127  # nothing to separate: Otsu would split the noise; judge by mid-gray
     else:
         level, _ = cv2.threshold(small, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
