@@ -2,28 +2,35 @@
 
 Fig. 5 and 6 use the paper's colours: reliable red, less reliable green, random blue.
 
-Every figure is laid out up front, in inches (``_grid``), rather than by a layout engine
-or ``bbox_inches="tight"``: either makes ``savefig`` draw the figure twice and measure
-every text in between, which was most of the time spent here. Marks repeated per cell
-(the greedy actions, the grid of a plain scene, the cycle frames) are one collection per
-panel, and the scene under the final states is reduced once to the size it is shown at.
+Drawing is most of the time here, so each figure is drawn once: laid out up front in
+inches (``_grid``) instead of by a layout engine or ``bbox_inches="tight"`` (either draws
+it twice, measuring every text in between). The per-instructor figures (energy, Q matrix,
+final states) share one drawing of their frame, ``_Sheet``: each instructor's marks are
+drawn over a copy of it. Marks repeated per cell are one collection per panel, and the
+scene under the final states is reduced once to the pixels it is shown at.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+import textwrap
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
 import matplotlib
 import matplotlib.image as mpimg
 import numpy as np
+from matplotlib.artist import Artist
 from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.cm import ScalarMappable
 from matplotlib.collections import PolyCollection
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 from matplotlib.patches import FancyArrowPatch
+from matplotlib.text import Text
 from PIL import Image
 
 from trustlab.analysis.metrics import average_energy, greedy_policy, instructor_order, policy_cycles, running_mean
@@ -35,8 +42,12 @@ _OTHER_COLOURS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:oliv
 CYCLE_COLOURS = ("red", "darkorange", "magenta", "gold", "cyan")
 PANELS_PER_ROW = 3
 DPI = 110
-#: inches: the colorbar's distance from the panels and its width
+#: zlib level 3 instead of Pillow's 6: a third less time encoding, files about 5% larger
+PNG_OPTIONS = {"compress_level": 3}
+#: inches: the colorbar's distance from the panels, its width
 COLORBAR_GAP, COLORBAR_W = 0.35, 0.18
+#: characters of a final-states panel's title line (9 pt in a 3.3 in panel)
+TITLE_CHARS = 44
 
 
 def label(name: str) -> str:
@@ -58,21 +69,18 @@ def render_all(
     out_dir.mkdir(parents=True, exist_ok=True)
     names = instructor_order(list(runs))
     runs = {n: sorted(runs[n], key=lambda r: r.run) for n in names}
-    scene = _read_scene(scene_png)
-    energy_norm = _energy_norm(runs)
     return {
         "cumulative": cumulative_runs(runs, out_dir / "cumulative_reward_runs.png"),
         "mean_cumulative": mean_cumulative(runs, out_dir / "fig5_mean_cumulative_reward.png"),
         "td_error": td_error(runs, out_dir / "fig6_td_error.png"),
-        "energy": {n: energy_heatmaps(n, runs[n], out_dir / f"energy_{n}.png", energy_norm) for n in names},
-        "q": {n: q_heatmaps(n, runs[n], out_dir / f"q_matrix_{n}.png") for n in names},
-        "final_states": {n: final_states(n, runs[n], out_dir / f"final_states_{n}.png", scene) for n in names},
+        "energy": energy_heatmaps(runs, out_dir, _energy_norm(runs)),
+        "q": q_heatmaps(runs, out_dir),
+        "final_states": final_states(runs, out_dir, _read_scene(scene_png)),
     }
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    # zlib level 3 instead of 6: a third less time encoding, files about 5% larger
-    fig.savefig(path, dpi=DPI, pil_kwargs={"compress_level": 3})
+    fig.savefig(path, dpi=DPI, pil_kwargs=dict(PNG_OPTIONS))
     return path
 
 
@@ -81,17 +89,17 @@ def _grid(
     panel: tuple[float, float],
     *,
     top: float,
-    gaps: tuple[float, float],
+    gaps: tuple[float, float] = (0.0, 0.0),
     left: float = 0.15,
     bottom: float = 0.15,
     right: float = 0.15,
     per_row: int = PANELS_PER_ROW,
     colorbar: bool = False,
 ) -> tuple[Figure, list[Axes], Axes | None]:
-    """A figure of ``n`` axes of ``panel`` (w, h) inches, ``per_row`` a row, and the colorbar's axes.
+    """A figure of ``n`` axes of ``panel`` (w, h) inches, ``per_row`` a row, and a colorbar's axes.
 
-    ``top``, ``left``, ``bottom`` and ``right`` are the margins and ``gaps`` the (horizontal,
-    vertical) space between panels, in inches: room for the titles, labels and tick labels.
+    ``top``, ``left``, ``bottom``, ``right`` are the margins and ``gaps`` the (horizontal,
+    vertical) space between panels, in inches: the room for titles, labels and tick labels.
     """
     (w, h), (wgap, hgap) = panel, gaps
     cols = min(n, per_row)
@@ -109,23 +117,25 @@ def _grid(
         fig.add_axes(place(left + c * (w + wgap), top + r * (h + hgap), w, h))
         for r, c in (divmod(i, cols) for i in range(n))
     ]
-    cax = fig.add_axes(place(left + grid_w + COLORBAR_GAP, top + 0.075 * grid_h, COLORBAR_W, 0.85 * grid_h)) if colorbar else None
+    cax = None
+    if colorbar:
+        cax = fig.add_axes(place(left + grid_w + COLORBAR_GAP, top + 0.075 * grid_h, COLORBAR_W, 0.85 * grid_h))
     return fig, axes, cax
 
 
 def _title(ax: Axes, text: str, **kwargs: Any) -> None:
-    """An axes title at the axes' top: given ``y``, matplotlib does not measure the ticks to place it."""
+    """The axes' title on its top edge: given ``y``, matplotlib does not measure the ticks to place it."""
     ax.set_title(text, y=1.0, **kwargs)
 
 
+def _suptitle(fig: Figure, text: str) -> Text:
+    return fig.suptitle(text, y=1 - 0.1 / fig.get_figheight())
+
+
 def _bare(ax: Axes) -> None:
-    """No ticks (the axis not drawn at all), the frame kept."""
+    """No ticks (the axes' axis not drawn at all); the frame stays."""
     ax.xaxis.set_visible(False)
     ax.yaxis.set_visible(False)
-
-
-def _suptitle(fig: Figure, text: str) -> None:
-    fig.suptitle(text, y=1 - 0.1 / fig.get_figheight())
 
 
 def _common(series: Sequence[np.ndarray]) -> np.ndarray:
@@ -136,9 +146,7 @@ def _common(series: Sequence[np.ndarray]) -> np.ndarray:
 
 def cumulative_runs(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
     names = list(runs)
-    fig, axes, _ = _grid(
-        len(names), (4.3, 3.0), top=0.7, gaps=(0.18, 0.0), left=0.8, bottom=0.55, per_row=len(names)
-    )
+    fig, axes, _ = _grid(len(names), (4.3, 3.0), top=0.7, gaps=(0.18, 0.0), left=0.95, bottom=0.55, per_row=len(names))
     for ax, name in zip(axes, names):
         c = colour(name, names)
         for r in runs[name]:
@@ -159,7 +167,7 @@ def cumulative_runs(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path
 
 def _line_figure() -> tuple[Figure, Axes]:
     """Fig. 5 and 6: one axes."""
-    fig, (ax,), _ = _grid(1, (6.6, 4.05), top=0.35, gaps=(0.0, 0.0), left=0.9, bottom=0.55, right=0.2)
+    fig, (ax,), _ = _grid(1, (6.55, 4.05), top=0.35, left=0.95, bottom=0.55, right=0.2)
     return fig, ax
 
 
@@ -195,6 +203,76 @@ def td_error(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
     return _save(fig, path)
 
 
+class _Sheet:
+    """One figure saved once per instructor: its frame drawn once, each instructor's marks over it.
+
+    The frame is every artist not ``animated`` (axes, ticks, labels, a colorbar on a shared
+    scale, the scene): the same in each instructor's figure of a kind, and most of its
+    drawing time. It is drawn on the first save and its pixels copied back on the next
+    ones (matplotlib's blitting); the marks (``add``) are drawn over it in the order a
+    full draw takes them, with the panels' spines and titles, the figure's title and an
+    ``animated`` colorbar (on each instructor's own scale), so a saved figure is the one
+    ``savefig`` would write.
+    """
+
+    def __init__(self, fig: Figure, panels: Sequence[Axes], scale: ScalarMappable | None = None) -> None:
+        """``scale``: the colorbar's mappable if each figure has a colour scale of its own."""
+        self.fig, self.panels, self.scale = fig, list(panels), scale
+        self._canvas = FigureCanvasAgg(fig)
+        self._frame: Any = None  # Agg's BufferRegion of the drawn frame
+        self._marks: list[Artist] = []
+        for ax in self.panels:
+            ax.set_autoscale_on(False)  # a mark must not move the frame's ticks
+            for artist in (*ax.spines.values(), ax.title):
+                artist.set_animated(True)
+        _suptitle(fig, "").set_animated(True)
+        if scale is not None:
+            scale.colorbar.ax.set_animated(True)
+
+    def add(self, *artists: Artist) -> None:
+        """Marks of the figure being made; removed once it is saved."""
+        for artist in artists:
+            artist.set_animated(True)
+            self._marks.append(artist)
+
+    def save(self, path: Path, title: str) -> Path:
+        if self._frame is None:
+            self._canvas.draw()  # skips the animated artists
+            self._frame = self._canvas.copy_from_bbox(self.fig.bbox)
+        else:
+            self._canvas.restore_region(self._frame)
+        _suptitle(self.fig, title)
+        renderer = self._canvas.get_renderer()
+        for parent in (*self.panels, self.fig):
+            for artist in sorted((a for a in parent.get_children() if a.get_animated()), key=attrgetter("zorder")):
+                artist.draw(renderer)
+        mpimg.imsave(path, self._canvas.buffer_rgba(), dpi=DPI, pil_kwargs=dict(PNG_OPTIONS))
+        for artist in self._marks:
+            artist.remove()
+        self._marks.clear()
+        return path
+
+
+def _sheets(
+    runs: Mapping[str, Sequence[RunRecord]], make: Callable[[Sequence[RunRecord]], _Sheet]
+) -> Iterator[tuple[str, Sequence[RunRecord], _Sheet]]:
+    """(instructor, its runs, its sheet): instructors with as many runs on the same grid share one sheet."""
+    sheets: dict[tuple[int, int, int], _Sheet] = {}
+    for name, recs in runs.items():
+        layout = (len(recs), recs[0].rows, recs[0].cols)
+        if layout not in sheets:
+            sheets[layout] = make(recs)
+        yield name, recs, sheets[layout]
+
+
+def _matrix_axes(axes: Sequence[Axes], rows: int, cols: int) -> None:
+    """Panels framing a rows x cols matrix as imshow does: square cells centred on integers."""
+    for ax in axes:
+        ax.set_xlim(-0.5, cols - 0.5)
+        ax.set_ylim(rows - 0.5, -0.5)
+        ax.set_aspect("equal")
+
+
 def _energy_norm(runs: Mapping[str, Sequence[RunRecord]]) -> Normalize:
     """One colour scale for every instructor, so the heatmaps compare across figures."""
     values = np.concatenate([average_energy(r.energy_total, r.visits) for recs in runs.values() for r in recs])
@@ -203,131 +281,173 @@ def _energy_norm(runs: Mapping[str, Sequence[RunRecord]]) -> Normalize:
     return Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
 
 
+def energy_heatmaps(runs: Mapping[str, Sequence[RunRecord]], out_dir: Path, norm: Normalize) -> dict[str, Path]:
+    """Fig. 4: each instructor's mean energy per state, a panel per run, all on the scale ``norm``."""
+    cmap = matplotlib.colormaps["magma_r"].with_extremes(bad="lightgrey")
+
+    def frame(recs: Sequence[RunRecord]) -> _Sheet:
+        rows, cols, w = recs[0].rows, recs[0].cols, 3.05
+        fig, axes, cax = _grid(len(recs), (w, w * rows / cols), top=0.8, gaps=(0.12, 0.4), right=0.9, colorbar=True)
+        _matrix_axes(axes, rows, cols)
+        for ax in axes:
+            _bare(ax)
+        fig.colorbar(ScalarMappable(norm, cmap), cax=cax, label="mean energy\n(bits flipped per perception)")
+        return _Sheet(fig, axes)
+
+    paths = {}
+    for name, recs, sheet in _sheets(runs, frame):
+        for ax, r in zip(sheet.panels, recs):
+            avg = average_energy(r.energy_total, r.visits)
+            sheet.add(ax.imshow(np.ma.masked_invalid(avg.reshape(r.rows, r.cols)), cmap=cmap, norm=norm))
+            dark = np.isfinite(avg) & (np.ma.getdata(norm(avg)) > 0.55)
+            stored = set(r.stored_cells)
+            for s, e in enumerate(avg):
+                y, x = divmod(s, r.cols)
+                ink = "white" if dark[s] else "black"
+                value = f"{e:.0f}" if np.isfinite(e) else "n/a"
+                name_s = f"{s}{'*' if s in stored else ''}"
+                sheet.add(
+                    ax.text(x - 0.42, y - 0.3, name_s, fontsize=7, color=ink, ha="left", va="center"),
+                    ax.text(x, y + 0.12, value, fontsize=8, color=ink, ha="center", va="center"),
+                )
+            _title(ax, f"run {r.run + 1}", fontsize=10)
+        never = " grey n/a = never perceived;" if any((r.visits == 0).any() for r in recs) else ""
+        paths[name] = sheet.save(
+            out_dir / f"energy_{name}.png",
+            f"{label(name)} instructor: mean energy per state\n"
+            f"(cell = state, * = stored pattern;{never} darker = more energy)",
+        )
+    return paths
+
+
+def q_heatmaps(runs: Mapping[str, Sequence[RunRecord]], out_dir: Path) -> dict[str, Path]:
+    """Each instructor's final Q matrices, a panel per run, on the instructor's own colour scale."""
+
+    def frame(recs: Sequence[RunRecord]) -> _Sheet:
+        n = recs[0].n_states
+        fig, axes, cax = _grid(
+            len(recs), (2.75, 2.75), top=0.8, gaps=(0.6, 0.7), left=0.55, bottom=0.5, right=0.9, colorbar=True
+        )
+        _matrix_axes(axes, n, n)
+        ticks = np.arange(0, n, 2 if n > 10 else 1)
+        for ax in axes:
+            ax.set_xticks(ticks)
+            ax.set_yticks(ticks)
+            ax.tick_params(labelsize=7)
+            ax.set_xlabel("action (next state)", fontsize=8)
+            ax.set_ylabel("state", fontsize=8)
+        scale = ScalarMappable(Normalize(), "Blues")
+        fig.colorbar(scale, cax=cax, label="Q(state, action)")
+        return _Sheet(fig, axes, scale)
+
+    paths = {}
+    for name, recs, sheet in _sheets(runs, frame):
+        values = np.concatenate([r.q.ravel() for r in recs])
+        norm = Normalize(vmin=float(values.min()), vmax=float(values.max()))
+        sheet.scale.set_norm(norm)
+        for ax, r in zip(sheet.panels, recs):
+            actions, states = greedy_policy(r.q), np.arange(r.n_states)
+            boxes = PolyCollection(
+                _squares(actions - 0.5, states - 0.5, 1.0), facecolors="none", edgecolors="red", linewidths=1.2
+            )
+            boxes.set_joinstyle("miter")
+            sheet.add(
+                ax.imshow(r.q, cmap="Blues", norm=norm),
+                ax.add_collection(boxes, autolim=False),
+                *ax.plot(actions, states, "o", ls="none", color="red", ms=2.2),
+            )
+            _title(ax, f"run {r.run + 1}", fontsize=10)
+        paths[name] = sheet.save(
+            out_dir / f"q_matrix_{name}.png",
+            f"{label(name)} instructor: final Q matrix\n(greedy action of each state in red; darker = more valuable)",
+        )
+    return paths
+
+
+def final_states(
+    runs: Mapping[str, Sequence[RunRecord]], out_dir: Path, scene: np.ndarray | None
+) -> dict[str, Path]:
+    """Each instructor's final states (the greedy policy's cycles) over the scene, a panel per run."""
+    cycles = {name: [policy_cycles(greedy_policy(r.q)) for r in recs] for name, recs in runs.items()}
+    titles = {
+        name: [f"run {r.run + 1}\n{_wrapped(cycle_text(c, r.stored_cells))}" for r, c in zip(recs, cycles[name])]
+        for name, recs in runs.items()
+    }
+    lines = max(t.count("\n") + 1 for ts in titles.values() for t in ts)  # the same room in every figure
+
+    def frame(recs: Sequence[RunRecord]) -> _Sheet:
+        rows, cols, w = recs[0].rows, recs[0].cols, 3.3
+        h = w * rows / cols
+        fig, axes, _ = _grid(len(recs), (w, h), top=0.75 + 0.15 * lines, gaps=(0.12, 0.25 + 0.15 * lines))
+        # the screen's grid is evenly divided into cells; reduced once to the panel's pixels, shown 1:1
+        image = None if scene is None else _resized(scene, round(w * DPI), round(h * DPI))
+        for ax in axes:
+            ax.set_xlim(0, cols)
+            ax.set_ylim(rows, 0)
+            ax.set_aspect("equal")
+            _bare(ax)
+            if image is not None:
+                ax.imshow(image, extent=(0, cols, rows, 0), interpolation="nearest")
+        return _Sheet(fig, axes)
+
+    paths = {}
+    for name, recs, sheet in _sheets(runs, frame):
+        for ax, r, c, title in zip(sheet.panels, recs, cycles[name], titles[name]):
+            if scene is None:
+                sheet.add(*_plain_cells(ax, r))
+            sheet.add(*_draw_cycles(ax, c, r.cols))
+            _title(ax, title, fontsize=9)
+        paths[name] = sheet.save(
+            out_dir / f"final_states_{name}.png",
+            f"{label(name)} instructor: final states of the greedy policy\n"
+            "(arrows = greedy moves along a cycle, one colour per cycle; * = stored pattern; ⟲ = self-loop)",
+        )
+    return paths
+
+
 def _squares(x: np.ndarray, y: np.ndarray, size: float) -> np.ndarray:
     """The corners (k, 4, 2) of squares of side ``size`` with top left corners at (x, y)."""
     corners = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]]) * size
     return np.stack([x, y], axis=-1)[:, None, :].astype(np.float64) + corners
 
 
-def energy_heatmaps(name: str, runs: Sequence[RunRecord], path: Path, norm: Normalize) -> Path:
-    w = 3.05
-    fig, axes, cax = _grid(
-        len(runs), (w, w * runs[0].rows / runs[0].cols), top=0.8, gaps=(0.12, 0.4), right=0.9, colorbar=True
-    )
-    cmap = matplotlib.colormaps["magma_r"].with_extremes(bad="lightgrey")
-    image = None
-    for ax, r in zip(axes, runs):
-        avg = average_energy(r.energy_total, r.visits)
-        grid = avg.reshape(r.rows, r.cols)
-        image = ax.imshow(np.ma.masked_invalid(grid), cmap=cmap, norm=norm)
-        stored = set(r.stored_cells)
-        for s, e in enumerate(avg):
-            y, x = divmod(s, r.cols)
-            dark = np.isfinite(e) and norm(e) > 0.55
-            ink = "white" if dark else "black"
-            name_s = f"{s}{'*' if s in stored else ''}"
-            ax.text(x - 0.42, y - 0.3, name_s, fontsize=7, color=ink, ha="left", va="center")
-            value = f"{e:.0f}" if np.isfinite(e) else "n/a"
-            ax.text(x, y + 0.12, value, fontsize=8, color=ink, ha="center", va="center")
-        _title(ax, f"run {r.run + 1}", fontsize=10)
-        _bare(ax)
-    fig.colorbar(image, cax=cax, label="mean energy (bits flipped per perception)")
-    never = " grey n/a = never perceived;" if any((r.visits == 0).any() for r in runs) else ""
-    _suptitle(
-        fig,
-        f"{label(name)} instructor: mean energy per state\n"
-        f"(cell = state, * = stored pattern;{never} darker = more energy)",
-    )
-    return _save(fig, path)
+def _plain_cells(ax: Axes, r: RunRecord) -> list[Artist]:
+    """Without a scene: the grid of cells, stored patterns shaded, each cell named."""
+    stored = set(r.stored_cells)
+    ys, xs = np.divmod(np.arange(r.n_states), r.cols)
+    faces = ["#cfe3f5" if s in stored else "white" for s in range(r.n_states)]
+    cells = PolyCollection(_squares(xs, ys, 1.0), facecolors=faces, edgecolors="grey")
+    artists: list[Artist] = [ax.add_collection(cells)]
+    for s in range(r.n_states):
+        y, x = divmod(s, r.cols)
+        name_s = f"{s}{'*' if s in stored else ''}"
+        artists.append(ax.text(x + 0.5, y + 0.5, name_s, ha="center", va="center", fontsize=10))
+    return artists
 
 
-def q_heatmaps(name: str, runs: Sequence[RunRecord], path: Path) -> Path:
-    fig, axes, cax = _grid(
-        len(runs), (2.75, 2.75), top=0.8, gaps=(0.6, 0.7), left=0.55, bottom=0.5, right=0.9, colorbar=True
-    )
-    values = np.concatenate([r.q.ravel() for r in runs])
-    norm = Normalize(vmin=float(values.min()), vmax=float(values.max()))
-    image = None
-    for ax, r in zip(axes, runs):
-        n = r.n_states
-        image = ax.imshow(r.q, cmap="Blues", norm=norm)
-        actions, states = greedy_policy(r.q), np.arange(n)
-        boxes = PolyCollection(
-            _squares(actions - 0.5, states - 0.5, 1.0), facecolors="none", edgecolors="red", linewidths=1.2
-        )
-        boxes.set_joinstyle("miter")
-        ax.add_collection(boxes, autolim=False)
-        ax.plot(actions, states, "o", ls="none", color="red", ms=2.2)
-        ticks = np.arange(0, n, 2 if n > 10 else 1)
-        ax.set_xticks(ticks)
-        ax.set_yticks(ticks)
-        ax.tick_params(labelsize=7)
-        ax.set_xlabel("action (next state)", fontsize=8)
-        ax.set_ylabel("state", fontsize=8)
-        _title(ax, f"run {r.run + 1}", fontsize=10)
-    fig.colorbar(image, cax=cax, label="Q(state, action)")
-    _suptitle(
-        fig, f"{label(name)} instructor: final Q matrix\n(greedy action of each state in red; darker = more valuable)"
-    )
-    return _save(fig, path)
-
-
-def final_states(name: str, runs: Sequence[RunRecord], path: Path, scene: np.ndarray | None) -> Path:
-    rows, cols = runs[0].rows, runs[0].cols
-    w = 3.3
-    h = w * rows / cols
-    fig, axes, _ = _grid(len(runs), (w, h), top=1.05, gaps=(0.12, 0.55))
-    if scene is not None:
-        # the screen's grid is evenly divided into cells; reduced once to the panel's size in pixels, shown 1:1
-        scene = _resized(scene, round(w * DPI), round(h * DPI))
-    for ax, r in zip(axes, runs):
-        stored = set(r.stored_cells)
-        ax.set_xlim(0, cols)
-        ax.set_ylim(rows, 0)
-        if scene is not None:
-            ax.imshow(scene, extent=(0, cols, rows, 0), interpolation="nearest")
-        else:
-            ys, xs = np.divmod(np.arange(r.n_states), cols)
-            faces = ["#cfe3f5" if s in stored else "white" for s in range(r.n_states)]
-            ax.add_collection(PolyCollection(_squares(xs, ys, 1.0), facecolors=faces, edgecolors="grey"))
-            for s in range(r.n_states):
-                y, x = divmod(s, cols)
-                ax.text(x + 0.5, y + 0.5, f"{s}{'*' if s in stored else ''}", ha="center", va="center", fontsize=10)
-        cycles = policy_cycles(greedy_policy(r.q))
-        _draw_cycles(ax, cycles, cols)
-        _title(ax, f"run {r.run + 1}\n{cycle_text(cycles, stored)}", fontsize=9)
-        _bare(ax)
-        ax.set_aspect("equal")
-    _suptitle(
-        fig,
-        f"{label(name)} instructor: final states of the greedy policy\n"
-        "(arrows = greedy moves along a cycle, one colour per cycle; * = stored pattern; ⟲ = self-loop)",
-    )
-    return _save(fig, path)
-
-
-def _draw_cycles(ax: Axes, cycles: Sequence[Sequence[int]], cols: int) -> None:
+def _draw_cycles(ax: Axes, cycles: Sequence[Sequence[int]], cols: int) -> list[Artist]:
     """A frame round every state of a cycle, one colour per cycle; arrows along it, ⟲ on a self-loop."""
     if not cycles:
-        return
+        return []
     colours = [CYCLE_COLOURS[i % len(CYCLE_COLOURS)] for i, cycle in enumerate(cycles) for _ in cycle]
-    states = np.array([s for cycle in cycles for s in cycle])
-    ys, xs = np.divmod(states, cols)
+    ys, xs = np.divmod(np.array([s for cycle in cycles for s in cycle]), cols)
     frames = PolyCollection(_squares(xs + 0.06, ys + 0.06, 0.88), facecolors="none", edgecolors=colours, linewidths=2.4)
     frames.set_joinstyle("miter")
-    ax.add_collection(frames, autolim=False)
+    artists: list[Artist] = [ax.add_collection(frames, autolim=False)]
     for i, cycle in enumerate(cycles):
         c = CYCLE_COLOURS[i % len(CYCLE_COLOURS)]
         centres = [(s % cols + 0.5, s // cols + 0.5) for s in cycle]
         if len(cycle) == 1:
             x, y = centres[0]
-            ax.text(x + 0.27, y - 0.22, "⟲", color=c, fontsize=15, ha="center", va="center", fontweight="bold")
+            loop = ax.text(x + 0.27, y - 0.22, "⟲", color=c, fontsize=15, ha="center", va="center", fontweight="bold")
+            artists.append(loop)
             continue
         for start, end in zip(centres, centres[1:] + centres[:1]):
-            # as ax.annotate("", xy=end, xytext=start, arrowprops=...) draws it, without the empty text
-            ax.add_patch(FancyArrowPatch(
+            # what ax.annotate("", xy=end, xytext=start, arrowprops=...) draws, without its empty text
+            artists.append(ax.add_patch(FancyArrowPatch(
                 start, end, arrowstyle="-|>", color=c, lw=1.4, shrinkA=12, shrinkB=12, mutation_scale=10,
-                connectionstyle="arc3,rad=0.15"))  # fmt: skip
+                connectionstyle="arc3,rad=0.15")))  # fmt: skip
+    return artists
 
 
 def cycle_text(cycles: Sequence[Sequence[int]], stored: set[int] | Sequence[int]) -> str:
@@ -342,6 +462,19 @@ def cycle_text(cycles: Sequence[Sequence[int]], stored: set[int] | Sequence[int]
     )
 
 
+def _wrapped(text: str, width: int = TITLE_CHARS) -> str:
+    """A ``cycle_text`` on lines of at most ``width`` characters, broken after a cycle's ";" where it can be."""
+    parts = text.split("; ")
+    lines: list[str] = []
+    for i, part in enumerate(parts):
+        piece = part if i == len(parts) - 1 else part + ";"
+        if lines and len(lines[-1]) + 1 + len(piece) <= width:
+            lines[-1] += " " + piece
+        else:
+            lines += textwrap.wrap(piece, width, break_long_words=False) or [piece]
+    return "\n".join(lines)
+
+
 def _read_scene(path: str | Path | None) -> np.ndarray | None:
     if path is None or not Path(path).is_file():
         return None
@@ -351,7 +484,7 @@ def _read_scene(path: str | Path | None) -> np.ndarray | None:
 def _resized(scene: np.ndarray, width: int, height: int) -> np.ndarray:
     """The scene (gray, RGB or RGBA; floats in [0, 1] or bytes) as RGBA bytes of ``width`` x ``height``.
 
-    RGBA bytes are what Agg draws, so each panel's copy needs no conversion.
+    RGBA bytes are what Agg draws, so no panel converts its copy.
     """
     if scene.dtype != np.uint8:
         scene = (np.clip(scene, 0.0, 1.0) * 255 + 0.5).astype(np.uint8)
