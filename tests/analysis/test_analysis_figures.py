@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from matplotlib.image import imread, imsave
+from PIL import Image
 
 from trustlab.analysis import figures
 from trustlab.analysis.figures import _wrapped, cycle_text, render_all
@@ -41,7 +42,8 @@ def test_each_instructors_figure_is_what_a_full_draw_of_it_makes(make_run, tmp_p
     drawn = render_all(runs, tmp_path / "figures", scene_png=scene)
     for kind in PER_INSTRUCTOR:
         for name in names:
-            stamped, whole = imread(drawn[kind][name]), imread(drawn[kind][name].with_suffix(".full.png"))
+            stamped = imread(drawn[kind][name])
+            whole = imread(drawn[kind][name].with_suffix(".full.png"))[..., :3]  # savefig adds an alpha
             assert stamped.shape == whole.shape, (kind, name)
             differ = np.count_nonzero((stamped != whole).any(axis=-1))
             assert differ == 0, f"{kind} of {name}: {differ} pixels differ from a full draw"
@@ -71,6 +73,17 @@ def test_the_q_colour_scale_is_each_instructors_own(make_run, tmp_path):
     panels = slice(0, int(a.shape[1] * 0.85))  # same colours on their own scales; only the titles differ
     rows = slice(int(a.shape[0] * 0.15), None)
     assert np.array_equal(a[rows, panels], b[rows, panels])
+
+
+def test_the_pngs_are_rgb_at_the_figures_dpi(analyzed):
+    _, out, _ = analyzed
+    pngs = sorted((out / "figures").glob("*.png"))
+    assert len(pngs) == 12
+    for png in pngs:
+        with Image.open(png) as image:
+            image.load()  # decodes every row: the checksums and the zlib stream are whole
+            assert image.mode == "RGB" and image.width > 600, png.name
+            assert image.info["dpi"] == pytest.approx((figures.DPI, figures.DPI), abs=0.01), png.name
 
 
 def test_long_cycle_titles_wrap_between_cycles():

@@ -13,7 +13,9 @@ scene under the final states is reduced once to the pixels it is shown at.
 from __future__ import annotations
 
 import math
+import struct
 import textwrap
+import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from operator import attrgetter
 from pathlib import Path
@@ -42,8 +44,6 @@ _OTHER_COLOURS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:oliv
 CYCLE_COLOURS = ("red", "darkorange", "magenta", "gold", "cyan")
 PANELS_PER_ROW = 3
 DPI = 110
-#: zlib level 3 instead of Pillow's 6: a third less time encoding, files about 5% larger
-PNG_OPTIONS = {"compress_level": 3}
 #: inches: the colorbar's distance from the panels, its width
 COLORBAR_GAP, COLORBAR_W = 0.35, 0.18
 #: characters of a final-states panel's title line (9 pt in a 3.3 in panel)
@@ -80,7 +80,33 @@ def render_all(
 
 
 def _save(fig: Figure, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, pil_kwargs=dict(PNG_OPTIONS))
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    return _write_png(path, canvas.buffer_rgba())
+
+
+def _write_png(path: Path, rgba: memoryview) -> Path:
+    """A drawn (opaque) figure as an RGB PNG of DPI dots per inch: rows unfiltered, zlib level 3.
+
+    Pillow, under savefig, tries every filter on every row and keeps the unused alpha:
+    twice the time, for files no smaller on figures of flat colours.
+    """
+    pixels = np.asarray(rgba)
+    h, w = pixels.shape[:2]
+    rows = np.zeros((h, 1 + 3 * w), np.uint8)  # each row: filter type 0 (none), then R, G, B per pixel
+    rows[:, 1:] = pixels[..., :3].reshape(h, 3 * w)
+    dots_per_metre = round(DPI / 0.0254)
+
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))  # 8-bit RGB, not interlaced
+        + chunk(b"pHYs", struct.pack(">IIB", dots_per_metre, dots_per_metre, 1))
+        + chunk(b"IDAT", zlib.compress(rows, 3))
+        + chunk(b"IEND", b"")
+    )
     return path
 
 
@@ -246,7 +272,7 @@ class _Sheet:
         for parent in (*self.panels, self.fig):
             for artist in sorted((a for a in parent.get_children() if a.get_animated()), key=attrgetter("zorder")):
                 artist.draw(renderer)
-        mpimg.imsave(path, self._canvas.buffer_rgba(), dpi=DPI, pil_kwargs=dict(PNG_OPTIONS))
+        _write_png(path, self._canvas.buffer_rgba())
         for artist in self._marks:
             artist.remove()
         self._marks.clear()
