@@ -6,8 +6,9 @@ Drawing is most of the time here, so each figure is drawn once: laid out up fron
 inches (``_grid``) instead of by a layout engine or ``bbox_inches="tight"`` (either draws
 it twice, measuring every text in between). The per-instructor figures (energy, Q matrix,
 final states) share one drawing of their frame, ``_Sheet``: each instructor's marks are
-drawn over a copy of it. Marks repeated per cell are one collection per panel, and the
-scene under the final states is reduced once to the pixels it is shown at.
+drawn over a copy of it. Marks repeated per cell are one collection per panel, the
+scene under the final states is reduced once to the pixels it is shown at, and the PNGs
+are written without Pillow's per-row filter search (``_write_png``).
 """
 
 from __future__ import annotations
@@ -237,8 +238,8 @@ class _Sheet:
     drawing time. It is drawn on the first save and its pixels copied back on the next
     ones (matplotlib's blitting); the marks (``add``) are drawn over it in the order a
     full draw takes them, with the panels' spines and titles, the figure's title and an
-    ``animated`` colorbar (on each instructor's own scale), so a saved figure is the one
-    ``savefig`` would write.
+    ``animated`` colorbar (on each instructor's own scale): each saved figure is, pixel for
+    pixel, what a full draw of it makes.
     """
 
     def __init__(self, fig: Figure, panels: Sequence[Axes], scale: ScalarMappable | None = None) -> None:
@@ -262,6 +263,7 @@ class _Sheet:
             self._marks.append(artist)
 
     def save(self, path: Path, title: str) -> Path:
+        """Write the figure, titled ``title``, with its marks as ``path``; then take the marks off."""
         if self._frame is None:
             self._canvas.draw()  # skips the animated artists
             self._frame = self._canvas.copy_from_bbox(self.fig.bbox)
