@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
+from numba import njit
 
 from services.common.http import Invalid
 
@@ -44,6 +45,7 @@ _APPROX_EPS = 0.003
 _OVERSAMPLE = 4
 # A reduced image spanning fewer gray levels than this is one flat tone.
 _FLAT = 24
+_DARK, _LIGHT = np.int8(1), np.int8(-1)
 # Unit steps away from the screen at each corner (tl, tr, br, bl).
 _OUTWARD = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32)
 # Sub-pixel edges: profiles per edge, how far each reaches either side of the edge
@@ -51,19 +53,8 @@ _OUTWARD = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32)
 _PROFILES = 24
 _REACH = 6.0
 _MIN_STEP = 40.0
-_ALONG = np.linspace(0.15, 0.85, _PROFILES, dtype=np.float32)  # where the profiles cross each edge
-_ALONG_POWERS = np.stack([np.ones_like(_ALONG), _ALONG, _ALONG * _ALONG], axis=1)  # 1, t, t^2
-_STEPS = np.arange(_REACH, -_REACH - 0.25, -0.5, dtype=np.float32)  # from outside to inside
-# (t, step, 1) of every sample point, profile-major: times (along, outward, corner) per edge
-_PROFILE_TS = np.stack(
-    [np.repeat(_ALONG, len(_STEPS)), np.tile(_STEPS, _PROFILES), np.ones(_PROFILES * len(_STEPS))],
-    axis=1,
-).astype(np.float32)
-# means of a profile's 3 outermost and 3 innermost samples, as one matrix product
-_ENDS = np.zeros((len(_STEPS), 2), dtype=np.float32)
-_ENDS[:3, 0] = _ENDS[-3:, 1] = 1 / 3
-_ROW_STARTS = np.arange(4 * _PROFILES) * len(_STEPS)  # flat index of each profile's first sample
-_FLAT_STEPS = np.tile(_STEPS, 4 * _PROFILES)  # the step of every sample, flat
+_ALONG = np.linspace(0.15, 0.85, _PROFILES)  # where the profiles cross each edge (0..1)
+_STEPS = np.arange(_REACH, -_REACH - 0.25, -0.5)  # samples along a profile, outside to inside
 # Images at least this many pixels on their short side are searched at half size;
 # half-size boundary pixels reach half a half-size pixel further out than full-size ones.
 _HALVE_FROM = 400
@@ -148,8 +139,8 @@ def _masks(gray: np.ndarray) -> Iterator[np.ndarray]:
     (between the darkest and brightest percent) for a screen on a light surround that
     Otsu's cut lets in.
 
-    Otsu's cut is taken from a half-size copy (its histogram is most of its cost, and
-    the screen and its surround are far apart in gray). The higher cuts (and the full
+    Otsu's cut is taken from a half-size copy (its histogram is most of its cost, and a
+    screen and its surround are far apart in gray). The higher cuts (and the full
     histogram they need) are made only when asked for: Otsu's cut finds nearly every
     screen. A cut that would pick out exactly the same pixels as an earlier one is
     skipped (a two-tone image needs only one).
@@ -282,43 +273,10 @@ def _find_quad(gray: np.ndarray) -> np.ndarray | None:
 
 
 def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
-    """The corners, with each edge re-fitted where the gray level crosses half-way from
-    the surround to the screen along short profiles across it.
-
-    Profiles that do not cross from dark outside to bright inside (a dark grain at the
-    screen's edge, a reflection, the frame's border) are left out; an edge with too few
-    good profiles keeps its guess. Each edge is a line ``offset = a + b * t`` in its
-    own frame (t along the edge guess, offset outward from it), fitted by least squares
-    for all four edges at once, then again without the crossings more than a pixel
-    inside the first fit: a dark grain only ever pulls a crossing into the screen.
-    """
-    along = quad[[1, 2, 3, 0]] - quad
-    outward = along[:, ::-1] * np.float32([1, -1]) / np.hypot(along[:, 0], along[:, 1])[:, None]
-    # every sample point at once: corner + t * along + step * outward
-    samples = np.matmul(_PROFILE_TS, np.stack([along, outward, quad], axis=1))
-    values = cv2.remap(
-        gray, samples.reshape(4 * _PROFILES, len(_STEPS), 2), None, cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_REPLICATE,
-    ).astype(np.float32)
-    outside, inside = (values @ _ENDS).T
-    middle = (outside + inside) * 0.5
-    past = np.argmax(values >= middle[:, None], axis=1)  # first sample at or past the middle
-    good = (inside - outside > _MIN_STEP) & (past > 0)
-    at = _ROW_STARTS + np.maximum(past, 1)  # flat index of that sample
-    v0, v1 = values.ravel()[at - 1], values.ravel()[at]
-    frac = (middle - v0) / np.maximum(v1 - v0, 1e-3)
-    offset = (_FLAT_STEPS[at - 1] - 0.5 * frac).reshape(4, _PROFILES)
-    weight = good.reshape(4, _PROFILES).astype(np.float32)
-    a, b = _fit_lines(offset, weight)
-    inner = offset - (a[:, None] + b[:, None] * _ALONG) < -1.0
-    if (inner & good.reshape(4, _PROFILES)).any():
-        weight[inner] = 0.0
-        a, b = _fit_lines(offset, weight)
-    # each edge line through its points at t = 0 and t = 1
-    starts = quad + a[:, None] * outward
-    ends = starts + along + b[:, None] * outward
-    starts, ends = starts.tolist(), ends.tolist()
-    corners = [_intersect(starts[k - 1], ends[k - 1], starts[k], ends[k]) for k in range(4)]
+    """The corners where the edges :func:`_edge_lines` places meet, or ``quad`` itself
+    when that moves a corner further than the profiles reach (a misfit)."""
+    lines = _edge_lines(np.ascontiguousarray(gray), quad).tolist()
+    corners = [_intersect(*lines[k - 1], *lines[k]) for k in range(4)]
     if None in corners:
         return quad
     # the fitted lines are the edges themselves: step back to boundary-pixel centres
@@ -328,19 +286,99 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
     return refined
 
 
-def _fit_lines(offset: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Weighted least-squares ``offset = a + b * t`` per edge (t = :data:`_ALONG`): (a, b).
+@njit(cache=True, nogil=True)
+def _edge_lines(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
+    """Each edge re-fitted where the gray level crosses half-way from the surround to the
+    screen along short profiles across it: ((start, end) points of each line), (4, 2, 2).
 
-    An edge with fewer than half its profiles to fit gets its guess back: the line half
-    a pixel outside its boundary-pixel centres (a = 0.5, b = 0).
+    Profiles that do not cross from dark outside to bright inside (a dark grain at the
+    screen's edge, a reflection, the frame's border) are left out; an edge with too few
+    good profiles keeps its guess. Each edge is a line ``offset = a + b * t`` in its own
+    frame (t along the edge guess from 0 to 1, offset outward from it), fitted by least
+    squares, then again without the crossings more than a pixel inside the first fit: a
+    dark grain only ever pulls a crossing into the screen. Compiled: one profile is a
+    handful of numbers, which numpy would spend most of its time dispatching.
     """
-    n, st, stt = (weight @ _ALONG_POWERS).T
-    so, sto = ((weight * offset) @ _ALONG_POWERS[:, :2]).T
-    enough = n >= _PROFILES // 2
-    n = np.maximum(n, 1.0)  # an edge with none gets its guess back below
-    b = (n * sto - st * so) / np.maximum(n * stt - st * st, 1e-6)
-    a = (so - b * st) / n
-    return np.where(enough, a, 0.5), np.where(enough, b, 0.0)
+    n_steps = _STEPS.size
+    values = np.empty(n_steps)
+    offset = np.empty(_PROFILES)
+    good = np.empty(_PROFILES, dtype=np.bool_)
+    lines = np.empty((4, 2, 2))
+    for k in range(4):
+        qx, qy = float(quad[k, 0]), float(quad[k, 1])
+        ax, ay = float(quad[(k + 1) % 4, 0]) - qx, float(quad[(k + 1) % 4, 1]) - qy
+        length = np.hypot(ax, ay)
+        ox, oy = ay / length, -ax / length  # outward: the corners run clockwise on screen
+        for p in range(_PROFILES):
+            x, y = qx + _ALONG[p] * ax, qy + _ALONG[p] * ay
+            # the three samples at each end, then the walk in from outside to the middle
+            for i in (0, 1, 2, n_steps - 3, n_steps - 2, n_steps - 1):
+                values[i] = _bilinear(gray, x + _STEPS[i] * ox, y + _STEPS[i] * oy)
+            outside = (values[0] + values[1] + values[2]) / 3.0
+            inside = (values[-1] + values[-2] + values[-3]) / 3.0
+            middle = 0.5 * (outside + inside)
+            j = 0
+            while j < n_steps:
+                if 2 < j < n_steps - 3:
+                    values[j] = _bilinear(gray, x + _STEPS[j] * ox, y + _STEPS[j] * oy)
+                if values[j] >= middle:
+                    break
+                j += 1
+            good[p] = inside - outside > _MIN_STEP and 0 < j < n_steps
+            if good[p]:
+                frac = (middle - values[j - 1]) / max(values[j] - values[j - 1], 1e-3)
+                offset[p] = _STEPS[j - 1] - 0.5 * frac
+        a, b = _fit_line(offset, good)
+        dropped = False
+        for p in range(_PROFILES):
+            if good[p] and offset[p] - (a + b * _ALONG[p]) < -1.0:
+                good[p] = False
+                dropped = True
+        if dropped:
+            a, b = _fit_line(offset, good)
+        lines[k, 0, 0], lines[k, 0, 1] = qx + a * ox, qy + a * oy
+        lines[k, 1, 0], lines[k, 1, 1] = qx + ax + (a + b) * ox, qy + ay + (a + b) * oy
+    return lines
+
+
+@njit(cache=True, inline="always")
+def _bilinear(gray: np.ndarray, x: float, y: float) -> float:
+    """``gray`` at (x, y) (pixel centres at integers), bilinear, the border replicated."""
+    h, w = gray.shape
+    if 0.0 <= x < w - 1 and 0.0 <= y < h - 1:  # inside: no clamping, truncation is floor
+        xa, ya = int(x), int(y)
+        fx, fy = x - xa, y - ya
+        xb, yb = xa + 1, ya + 1
+    else:
+        x0, y0 = int(np.floor(x)), int(np.floor(y))
+        fx, fy = x - x0, y - y0
+        xa, xb = min(max(x0, 0), w - 1), min(max(x0 + 1, 0), w - 1)
+        ya, yb = min(max(y0, 0), h - 1), min(max(y0 + 1, 0), h - 1)
+    top = gray[ya, xa] * (1.0 - fx) + gray[ya, xb] * fx
+    bottom = gray[yb, xa] * (1.0 - fx) + gray[yb, xb] * fx
+    return top * (1.0 - fy) + bottom * fy
+
+
+@njit(cache=True, inline="always")
+def _fit_line(offset: np.ndarray, good: np.ndarray) -> tuple[float, float]:
+    """Least-squares ``offset = a + b * t`` over the good profiles (t = ``_ALONG``): (a, b).
+
+    With fewer than half the profiles good, the guess: the line half a pixel outside its
+    boundary-pixel centres (a = 0.5, b = 0).
+    """
+    n = st = stt = so = sto = 0.0
+    for p in range(_PROFILES):
+        if good[p]:
+            t = _ALONG[p]
+            n += 1.0
+            st += t
+            stt += t * t
+            so += offset[p]
+            sto += t * offset[p]
+    if n < _PROFILES // 2:
+        return 0.5, 0.0
+    b = (n * sto - st * so) / (n * stt - st * st)
+    return (so - b * st) / n, b
 
 
 def find_screen(image: np.ndarray) -> np.ndarray | None:
@@ -396,6 +434,8 @@ def to_bipolar(image: np.ndarray, prep: Preprocessing = Preprocessing()) -> np.n
     quad = _find_quad(gray) if prep.locate else None
     if quad is not None and not _is_frame(quad, gray.shape):
         roi = _warp_screen(gray, quad, prep.size * _OVERSAMPLE, prep.margin)
+        # halved twice: ~3x cheaper than one 4x area step (and equal to a gray level)
+        roi = cv2.resize(roi, (2 * prep.size, 2 * prep.size), interpolation=cv2.INTER_AREA)
     elif quad is not None:
         roi = _crop_margin(gray, prep.margin)
     elif prep.region is not None:
@@ -403,13 +443,14 @@ def to_bipolar(image: np.ndarray, prep: Preprocessing = Preprocessing()) -> np.n
     else:
         roi = gray
     small = cv2.resize(roi, (prep.size, prep.size), interpolation=cv2.INTER_AREA)
+    darkest, lightest, _, _ = cv2.minMaxLoc(small)
     if prep.threshold is not None:
         level = prep.threshold
-    elif np.ptp(small) < _FLAT:
+    elif lightest - darkest < _FLAT:
         level = 127  # nothing to separate: Otsu would split the noise; judge by mid-gray
     else:
         level, _ = cv2.threshold(small, 0, 255, cv2.THRESH_BINARY | cv2.THRESH_OTSU)
-    return np.where(small.ravel() > level, -1, 1).astype(np.int8)
+    return np.where(small.ravel() > level, _LIGHT, _DARK)
 
 
 def pattern_vectors(
