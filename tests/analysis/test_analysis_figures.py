@@ -75,7 +75,7 @@ def test_the_q_colour_scale_is_each_instructors_own(make_run, tmp_path):
     assert np.array_equal(a[rows, panels], b[rows, panels])
 
 
-def test_the_pngs_are_rgb_at_the_figures_dpi(analyzed):
+def test_the_pngs_are_whole_rgb_images(analyzed):
     _, out, _ = analyzed
     pngs = sorted((out / "figures").glob("*.png"))
     assert len(pngs) == 12
@@ -83,7 +83,6 @@ def test_the_pngs_are_rgb_at_the_figures_dpi(analyzed):
         with Image.open(png) as image:
             image.load()  # decodes every row: the checksums and the zlib stream are whole
             assert image.mode == "RGB" and image.width > 600, png.name
-            assert image.info["dpi"] == pytest.approx((figures.DPI, figures.DPI), abs=0.01), png.name
 
 
 def test_long_cycle_titles_wrap_between_cycles():

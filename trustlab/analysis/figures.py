@@ -8,20 +8,19 @@ it twice, measuring every text in between). The per-instructor figures (energy, 
 final states) share one drawing of their frame, ``_Sheet``: each instructor's marks are
 drawn over a copy of it. Marks repeated per cell are one collection per panel, the
 scene under the final states is reduced once to the pixels it is shown at, and the PNGs
-are written without Pillow's per-row filter search (``_write_png``).
+are written by OpenCV's encoder (``_write_png``), twice as fast as Pillow's under savefig.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 import textwrap
-import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from operator import attrgetter
 from pathlib import Path
 from typing import Any
 
+import cv2
 import matplotlib
 import matplotlib.image as mpimg
 import numpy as np
@@ -36,6 +35,7 @@ from matplotlib.patches import FancyArrowPatch
 from matplotlib.text import Text
 from PIL import Image
 
+from services.common.imaging import encode_png
 from trustlab.analysis.metrics import average_energy, greedy_policy, instructor_order, policy_cycles, running_mean
 from trustlab.analysis.records import RunRecord
 
@@ -87,27 +87,9 @@ def _save(fig: Figure, path: Path) -> Path:
 
 
 def _write_png(path: Path, rgba: memoryview) -> Path:
-    """A drawn (opaque) figure as an RGB PNG of DPI dots per inch: rows unfiltered, zlib level 3.
-
-    Pillow, under savefig, tries every filter on every row and keeps the unused alpha:
-    twice the time, for files no smaller on figures of flat colours.
-    """
-    pixels = np.asarray(rgba)
-    h, w = pixels.shape[:2]
-    rows = np.zeros((h, 1 + 3 * w), np.uint8)  # each row: filter type 0 (none), then R, G, B per pixel
-    rows[:, 1:] = pixels[..., :3].reshape(h, 3 * w)
-    dots_per_metre = round(DPI / 0.0254)
-
-    def chunk(kind: bytes, data: bytes) -> bytes:
-        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
-
-    path.write_bytes(
-        b"\x89PNG\r\n\x1a\n"
-        + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))  # 8-bit RGB, not interlaced
-        + chunk(b"pHYs", struct.pack(">IIB", dots_per_metre, dots_per_metre, 1))
-        + chunk(b"IDAT", zlib.compress(rows, 3))
-        + chunk(b"IEND", b"")
-    )
+    """A drawn (opaque) figure as an RGB PNG (Pillow, under savefig, tries every filter on
+    every row and keeps the unused alpha: about twice the time)."""
+    path.write_bytes(encode_png(cv2.cvtColor(np.asarray(rgba), cv2.COLOR_RGBA2BGR), 3))
     return path
 
 
