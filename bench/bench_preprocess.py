@@ -1,4 +1,4 @@
-"""to_bipolar on 640x480 camera images: the previous implementation beside the current one.
+"""to_bipolar on camera images (640x480 unless --size): the previous implementation beside the current one.
 
 The images are what the simulated robot films: the screen service's ``/frame.png`` of
 every cell (``Display.png``, decoded by the robot's ``decode_frame``) through
@@ -14,7 +14,7 @@ microseconds per call, the speed-up, the share of the 1024 bits on which the two
 and each one's mean distance (bits) from the cell's own vector (the frame reduced
 directly, no camera).
 
-    .venv/bin/python bench/bench_preprocess.py [--seeds 10] [--rounds 3] [--baseline c0d66db]
+    .venv/bin/python bench/bench_preprocess.py [--seeds 10] [--rounds 3] [--baseline c0d66db] [--size 640x480]
 """
 
 from __future__ import annotations
@@ -58,11 +58,11 @@ def load_baseline(rev: str):
     return module
 
 
-def films(seeds: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
+def films(seeds: int, width: int, height: int) -> list[tuple[int, np.ndarray, np.ndarray]]:
     """(cell, gray, bgr) for every cell and seed."""
     scene = default_scene()
     display = Display.of(scene)
-    camera = CameraModel()
+    camera = CameraModel(width=width, height=height)
     out = []
     for cell in range(scene.n_cells):
         frame = decode_frame(display.png(cell))
@@ -80,13 +80,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10, help="films per cell")
     ap.add_argument("--rounds", type=int, default=3, help="timed passes over all films")
     ap.add_argument("--baseline", default="c0d66db", help="git revision of the previous implementation")
+    ap.add_argument("--size", default="640x480", help="camera image WIDTHxHEIGHT")
     args = ap.parse_args()
+    width, height = (int(v) for v in args.size.split("x"))
 
     impls = {f"previous ({args.baseline})": load_baseline(args.baseline).to_bipolar,
              "current": preprocess.to_bipolar}
     scene = default_scene()
     own = [preprocess.to_bipolar(img) for img in scene.images]
-    shots = films(args.seeds)
+    shots = films(args.seeds, width, height)
     print(f"{len(shots)} camera images ({scene.n_cells} cells x {args.seeds} seeds), "
           f"{shots[0][1].shape[1]}x{shots[0][1].shape[0]}, {args.rounds} rounds")
 

@@ -4,12 +4,16 @@ resize to 32x32 -> threshold -> bipolar, dark = +1, light = -1).
 The region of interest is found, not assumed: the displayed pattern is the bright
 screen in the camera image. :func:`find_screen` joins the bright pieces of the screen
 (its white is cut up by the icon and by noise grains), fits a quadrilateral to their
-outline, then places each edge to a fraction of a pixel from gray-level profiles across
+hull, then places each edge to a fraction of a pixel from gray-level profiles across
 it; :func:`to_bipolar` warps that quadrilateral back to a square before reducing it.
 A pattern image given directly (no camera, no bezel) is bright to all four edges and
 is taken whole, so it reduces exactly as a stored pattern does.
 
-Cost: about 0.6-1 ms for a 640x480 camera frame (the search runs on a half-size copy).
+Cost: about 0.25 ms for a 640x480 gray camera image, 0.45 ms for a BGR one (the
+conversion to gray is ~0.1-0.2 ms of it), median on the 2-core test machine under load
+(bench/bench_preprocess.py; the previous version took ~1.1 and ~1.25 ms there). The
+search runs on a half-size copy with one brightness cut for nearly every image, and
+the edge profiles are one compiled (numba) kernel rather than dozens of numpy calls.
 """
 
 from __future__ import annotations
@@ -182,14 +186,15 @@ def _join_pieces(boxes: np.ndarray) -> tuple[list[int], list[int]]:
 
 
 def _intersect(p1: Point, p2: Point, p3: Point, p4: Point) -> Point | None:
-    """Where line p1-p2 meets line p3-p4, or None when they are (nearly) parallel.
+    """Where line p1-p2 meets line p3-p4, or None when they are (nearly) parallel or
+    either is a point.
 
     Plain floats: for single points this is several times faster than numpy.
     """
     d1x, d1y = p2[0] - p1[0], p2[1] - p1[1]
     d2x, d2y = p4[0] - p3[0], p4[1] - p3[1]
     det = d1x * d2y - d1y * d2x
-    if abs(det) < 1e-6 * math.hypot(d1x, d1y) * math.hypot(d2x, d2y):
+    if abs(det) <= 1e-6 * math.hypot(d1x, d1y) * math.hypot(d2x, d2y):
         return None
     t = ((p3[0] - p1[0]) * d2y - (p3[1] - p1[1]) * d2x) / det
     return p1[0] + t * d1x, p1[1] + t * d1y
@@ -307,7 +312,7 @@ def _edge_lines(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
     for k in range(4):
         qx, qy = float(quad[k, 0]), float(quad[k, 1])
         ax, ay = float(quad[(k + 1) % 4, 0]) - qx, float(quad[(k + 1) % 4, 1]) - qy
-        length = np.hypot(ax, ay)
+        length = max(np.hypot(ax, ay), 1e-9)  # an edge of no length finds no profiles
         ox, oy = ay / length, -ax / length  # outward: the corners run clockwise on screen
         for p in range(_PROFILES):
             x, y = qx + _ALONG[p] * ax, qy + _ALONG[p] * ay

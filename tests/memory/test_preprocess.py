@@ -1,3 +1,5 @@
+from concurrent.futures import ThreadPoolExecutor
+
 import cv2
 import numpy as np
 import pytest
@@ -194,3 +196,63 @@ def test_region_from_json_list_is_accepted():
 def test_to_bipolar_refuses_non_images(image):
     with pytest.raises(Invalid, match="image must be"):
         to_bipolar(image)
+
+
+# Corners are the outermost pixel centres: half a pixel inside the screen's edges.
+INWARD = np.array([[0.5, 0.5], [-0.5, 0.5], [-0.5, -0.5], [0.5, -0.5]])
+
+
+def corner_error(frame, quad) -> float:
+    return float(np.abs(find_screen(frame) - (quad + INWARD)).max())
+
+
+def test_corners_to_a_fraction_of_a_pixel_over_many_films():
+    rng = np.random.default_rng(10)
+    errors = [corner_error(*film(img, rng)) for img in SCENE.images for _ in range(3)]
+    assert np.median(errors) < 0.4 and max(errors) < 1.0, (np.median(errors), max(errors))
+
+
+def test_corners_cut_off_by_dark_grains_are_restored():
+    # a dark grain in each corner of the pattern bites a corner off the bright screen
+    img = np.full((512, 512), 255, np.uint8)
+    for ys, xs in ((slice(0, 24), slice(0, 24)), (slice(0, 16), slice(-16, None)),
+                   (slice(-24, None), slice(-24, None)), (slice(-16, None), slice(0, 16))):
+        img[ys, xs] = 0
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        assert corner_error(*film(img, rng)) < 1.0
+
+
+def test_blur_tilt_and_no_tilt_keep_the_corners_within_a_pixel():
+    rng = np.random.default_rng(12)
+    tilted = np.array([[120, 40], [520, 90], [510, 390], [130, 450]], dtype=np.float32)
+    square = np.array([[150, 70], [490, 70], [490, 410], [150, 410]], dtype=np.float32)
+    for i in (1, 4, 16):
+        assert corner_error(*film(SCENE.images[i], rng, quad=tilted, blur=2.0, noise=6.0)) < 1.0
+        # edges along the pixel rows and columns: their outlines are a few turning points only
+        assert corner_error(*film(SCENE.images[i], rng, quad=square)) < 1.0
+
+
+def test_an_edge_beyond_the_frame_leaves_the_others_placed():
+    # the screen's bottom is out of view: its sides still run where they are, down to the
+    # frame's last row
+    quad = np.array([[150, 200], [490, 192], [500, 540], [140, 532]], dtype=np.float32)
+    frame, quad = film(SCENE.images[1], np.random.default_rng(13), quad=quad)
+    corners = find_screen(frame)
+    assert np.abs(corners[:2] - (quad[:2] + INWARD[:2])).max() < 1.0
+    assert np.abs(corners[2:, 1] - 479).max() < 0.5
+
+    def x_at(y, p, q):  # where the line through p and q crosses row y
+        return p[0] + (q[0] - p[0]) * (y - p[1]) / (q[1] - p[1])
+
+    assert abs(corners[2, 0] - (x_at(479, quad[1], quad[2]) - 0.5)) < 1.0  # right side
+    assert abs(corners[3, 0] - (x_at(479, quad[0], quad[3]) + 0.5)) < 1.0  # left side
+
+
+def test_calls_from_several_threads_agree_with_one_thread():
+    rng = np.random.default_rng(14)
+    frames = [film(img, rng)[0] for img in SCENE.images[:8]]
+    alone = [to_bipolar(f) for f in frames]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(to_bipolar, frames * 3))
+    assert all(np.array_equal(v, alone[i % 8]) for i, v in enumerate(together))
