@@ -278,17 +278,21 @@ def _find_quad(gray: np.ndarray) -> np.ndarray | None:
 
 
 def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
-    """The corners where the edges :func:`_edge_lines` places meet, or ``quad`` itself
-    when that moves a corner further than the profiles reach (a misfit)."""
-    lines = _edge_lines(np.ascontiguousarray(gray), quad).tolist()
-    corners = [_intersect(*lines[k - 1], *lines[k]) for k in range(4)]
-    if None in corners:
-        return quad
-    # the fitted lines are the edges themselves: step back to boundary-pixel centres
-    refined = np.array(corners, dtype=np.float32) - 0.5 * _OUTWARD
-    if np.abs(refined - quad).max() > _REACH:
-        return quad
-    return refined
+    """The corners where the edges :func:`_edge_lines` places meet, found twice: the
+    second pass's profiles are centred on the first pass's edges, so a blurred edge's
+    surround and screen levels are read clear of its ramp. A pass that would move a
+    corner further than the profiles reach (a misfit) keeps its corners."""
+    for _ in range(2):
+        lines = _edge_lines(np.ascontiguousarray(gray), quad).tolist()
+        corners = [_intersect(*lines[k - 1], *lines[k]) for k in range(4)]
+        if None in corners:
+            return quad
+        # the fitted lines are the edges themselves: step back to boundary-pixel centres
+        refined = np.array(corners, dtype=np.float32) - 0.5 * _OUTWARD
+        if np.abs(refined - quad).max() > _REACH:
+            return quad
+        quad = refined
+    return quad
 
 
 @njit(cache=True, nogil=True)
