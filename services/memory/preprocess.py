@@ -115,12 +115,13 @@ def _is_int(value: object) -> bool:
 
 
 def _gray(image: np.ndarray) -> np.ndarray:
+    """The image as one C-contiguous uint8 gray channel (what the compiled kernels take)."""
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8 or image.size == 0:
         raise Invalid("image must be a non-empty uint8 array (gray or BGR)")
     if image.ndim == 2:
-        return image
+        return np.ascontiguousarray(image)
     if image.ndim == 3 and image.shape[2] == 1:
-        return image[:, :, 0]
+        return np.ascontiguousarray(image[:, :, 0])
     if image.ndim == 3 and image.shape[2] == 3:
         return cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
     if image.ndim == 3 and image.shape[2] == 4:
@@ -283,7 +284,7 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
     surround and screen levels are read clear of its ramp. A pass that would move a
     corner further than the profiles reach (a misfit) keeps its corners."""
     for _ in range(2):
-        lines = _edge_lines(np.ascontiguousarray(gray), quad).tolist()
+        lines = _edge_lines(gray, quad).tolist()
         corners = [_intersect(*lines[k - 1], *lines[k]) for k in range(4)]
         if None in corners:
             return quad
