@@ -9,11 +9,13 @@ it; :func:`to_bipolar` warps that quadrilateral back to a square before reducing
 A pattern image given directly (no camera, no bezel) is bright to all four edges and
 is taken whole, so it reduces exactly as a stored pattern does.
 
-Cost: about 0.25 ms for a 640x480 gray camera image, 0.45 ms for a BGR one (the
-conversion to gray is ~0.1-0.2 ms of it), median on the 2-core test machine under load
-(bench/bench_preprocess.py; the previous version took ~1.1 and ~1.25 ms there). The
-search runs on a half-size copy with one brightness cut for nearly every image, and
-the edge profiles are one compiled (numba) kernel rather than dozens of numpy calls.
+Cost: about 0.25-0.35 ms for a 640x480 gray camera image and 0.45-0.55 ms for a BGR
+one (its conversion to gray is most of the difference), medians on the 2-core machine
+while others load it (bench/bench_preprocess.py; the previous version: 1.0-1.2 and
+1.2-1.45 ms there). The search runs on a half-size copy with one brightness cut for
+nearly every image, and the edge profiles are one compiled (numba) kernel rather than
+dozens of numpy calls (its first call in a process loads it: ~0.4 s, ~1.6 s when it
+is not yet in numba's cache).
 """
 
 from __future__ import annotations
