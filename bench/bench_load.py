@@ -9,7 +9,7 @@ benchmark stops by itself:
 2. ``--requests`` calls each of ``POST /recall`` (a noisy stored pattern, JSON) and
    ``GET /instructors/{name}/suggest`` from ``--clients`` concurrent keep-alive clients;
 3. the memory service's event loop: ``GET /healthz`` latency, idle and while
-   ``POST /recall/image`` (camera JPEGs) and then ``POST /recall`` (JSON) are hammered.
+   ``POST /recall/image`` (gray camera images, raw PGM) and then ``POST /recall`` (JSON) are hammered.
    A route that computes on the event loop shows up as health checks waiting for it.
 
 Prints errors (any non-2xx or transport error; must be 0), p50/p99 latency and throughput.
@@ -29,7 +29,7 @@ import httpx
 import numpy as np
 
 from services.common.testing import free_port
-from workload import recall_workload  # bench/ is on the path when run as a script
+from workload import IMAGE_TYPE, recall_workload  # bench/ is on the path when run as a script
 from trustlab.launcher import ORDER, Launcher
 
 INSTRUCTORS = ("reliable", "less-reliable", "random")
@@ -141,7 +141,7 @@ def main() -> None:
 
     async def recall_image(http, k):
         return await http.post("/recall/image", content=images[k % len(images)], params={"seed": k},
-                               headers={"content-type": "image/jpeg"})
+                               headers={"content-type": IMAGE_TYPE})
 
     async def suggest(http, k):
         return await http.get(f"/instructors/{INSTRUCTORS[k % 3]}/suggest", params={"state": k % 20, "seed": k})
@@ -171,7 +171,7 @@ def main() -> None:
                         print(tally.line(f"{what}, {clients} client(s)"))
                 idle = await health_under(asyncio.sleep(2), memory)
                 print(idle[1].line("GET /healthz of memory, idle"))
-                for what, request, count in (("POST /recall/image (640x480 JPEG)", recall_image, args.requests // 4),
+                for what, request, count in (("POST /recall/image (640x480 gray PGM)", recall_image, args.requests // 4),
                                              ("POST /recall (JSON)", recall, args.requests)):
                     loaded, health = await health_under(hammer(request, count, args.clients, memory), memory)
                     failures += len(loaded.errors) + len(health.errors)

@@ -2,7 +2,7 @@
 
 The memory service runs as its own uvicorn process (as `trustlab serve memory` does);
 one keep-alive client sends the built-in scene's patterns with 20% of their bits
-flipped, JSON. Also `POST /recall/image` with a camera-like JPEG, for comparison.
+flipped, JSON. Also `POST /recall/image` with a gray 640x480 camera image as raw PGM (what the agent sends).
 
     .venv/bin/python bench/bench_recall_http.py [--requests 2000]
 """
@@ -16,7 +16,7 @@ import httpx
 import numpy as np
 
 from services.common.testing import free_port
-from workload import recall_workload  # bench/ is on the path when run as a script
+from workload import IMAGE_TYPE, recall_workload  # bench/ is on the path when run as a script
 from trustlab.launcher import Launcher
 
 
@@ -45,10 +45,10 @@ def main() -> None:
             for k in range(args.requests // 4):
                 t = time.perf_counter()
                 http.post("/recall/image", content=images[k % len(images)],
-                          headers={"content-type": "image/jpeg"}).raise_for_status()
+                          headers={"content-type": IMAGE_TYPE}).raise_for_status()
                 image_times.append(time.perf_counter() - t)
     print(f"POST /recall (JSON, N=1024, 20% noise), {len(json_times)} requests: {percentiles(json_times)}")
-    print(f"POST /recall/image (640x480 JPEG), {len(image_times)} requests: {percentiles(image_times)}")
+    print(f"POST /recall/image (640x480 gray PGM), {len(image_times)} requests: {percentiles(image_times)}")
 
 
 if __name__ == "__main__":

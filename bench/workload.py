@@ -5,14 +5,14 @@ from __future__ import annotations
 import numpy as np
 
 from clients.pepper.camera import CameraModel
-from services.common.imaging import encode_jpeg
+from services.common.imaging import PNM_TYPES, encode_pnm
 from services.common.scene import default_scene
 from services.memory.preprocess import pattern_vectors
 
 
 def recall_workload(rng: np.random.Generator, *, bodies: int = 64, images: int = 32) -> tuple[list[dict], list[bytes]]:
-    """JSON /recall bodies (the stored patterns with 20% of their bits flipped) and camera
-    JPEGs of the scene's cells (as the agent sends them to /recall/image)."""
+    """JSON /recall bodies (the stored patterns with 20% of their bits flipped) and gray camera
+    images of the scene's cells as raw PGM (as the agent sends them to /recall/image)."""
     scene = default_scene()
     _, vectors = pattern_vectors(scene)
     out = []
@@ -21,5 +21,8 @@ def recall_workload(rng: np.random.Generator, *, bodies: int = 64, images: int =
         v[rng.random(v.shape[0]) < 0.2] *= -1
         out.append({"pattern": v.tolist(), "seed": k})
     camera = CameraModel()
-    jpegs = [encode_jpeg(camera.film(scene.images[k % scene.n_cells], rng), quality=95) for k in range(images)]
-    return out, jpegs
+    return out, [encode_pnm(camera.film(scene.images[k % scene.n_cells], rng)) for k in range(images)]
+
+
+#: the media type of :func:`recall_workload`'s images
+IMAGE_TYPE = PNM_TYPES[b"P5"]
