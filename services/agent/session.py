@@ -8,6 +8,7 @@ the uninterrupted one would have, and the same seed gives the same session.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
@@ -238,6 +239,9 @@ class SessionRunner:
                 result = self.on_step(record)
                 if result is not None:
                     await result
+            # in-process (ASGI transports) a step's awaits may all complete without suspending:
+            # give the loop a turn each step, so other sessions, progress polls and cancellation run
+            await asyncio.sleep(0)
         self.store.set_status(self.id, "done", final=learner.final())
 
     async def step(self, learner: LearnerState) -> dict:

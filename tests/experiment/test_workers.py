@@ -54,6 +54,10 @@ def assert_gone(pids: set[int], timeout: float = 10) -> None:
     assert not [p for p in pids if alive(p)], "worker processes outlived the experiment"
 
 
+#: a run no worker finishes before the test interrupts it, however long the other takes to start
+LONG = 200_000
+
+
 def holding(pid: int, name: str) -> bool:
     """Whether process ``pid`` has a file of this name open."""
     with contextlib.suppress(OSError):
@@ -116,7 +120,7 @@ def test_workers_are_for_the_inprocess_transport_only(tmp_path):
 
 def test_ctrl_c_stops_every_worker_and_keeps_their_steps(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen(cli("--workers", "2", "--runs", "1", "--iterations", "5000",
+    proc = subprocess.Popen(cli("--workers", "2", "--runs", "1", "--iterations", str(LONG),
                                 "--instructors", "reliable,random", "--out", str(out)),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wait_for(out / "experiment.json", proc)  # both workers have posted their shard
@@ -129,7 +133,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_their_steps(tmp_path):
     assert "interrupted" in output and str(out) in output
     for name in ("reliable", "random"):
         steps = steps_of(out / "runs" / name / "run_0.steps.jsonl")
-        assert steps and steps == list(range(1, len(steps) + 1)) and len(steps) < 5000
+        assert steps and steps == list(range(1, len(steps) + 1)) and len(steps) < LONG
     assert (out / "agent-0.sqlite").exists() and (out / "agent-1.sqlite").exists()  # resumable
     assert not (out / "summary.json").exists()
     assert_gone(workers)
@@ -137,7 +141,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_their_steps(tmp_path):
 
 def test_a_failing_worker_is_named_with_its_runs(tmp_path):
     out = tmp_path / "out"
-    proc = subprocess.Popen(cli("--workers", "2", "--runs", "1", "--iterations", "5000",
+    proc = subprocess.Popen(cli("--workers", "2", "--runs", "1", "--iterations", str(LONG),
                                 "--instructors", "reliable,random", "--out", str(out)),
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wait_for(out / "experiment.json", proc)
@@ -152,7 +156,7 @@ def test_a_failing_worker_is_named_with_its_runs(tmp_path):
     assert "reliable run 1: worker 0: its process exited with code -9" in output
     # the other worker stopped too (a failed run ends the experiment), its steps written
     steps = steps_of(out / "runs" / "random" / "run_0.steps.jsonl")
-    assert steps == list(range(1, len(steps) + 1)) and len(steps) < 5000
+    assert steps == list(range(1, len(steps) + 1)) and len(steps) < LONG
     assert_gone(workers)
 
 

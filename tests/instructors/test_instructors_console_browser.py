@@ -54,7 +54,10 @@ async def test_with_a_shared_token_the_console_answers_with_it(screen_url, chrom
             page = await chromium.new_page()
             await page.goto(url + "/console#token=lab-secret")
             asked = asyncio.create_task(client.suggest("human", 2, timeout=30))
-            await page.wait_for_function("!document.querySelector('#grid button').disabled", timeout=WAIT_MS)
+            # the grid is drawn once the page has read the scene: wait for a button, then for it to wake
+            await page.wait_for_function(
+                "document.querySelector('#grid button') && !document.querySelector('#grid button').disabled",
+                timeout=WAIT_MS)
             assert "token" not in page.url  # taken out of the address bar
             await page.locator('#grid button[data-cell="9"]').click()
             assert (await asyncio.wait_for(asked, 30)).next_state == 9
