@@ -1,6 +1,8 @@
-"""numba kernels of the high-order Hopfield recall (the only compiled code).
+"""All of the memory service's compiled (numba) code: the high-order Hopfield recall
+kernels and the sub-pixel edge fit of a located screen (:func:`edge_lines`, for
+``preprocess.py``). Each has a plain-numpy twin in ``reference.py`` that tests pin it to.
 
-The field is computed from the pattern overlaps ``m_p = xi^p . S`` instead of the
+Recall: the field is computed from the pattern overlaps ``m_p = xi^p . S`` instead of the
 weight tensor (N^3 entries, a billion at N = 1024):
 
 - order 3: ``h_i = sum_jk W_ijk S_j S_k = sum_p xi_i^p m_p^2``
@@ -9,7 +11,7 @@ weight tensor (N^3 entries, a billion at N = 1024):
 and ``m`` is updated on every flip (``m_p += 2 s_new xi_i^p``). The permutation
 generator mirrors ``permutation.py`` bit for bit.
 
-Speed notes (see bench/bench_hopfield.py): compiled without the GIL, so recalls in
+Recall speed notes (see bench/bench_hopfield.py): compiled without the GIL, so recalls in
 threads (the service's thread pool) run in parallel; one kernel per order so the inner loop
 has no branch on it; and before each permuted sweep a vectorised check of whether
 the state is already a fixed point. A sweep that flips nothing does not depend on
@@ -162,3 +164,103 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
                     overlaps[p] += 2 * new * xi_by_unit[i, p]
                 flips += 1
     return state, overlaps, flips, sweeps, False
+
+
+@njit(cache=True, nogil=True)
+def edge_lines(gray, quad, along, steps, min_step):
+    """Each edge of ``quad`` re-fitted where the gray level crosses half-way from the
+    surround to the screen along short profiles across it: ((start, end) points of each
+    line), float64 (4, 2, 2).
+
+    gray: uint8 (H, W); quad: (4, 2) corners running clockwise on screen; along: where
+    the profiles cross each edge (0..1 from its first corner); steps: the samples of a
+    profile, outward distances (pixels) from outside to inside; min_step: the least
+    inside - outside gray step of a good profile. Profiles that do not cross from dark
+    outside to bright inside (a dark grain at the screen's edge, a reflection, the frame's
+    border) are left out; an edge with fewer than half its profiles good keeps its guess.
+    Each edge is a line ``offset = a + b * t`` in its own frame (t along the edge guess
+    from 0 to 1, offset outward from it), fitted by least squares, then again without the
+    crossings more than a pixel inside the first fit: a dark grain only ever pulls a
+    crossing into the screen. Compiled: one profile is a handful of numbers, which numpy
+    would spend most of its time dispatching; a profile is sampled only up to its crossing.
+    """
+    n_profiles, n_steps = along.size, steps.size
+    values = np.empty(n_steps)
+    offset = np.empty(n_profiles)
+    good = np.empty(n_profiles, dtype=np.bool_)
+    lines = np.empty((4, 2, 2))
+    for k in range(4):
+        qx, qy = float(quad[k, 0]), float(quad[k, 1])
+        ax, ay = float(quad[(k + 1) % 4, 0]) - qx, float(quad[(k + 1) % 4, 1]) - qy
+        length = max(np.hypot(ax, ay), 1e-9)  # an edge of no length finds no profiles
+        ox, oy = ay / length, -ax / length  # outward: the corners run clockwise on screen
+        for p in range(n_profiles):
+            x, y = qx + along[p] * ax, qy + along[p] * ay
+            # the three samples at each end, then the walk in from outside to the middle
+            for i in (0, 1, 2, n_steps - 3, n_steps - 2, n_steps - 1):
+                values[i] = _bilinear(gray, x + steps[i] * ox, y + steps[i] * oy)
+            outside = (values[0] + values[1] + values[2]) / 3.0
+            inside = (values[-1] + values[-2] + values[-3]) / 3.0
+            middle = 0.5 * (outside + inside)
+            j = 0
+            while j < n_steps:
+                if 2 < j < n_steps - 3:
+                    values[j] = _bilinear(gray, x + steps[j] * ox, y + steps[j] * oy)
+                if values[j] >= middle:
+                    break
+                j += 1
+            good[p] = inside - outside > min_step and 0 < j < n_steps
+            if good[p]:
+                frac = (middle - values[j - 1]) / max(values[j] - values[j - 1], 1e-3)
+                offset[p] = steps[j - 1] + frac * (steps[j] - steps[j - 1])
+        a, b = _fit_line(along, offset, good)
+        dropped = False
+        for p in range(n_profiles):
+            if good[p] and offset[p] - (a + b * along[p]) < -1.0:
+                good[p] = False
+                dropped = True
+        if dropped:
+            a, b = _fit_line(along, offset, good)
+        lines[k, 0, 0], lines[k, 0, 1] = qx + a * ox, qy + a * oy
+        lines[k, 1, 0], lines[k, 1, 1] = qx + ax + (a + b) * ox, qy + ay + (a + b) * oy
+    return lines
+
+
+@njit(cache=True, inline="always")
+def _bilinear(gray, x, y):
+    """``gray`` at (x, y) (pixel centres at integers), bilinear, the border replicated."""
+    h, w = gray.shape
+    if 0.0 <= x < w - 1 and 0.0 <= y < h - 1:  # inside: no clamping, truncation is floor
+        xa, ya = int(x), int(y)
+        fx, fy = x - xa, y - ya
+        xb, yb = xa + 1, ya + 1
+    else:
+        x0, y0 = int(np.floor(x)), int(np.floor(y))
+        fx, fy = x - x0, y - y0
+        xa, xb = min(max(x0, 0), w - 1), min(max(x0 + 1, 0), w - 1)
+        ya, yb = min(max(y0, 0), h - 1), min(max(y0 + 1, 0), h - 1)
+    top = gray[ya, xa] * (1.0 - fx) + gray[ya, xb] * fx
+    bottom = gray[yb, xa] * (1.0 - fx) + gray[yb, xb] * fx
+    return top * (1.0 - fy) + bottom * fy
+
+
+@njit(cache=True, inline="always")
+def _fit_line(along, offset, good):
+    """Least-squares ``offset = a + b * t`` over the good profiles (t = ``along``): (a, b).
+
+    With fewer than half the profiles good, the guess: the line half a pixel outside its
+    boundary-pixel centres (a = 0.5, b = 0).
+    """
+    n = st = stt = so = sto = 0.0
+    for p in range(along.size):
+        if good[p]:
+            t = along[p]
+            n += 1.0
+            st += t
+            stt += t * t
+            so += offset[p]
+            sto += t * offset[p]
+    if n < along.size // 2:
+        return 0.5, 0.0
+    b = (n * sto - st * so) / (n * stt - st * st)
+    return (so - b * st) / n, b

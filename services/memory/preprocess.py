@@ -14,8 +14,8 @@ one (its conversion to gray is most of the difference), medians on the 2-core ma
 while others load it (bench/bench_preprocess.py; the previous version: 1.0-1.2 and
 1.2-1.45 ms there). The search runs on a half-size copy with one brightness cut for
 nearly every image, and the edge profiles are one compiled (numba) kernel rather than
-dozens of numpy calls (its first call in a process loads it: ~0.4 s, ~1.6 s when it
-is not yet in numba's cache).
+dozens of numpy calls (``kernels.edge_lines``; its first call in a process loads it:
+~0.4 s, ~1.6 s when it is not yet in numba's cache).
 """
 
 from __future__ import annotations
@@ -27,9 +27,9 @@ from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-from numba import njit
-
 from services.common.http import Invalid
+
+from .kernels import edge_lines
 
 if TYPE_CHECKING:
     from services.common.scene import Scene
@@ -281,12 +281,13 @@ def _find_quad(gray: np.ndarray) -> np.ndarray | None:
 
 
 def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
-    """The corners where the edges :func:`_edge_lines` places meet, found twice: the
-    second pass's profiles are centred on the first pass's edges, so a blurred edge's
-    surround and screen levels are read clear of its ramp. A pass that would move a
-    corner further than the profiles reach (a misfit) keeps its corners."""
+    """The corners where the edges :func:`~services.memory.kernels.edge_lines` places
+    meet, found twice: the second pass's profiles are centred on the first pass's edges,
+    so a blurred edge's surround and screen levels are read clear of its ramp. A pass
+    that would move a corner further than the profiles reach (a misfit) keeps its
+    corners."""
     for _ in range(2):
-        lines = _edge_lines(gray, quad).tolist()
+        lines = edge_lines(gray, quad, _ALONG, _STEPS, _MIN_STEP).tolist()
         corners = [_intersect(*lines[k - 1], *lines[k]) for k in range(4)]
         if None in corners:
             return quad
@@ -296,101 +297,6 @@ def _subpixel(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
             return quad
         quad = refined
     return quad
-
-
-@njit(cache=True, nogil=True)
-def _edge_lines(gray: np.ndarray, quad: np.ndarray) -> np.ndarray:
-    """Each edge re-fitted where the gray level crosses half-way from the surround to the
-    screen along short profiles across it: ((start, end) points of each line), (4, 2, 2).
-
-    Profiles that do not cross from dark outside to bright inside (a dark grain at the
-    screen's edge, a reflection, the frame's border) are left out; an edge with too few
-    good profiles keeps its guess. Each edge is a line ``offset = a + b * t`` in its own
-    frame (t along the edge guess from 0 to 1, offset outward from it), fitted by least
-    squares, then again without the crossings more than a pixel inside the first fit: a
-    dark grain only ever pulls a crossing into the screen. Compiled: one profile is a
-    handful of numbers, which numpy would spend most of its time dispatching.
-    """
-    n_steps = _STEPS.size
-    values = np.empty(n_steps)
-    offset = np.empty(_PROFILES)
-    good = np.empty(_PROFILES, dtype=np.bool_)
-    lines = np.empty((4, 2, 2))
-    for k in range(4):
-        qx, qy = float(quad[k, 0]), float(quad[k, 1])
-        ax, ay = float(quad[(k + 1) % 4, 0]) - qx, float(quad[(k + 1) % 4, 1]) - qy
-        length = max(np.hypot(ax, ay), 1e-9)  # an edge of no length finds no profiles
-        ox, oy = ay / length, -ax / length  # outward: the corners run clockwise on screen
-        for p in range(_PROFILES):
-            x, y = qx + _ALONG[p] * ax, qy + _ALONG[p] * ay
-            # the three samples at each end, then the walk in from outside to the middle
-            for i in (0, 1, 2, n_steps - 3, n_steps - 2, n_steps - 1):
-                values[i] = _bilinear(gray, x + _STEPS[i] * ox, y + _STEPS[i] * oy)
-            outside = (values[0] + values[1] + values[2]) / 3.0
-            inside = (values[-1] + values[-2] + values[-3]) / 3.0
-            middle = 0.5 * (outside + inside)
-            j = 0
-            while j < n_steps:
-                if 2 < j < n_steps - 3:
-                    values[j] = _bilinear(gray, x + _STEPS[j] * ox, y + _STEPS[j] * oy)
-                if values[j] >= middle:
-                    break
-                j += 1
-            good[p] = inside - outside > _MIN_STEP and 0 < j < n_steps
-            if good[p]:
-                frac = (middle - values[j - 1]) / max(values[j] - values[j - 1], 1e-3)
-                offset[p] = _STEPS[j - 1] - 0.5 * frac
-        a, b = _fit_line(offset, good)
-        dropped = False
-        for p in range(_PROFILES):
-            if good[p] and offset[p] - (a + b * _ALONG[p]) < -1.0:
-                good[p] = False
-                dropped = True
-        if dropped:
-            a, b = _fit_line(offset, good)
-        lines[k, 0, 0], lines[k, 0, 1] = qx + a * ox, qy + a * oy
-        lines[k, 1, 0], lines[k, 1, 1] = qx + ax + (a + b) * ox, qy + ay + (a + b) * oy
-    return lines
-
-
-@njit(cache=True, inline="always")
-def _bilinear(gray: np.ndarray, x: float, y: float) -> float:
-    """``gray`` at (x, y) (pixel centres at integers), bilinear, the border replicated."""
-    h, w = gray.shape
-    if 0.0 <= x < w - 1 and 0.0 <= y < h - 1:  # inside: no clamping, truncation is floor
-        xa, ya = int(x), int(y)
-        fx, fy = x - xa, y - ya
-        xb, yb = xa + 1, ya + 1
-    else:
-        x0, y0 = int(np.floor(x)), int(np.floor(y))
-        fx, fy = x - x0, y - y0
-        xa, xb = min(max(x0, 0), w - 1), min(max(x0 + 1, 0), w - 1)
-        ya, yb = min(max(y0, 0), h - 1), min(max(y0 + 1, 0), h - 1)
-    top = gray[ya, xa] * (1.0 - fx) + gray[ya, xb] * fx
-    bottom = gray[yb, xa] * (1.0 - fx) + gray[yb, xb] * fx
-    return top * (1.0 - fy) + bottom * fy
-
-
-@njit(cache=True, inline="always")
-def _fit_line(offset: np.ndarray, good: np.ndarray) -> tuple[float, float]:
-    """Least-squares ``offset = a + b * t`` over the good profiles (t = ``_ALONG``): (a, b).
-
-    With fewer than half the profiles good, the guess: the line half a pixel outside its
-    boundary-pixel centres (a = 0.5, b = 0).
-    """
-    n = st = stt = so = sto = 0.0
-    for p in range(_PROFILES):
-        if good[p]:
-            t = _ALONG[p]
-            n += 1.0
-            st += t
-            stt += t * t
-            so += offset[p]
-            sto += t * offset[p]
-    if n < _PROFILES // 2:
-        return 0.5, 0.0
-    b = (n * sto - st * so) / (n * stt - st * st)
-    return (so - b * st) / n, b
 
 
 def find_screen(image: np.ndarray) -> np.ndarray | None:
