@@ -190,8 +190,9 @@ def edge_lines(gray, quad, along, steps, min_step):
     good = np.empty(n_profiles, dtype=np.bool_)
     lines = np.empty((4, 2, 2))
     for k in range(4):
-        qx, qy = float(quad[k, 0]), float(quad[k, 1])
-        ax, ay = float(quad[(k + 1) % 4, 0]) - qx, float(quad[(k + 1) % 4, 1]) - qy
+        # np.float64, not float(): numba's float() of a float32 stays float32
+        qx, qy = np.float64(quad[k, 0]), np.float64(quad[k, 1])
+        ax, ay = np.float64(quad[(k + 1) % 4, 0]) - qx, np.float64(quad[(k + 1) % 4, 1]) - qy
         length = max(np.hypot(ax, ay), 1e-9)  # an edge of no length finds no profiles
         ox, oy = ay / length, -ax / length  # outward: the corners run clockwise on screen
         for p in range(n_profiles):

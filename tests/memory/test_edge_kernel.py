@@ -12,7 +12,7 @@ from services.screen.display import Display
 
 SCENE = default_scene()
 FRAMES = [decode_frame(Display.of(SCENE).png(cell)) for cell in range(SCENE.n_cells)]
-TOL = 1e-4  # pixels
+TOL = 1e-6  # pixels: both work in float64 (a float32 step in either would show at ~3e-5)
 # the service's profiles, and another set: the kernel takes them as they are given
 PROFILE_SETS = [
     (_ALONG, _STEPS, _MIN_STEP),
