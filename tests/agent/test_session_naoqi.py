@@ -2,13 +2,11 @@
 
 from __future__ import annotations
 
-import subprocess
-import sys
-import time
 
 import httpx
 import pytest
 
+from robot_sim_process import RobotSimProcess
 from services.agent.app import create_app
 from services.agent.settings import AgentSettings
 from services.common.testing import free_port, running_server
@@ -17,21 +15,12 @@ from .test_session_http import check_records, wait_done
 
 
 @pytest.fixture()
-def robot_sim(services):
-    port = free_port()
-    proc = subprocess.Popen([sys.executable, "-m", "trustlab", "robot-sim", "--port", str(port),
-                             "--screen", services["screen"]], stdout=subprocess.PIPE, text=True)
+def robot_sim(services, tmp_path):
+    sim = RobotSimProcess(free_port(), services["screen"], tmp_path / "robot-sim.log").start()
     try:
-        deadline = time.monotonic() + 60
-        for line in proc.stdout:  # it says so once it listens (qi's own warnings may come first)
-            if line.startswith("robot-sim:") or time.monotonic() > deadline:
-                break
-        assert line.startswith("robot-sim:"), line
-        yield f"tcp://127.0.0.1:{port}"
+        yield sim.url
     finally:
-        proc.terminate()
-        proc.wait(timeout=20)
-        proc.stdout.close()
+        sim.stop(timeout=20)
 
 
 def test_a_session_through_robot_sim_over_naoqi(services, robot_sim, tmp_path):

@@ -2,7 +2,8 @@
 
 Every service is ``python -m trustlab serve NAME --port P`` in its own process group
 (through :class:`trustlab.launcher.Launcher`, what ``trustlab up`` runs), and robot-sim
-is ``python -m trustlab robot-sim``. A killed part is restarted on the same port.
+is ``python -m trustlab robot-sim`` (:class:`robot_sim_process.RobotSimProcess`). A killed
+part is restarted on the same port.
 """
 
 from __future__ import annotations
@@ -10,8 +11,6 @@ from __future__ import annotations
 import contextlib
 import os
 import signal
-import subprocess
-import sys
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -73,35 +72,6 @@ class System:
 
     def stop(self) -> None:
         self.launcher.stop()
-
-
-class RobotSim:
-    """``trustlab robot-sim`` on ``port``, filming the screen service's main monitor."""
-
-    def __init__(self, port: int, screen_url: str, log: Path) -> None:
-        self.port, self.screen_url, self.log = port, screen_url, log
-        self.url = f"tcp://127.0.0.1:{port}"
-        self.proc: subprocess.Popen | None = None
-
-    def start(self) -> "RobotSim":
-        self.log.write_bytes(b"")
-        with open(self.log, "ab") as out:
-            self.proc = subprocess.Popen([sys.executable, "-m", "trustlab", "robot-sim", "--port", str(self.port),
-                                          "--screen", self.screen_url], stdout=out, stderr=subprocess.STDOUT,
-                                         start_new_session=True)
-        deadline = time.monotonic() + READY
-        while "robot-sim:" not in self.log.read_text(errors="replace"):
-            if self.proc.poll() is not None or time.monotonic() > deadline:
-                self.kill()
-                raise RuntimeError(f"robot-sim did not start:\n{self.log.read_text(errors='replace')}")
-            time.sleep(0.05)
-        return self
-
-    def kill(self) -> None:
-        if self.proc is not None and self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGKILL)
-        if self.proc is not None:
-            self.proc.wait()
 
 
 def wait_for(http: httpx.Client, session_id: str, statuses: tuple[str, ...], timeout: float = 120) -> dict:

@@ -10,9 +10,10 @@ from __future__ import annotations
 import pytest
 
 from agent.test_session_http import check_records
+from robot_sim_process import RobotSimProcess
 from services.common.testing import free_port
 
-from .processes import RobotSim, wait_for, wait_steps
+from .processes import wait_for, wait_steps
 
 pytest.importorskip("qi", reason="robot-sim needs the 'qi' package (pip install -e '.[dev]')")
 
@@ -21,14 +22,14 @@ ITERATIONS = 60
 
 @pytest.fixture()
 def robot(system, tmp_path):
-    sim = RobotSim(free_port(), system.urls["screen"], tmp_path / "robot-sim.log").start()
+    sim = RobotSimProcess(free_port(), system.urls["screen"], tmp_path / "robot-sim.log").start()
     try:
         yield sim
     finally:
         sim.kill()
 
 
-def start_session(http, robot: RobotSim) -> str:
+def start_session(http, robot: RobotSimProcess) -> str:
     body = {"instructor": "reliable", "iterations": ITERATIONS, "seed": 5, "robot": robot.url}
     r = http.post("/sessions", json=body)
     assert r.status_code == 201, r.text
