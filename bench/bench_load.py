@@ -176,7 +176,7 @@ def main() -> None:
                     loaded, health = await health_under(hammer(request, count, args.clients, memory), memory)
                     failures += len(loaded.errors) + len(health.errors)
                     print(loaded.line(f"{what}, {args.clients} clients"))
-                    print(health.line(f"    GET /healthz of memory meanwhile"))
+                    print(health.line("    GET /healthz of memory meanwhile"))
 
             asyncio.run(loads())
     print(f"errors in all: {failures}")

@@ -7,7 +7,6 @@ a SceneError naming the file, and a service given such a folder does not start h
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
