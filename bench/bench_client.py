@@ -1,10 +1,14 @@
-"""The agent's HTTP client over loopback: httpx's own pool (httpcore) vs aiohttp's pool under
-httpx's API (httpx-aiohttp, what services.common.client uses), side by side in one run.
+"""The agent's HTTP client, side by side in one run: over loopback, httpx's own pool
+(httpcore), aiohttp's pool under httpx's API (httpx-aiohttp) and the same with
+services.common.client's DirectClient (what the services' clients use: plain requests
+straight to the transport); in-process (the screen app through httpx's ASGI transport),
+httpx's AsyncClient and the DirectClient.
 
-The screen service runs as its own uvicorn process (as `trustlab serve screen` does); one
-keep-alive client repeats what a session asks of it each step (POST /monitors/m/command,
-GET /monitors/m/frame.png). Rounds alternate between the two clients; medians of the
-per-request latency and the client process's CPU time per request are printed.
+Over loopback the screen service runs as its own uvicorn process (as `trustlab serve
+screen` does); one keep-alive client repeats what a session asks of it each step (POST
+/monitors/m/command, GET /monitors/m/frame.png). Rounds alternate between the clients;
+medians of the per-request latency and the client process's CPU time per request are
+printed (in-process the two are one: the app runs in the client's process).
 
     .venv/bin/python bench/bench_client.py [--requests 1000] [--rounds 5]
 """
@@ -19,7 +23,9 @@ import time
 import httpx
 from httpx_aiohttp import AiohttpTransport
 
+from services.common.client import DirectClient
 from services.common.testing import free_port
+from services.screen.app import create_app as screen_app
 from trustlab.launcher import Launcher
 
 
@@ -37,11 +43,7 @@ async def one_round(http: httpx.AsyncClient, requests: int) -> tuple[float, floa
     return statistics.median(latencies), (time.process_time() - cpu) / requests
 
 
-async def compare(url: str, requests: int, rounds: int) -> None:
-    clients = {
-        "httpx (httpcore)": httpx.AsyncClient(base_url=url),
-        "httpx + aiohttp": httpx.AsyncClient(base_url=url, transport=AiohttpTransport()),
-    }
+async def compare(clients: dict[str, httpx.AsyncClient], requests: int, rounds: int) -> None:
     results: dict[str, list[tuple[float, float]]] = {name: [] for name in clients}
     try:
         for http in clients.values():
@@ -57,8 +59,17 @@ async def compare(url: str, requests: int, rounds: int) -> None:
         latency = statistics.median(r[0] for r in rows) * 1e3
         cpu = statistics.median(r[1] for r in rows) * 1e3
         base = base or (latency, cpu)
-        print(f"{name:>17}: latency p50 {latency:.3f} ms, client CPU {cpu:.3f} ms/request "
-              f"({base[0] / latency:.2f}x, {base[1] / cpu:.2f}x of httpcore's)")
+        print(f"{name:>26}: latency p50 {latency:.3f} ms, client CPU {cpu:.3f} ms/request "
+              f"({base[0] / latency:.2f}x, {base[1] / cpu:.2f}x of the first's)")
+
+
+async def inprocess(requests: int, rounds: int) -> None:
+    app = screen_app()
+    async with app.router.lifespan_context(app):
+        await compare({
+            "AsyncClient (ASGI)": httpx.AsyncClient(base_url="http://screen", transport=httpx.ASGITransport(app=app)),
+            "DirectClient (ASGI)": DirectClient(base_url="http://screen", transport=httpx.ASGITransport(app=app)),
+        }, requests, rounds)
 
 
 def main() -> None:
@@ -68,7 +79,14 @@ def main() -> None:
     args = ap.parse_args()
     with Launcher(ports={"screen": free_port()}, log=None) as launcher:
         url = launcher.start(["screen"])["screen"]
-        asyncio.run(compare(url, args.requests, args.rounds))
+        print("over loopback HTTP")
+        asyncio.run(compare({
+            "httpx (httpcore)": httpx.AsyncClient(base_url=url),
+            "httpx + aiohttp": httpx.AsyncClient(base_url=url, transport=AiohttpTransport()),
+            "DirectClient + aiohttp": DirectClient(base_url=url, transport=AiohttpTransport()),
+        }, args.requests, args.rounds))
+    print("in-process")
+    asyncio.run(inprocess(args.requests, args.rounds))
 
 
 if __name__ == "__main__":

@@ -3,6 +3,8 @@
 Each service's ``client.py`` subclasses :class:`ServiceClient` and adds typed methods
 over its own pydantic schemas; this class owns the connection pool, the timeouts and
 the translation of transport failures and error answers into :class:`ServiceError`.
+Its pool is a :class:`DirectClient`: httpx's client, minus the per-request machinery
+that TrustLab's calls never use.
 """
 
 from __future__ import annotations
@@ -15,6 +17,59 @@ from httpx_aiohttp import AiohttpTransport
 from services.common.auth import auth_headers
 
 DEFAULT_TIMEOUT = httpx.Timeout(10.0, connect=3.0)
+#: parsed URLs kept by a DirectClient (the paths a session calls each step; others are parsed anew)
+URLS_KEPT = 4096
+
+
+class DirectClient(httpx.AsyncClient):
+    """An ``httpx.AsyncClient`` whose plain requests go straight to its transport.
+
+    A request of a method, a URL and any of ``params``, ``headers``, ``content``, ``json``
+    (every call the services' clients make) is built once and handed to the transport
+    (the aiohttp pool over the network, the ASGI app in-process) with the client's
+    headers and timeout, its URL parsed once per distinct URL. Skipped: following
+    redirects, storing cookies, auth flows and event hooks, none of which these calls
+    use. bench/bench_client.py: ~0.2 ms less client CPU per loopback request (0.51 against
+    0.72 ms), ~0.1 ms less per in-process request (0.21 against 0.30 ms). Any other
+    request, and every request of a client given auth, cookies or event hooks, takes
+    httpx's full path.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self._urls: dict[str, httpx.URL] = {}
+
+    async def request(self, method: str, url: httpx.URL | str, *, content: Any = None, json: Any = None,
+                      params: Any = None, headers: Any = None, timeout: Any = httpx.USE_CLIENT_DEFAULT,
+                      **kwargs) -> httpx.Response:
+        hooks = self.event_hooks
+        if (any(v is not None and v is not httpx.USE_CLIENT_DEFAULT for v in kwargs.values())
+                or self.auth is not None or self.cookies or hooks["request"] or hooks["response"]):
+            return await super().request(method, url, content=content, json=json, params=params,
+                                         headers=headers, timeout=timeout, **kwargs)
+        timeout = self.timeout if timeout is httpx.USE_CLIENT_DEFAULT else httpx.Timeout(timeout)
+        request = httpx.Request(method, self._url(url), params=params, content=content, json=json,
+                                headers=self._merge_headers(headers) if headers else self.headers,
+                                extensions={"timeout": timeout.as_dict()})
+        response = await self._transport.handle_async_request(request)
+        response.request = request
+        try:
+            await response.aread()  # and so back to the pool
+        except BaseException:
+            await response.aclose()
+            raise
+        return response
+
+    def _url(self, url: httpx.URL | str) -> httpx.URL:
+        if isinstance(url, httpx.URL):
+            return self._merge_url(url)
+        parsed = self._urls.get(url)
+        if parsed is None:
+            parsed = self._merge_url(url)
+            if len(self._urls) >= URLS_KEPT:
+                self._urls.clear()
+            self._urls[url] = parsed
+        return parsed
 
 
 class ServiceError(Exception):
@@ -51,7 +106,7 @@ class ServiceClient:
         limits = httpx.Limits(max_keepalive_connections=32, max_connections=64)
         # over the network, aiohttp's connection pool under httpx's API: ~0.6 ms less per
         # loopback request than httpx's own (httpcore) and less CPU (bench/bench_client.py)
-        self.http = http or httpx.AsyncClient(
+        self.http = http or DirectClient(
             base_url=self.base_url, transport=transport or AiohttpTransport(limits=limits),
             timeout=timeout, headers=headers, limits=limits,
         )

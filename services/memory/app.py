@@ -51,6 +51,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
         scene = load_scene(settings.scene) if settings.scene else default_scene()
         app.state.bank = MemoryBank.from_scene(
             scene, order=settings.order, prep=_preprocessing(settings), max_sweeps=settings.max_sweeps)
+        app.state.bank.warm_up()
         yield
 
     app = FastAPI(title="TrustLab memory-energy service", version="0.1.0", lifespan=lifespan,

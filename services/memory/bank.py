@@ -43,6 +43,14 @@ class MemoryBank:
         names, vectors = pattern_vectors(scene, prep)
         return cls(names, vectors, order=order, prep=prep, max_sweeps=max_sweeps)
 
+    def warm_up(self) -> None:
+        """Load the compiled kernels (the recall's and the screen search's) now, not in the
+        first recalls: ~0.5 s from numba's cache, seconds when it is not yet cached."""
+        camera = np.full((120, 160), 40, np.uint8)
+        camera[30:90, 40:120] = 220  # a bright screen in a dark room
+        to_bipolar(camera, self.prep)
+        self.recall(self.memory.patterns[0].copy())  # writable, as a perceived vector is
+
     def vector_from_image(self, data: bytes) -> np.ndarray:
         # decoded straight to gray: the preprocessing's first step, and cheaper for JPEG
         return to_bipolar(decode_image(data, grayscale=True), self.prep)
