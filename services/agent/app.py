@@ -59,14 +59,14 @@ def create_app(settings: AgentSettings | None = None,
                   description="SARSA on an energy-based internal reward, driving a (simulated) Pepper.")
     app.add_middleware(BodyLimitMiddleware, max_bytes=1024 * 1024)
     install_error_handlers(app)
-    token = require_token()
+    needs_token = require_token()
 
     @app.get("/healthz")
     async def healthz(m: Manager) -> dict:
         running = sum(1 for t in m.tasks.values() if not t.done())
         return {"status": "ok", "service": "agent", "sessions_running": running}
 
-    @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=[token])
+    @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=needs_token)
     async def create_session(req: SessionCreate, m: Manager) -> SessionCreated:
         return SessionCreated(id=await m.create_session(req), status="running")
 
@@ -89,7 +89,7 @@ def create_app(settings: AgentSettings | None = None,
         """The finished session as a run record: what `trustlab analyze` reads."""
         return run_record(row, m.store.steps(row["id"])).to_dict()
 
-    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=[token])
+    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=needs_token)
     async def resume(row: Session, m: Manager) -> SessionInfo:
         return session_info(await m.resume(row["id"]))
 
@@ -116,7 +116,7 @@ def create_app(settings: AgentSettings | None = None,
 
         return EventSourceResponse(stream())
 
-    @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=[token])
+    @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=needs_token)
     async def create_experiment(req: ExperimentCreate, m: Manager) -> ExperimentInfo:
         experiment_id, _ = await m.create_experiment(req)
         return experiment_info(m.store, experiment_id)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import random
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -192,8 +193,21 @@ class SessionRunner:
         self.on_step = on_step
 
     async def _call(self, what: str, fn, *args):
-        paused = False
-        last_error: BaseException | None = None
+        # the first attempt outside the retry loop: it nearly always succeeds, and setting up
+        # tenacity's loop costs ~35 us a call (two or three calls a step)
+        try:
+            return await fn(*args)
+        except Exception as exc:
+            if not _transient(exc):
+                raise
+            return await self._retry(what, fn, args, exc)
+
+    async def _retry(self, what: str, fn, args: tuple, error: BaseException):
+        """Retry ``fn`` after a transient failure ``error``, the session paused meanwhile."""
+        reason = f"waiting for {what}: {error}"
+        log.warning("session %s paused, %s", self.id, reason)
+        self.store.set_status(self.id, "paused", error=reason)
+        await asyncio.sleep(random.uniform(0, self.retry.initial))  # jittered, as tenacity's waits are
         async for attempt in AsyncRetrying(
             retry=retry_if_exception(_transient),
             wait=wait_random_exponential(multiplier=self.retry.initial, max=self.retry.maximum),
@@ -201,18 +215,8 @@ class SessionRunner:
             reraise=True,
         ):
             with attempt:
-                if last_error is not None and not paused:
-                    paused = True
-                    reason = f"waiting for {what}: {last_error}"
-                    log.warning("session %s paused, %s", self.id, reason)
-                    self.store.set_status(self.id, "paused", error=reason)
-                try:
-                    result = await fn(*args)
-                except Exception as exc:
-                    last_error = exc
-                    raise
-        if paused:
-            self.store.set_status(self.id, "running")
+                result = await fn(*args)
+        self.store.set_status(self.id, "running")
         return result
 
     async def run(self) -> None:

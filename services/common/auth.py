@@ -1,7 +1,7 @@
 """The optional shared token: with ``TRUSTLAB_TOKEN`` set, state-changing endpoints need it.
 
 Each app calls :func:`require_token` once in ``create_app`` (the token is read from the
-environment then) and puts the dependency it returns on the routes that change state
+environment then) and puts the dependencies it returns on the routes that change state
 (``PUT /memories``, ``/open``, ``/command``, sessions, experiments, the console's
 answer). Reads (GETs), ``/healthz`` and the kiosk page stay open, so a monitor and
 health checks work with no credentials. The clients (:class:`ServiceClient`) send the
@@ -43,15 +43,16 @@ def auth_headers(token: str | None = None) -> dict[str, str]:
     return {"Authorization": f"Bearer {token}"} if token else {}
 
 
-def require_token(token: str | None = None):
-    """A route dependency that refuses (401) a request without the shared token.
+def require_token(token: str | None = None) -> list:
+    """A route's ``dependencies``: one that refuses (401) a request without the shared token.
 
-    ``token`` defaults to ``TRUSTLAB_TOKEN`` read now; with none, every request passes
-    (and the OpenAPI document declares no security).
+    ``token`` defaults to ``TRUSTLAB_TOKEN`` read now; with none, no dependency at all:
+    every request passes, the OpenAPI document declares no security, and the hot
+    ``/command`` route resolves one dependency fewer per step.
     """
     expected = (token or configured_token() or "").encode()
     if not expected:
-        return Depends(_open)
+        return []
     bearer = HTTPBearer(auto_error=False, description=f"the shared token ({TOKEN_ENV})")
 
     async def check(request: Request,
@@ -67,8 +68,4 @@ def require_token(token: str | None = None):
         raise Unauthorized(f"{request.method} {request.url.path} changes state and needs the shared token: "
                            f"send 'Authorization: Bearer <token>' ({TOKEN_ENV}); got {reason}")
 
-    return Depends(check)
-
-
-async def _open() -> None:
-    """No token configured: the services run open (the embedded default, on loopback)."""
+    return [Depends(check)]

@@ -129,7 +129,7 @@ def create_app(settings: InstructorSettings | None = None,
     )
     app.add_middleware(BodyLimitMiddleware, max_bytes=MAX_BODY_BYTES)
     install_error_handlers(app)
-    token = require_token()
+    needs_token = require_token()
 
     @app.get("/healthz")
     async def healthz() -> Health:
@@ -187,7 +187,7 @@ def create_app(settings: InstructorSettings | None = None,
             ],
         )
 
-    @app.post("/console/answer", dependencies=[token])
+    @app.post("/console/answer", dependencies=needs_token)
     async def answer(body: Answer, scenes: CacheDep, console: ConsoleDep) -> Answered:
         _, view = await scenes.get()
         question = console.answer(body.next_state, view.n_cells, body.request)

@@ -58,7 +58,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
                   description="High-order Hopfield memory: the cost of recall is the robot's energy.")
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_error_handlers(app)
-    token = require_token()  # TRUSTLAB_TOKEN: changing the stored set needs it; recalls change nothing
+    needs_token = require_token()  # TRUSTLAB_TOKEN: changing the stored set needs it; recalls change nothing
 
     @app.get("/healthz")
     async def healthz(b: Bank) -> dict:
@@ -68,7 +68,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
     async def memories(b: Bank) -> MemoriesInfo:
         return b.info
 
-    @app.put("/memories", response_model=MemoriesInfo, dependencies=[token])
+    @app.put("/memories", response_model=MemoriesInfo, dependencies=needs_token)
     async def put_memories(update: MemoriesUpdate, request: Request, b: Bank) -> MemoriesInfo:
         def build() -> MemoryBank:
             import numpy as np

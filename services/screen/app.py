@@ -76,7 +76,7 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     )
     app.add_middleware(BodyLimitMiddleware, max_bytes=settings.max_body_bytes)
     install_error_handlers(app)
-    token = require_token()
+    needs_token = require_token()
 
     @app.get("/healthz")
     async def healthz(display: DisplayDep) -> Health:
@@ -104,11 +104,11 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     async def cell_png(cell: int, display: DisplayDep) -> Response:
         return Response(display.png(cell), media_type=PNG)
 
-    @app_routes.post("/open/{cell}", dependencies=[token])
+    @app_routes.post("/open/{cell}", dependencies=needs_token)
     async def open_cell(cell: int, monitor: MonitorDep) -> Frame:
         return _frame(monitor.open(cell))
 
-    @app_routes.post("/command", dependencies=[token])
+    @app_routes.post("/command", dependencies=needs_token)
     async def command(body: Command, monitor: MonitorDep) -> Frame:
         """The robot's voice command, e.g. ``{"text": "Open 13"}``."""
         return _frame(monitor.open(parse_command(body.text, monitor.n_cells)))
