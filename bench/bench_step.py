@@ -6,6 +6,9 @@ the monitor frame, the simulated film, the image's encoding, the recall (decode,
 search, 32x32, Hopfield) and the instructor's suggestion (asked on a negative reward,
 about a third of the steps). Cells cycle over the whole grid. Medians over the steps.
 Over HTTP the services run as their own processes, as `trustlab up` starts them.
+Last, the least a step can cost in-process: the film, the recall's own work and an empty
+FastAPI request, each repeated alone with warm caches, and what that means for 7500
+steps on two cores.
 
     .venv/bin/python bench/bench_step.py [--steps 600]
 """
@@ -19,6 +22,7 @@ import time
 from collections import defaultdict
 
 import httpx
+import numpy as np
 
 from clients.pepper.sim import SimulatedPepper
 from services.agent.session import encode_camera_image
@@ -78,6 +82,52 @@ def loopback(n: int) -> dict[str, float]:
         return asyncio.run(steps(urls, {}, n))
 
 
+async def floor(n: int) -> dict[str, float]:
+    """The least a step can cost in-process, each part repeated alone (warm caches): the film,
+    the recall's own work (decode, screen search, Hopfield: no HTTP) and one request through
+    httpx's ASGI transport to a FastAPI route that does nothing."""
+    from fastapi import FastAPI
+
+    from clients.pepper.camera import CameraModel
+    from clients.pepper.sim import FRAMES
+    from services.common.client import DirectClient
+    from services.common.scene import default_scene
+    from services.memory.bank import MemoryBank
+    from services.memory.preprocess import Preprocessing
+    from services.screen.display import Display
+
+    frame = FRAMES.decode(Display.of(default_scene()).png(3))
+    camera, rng = CameraModel(), np.random.default_rng(1)
+    bank = MemoryBank.from_scene(default_scene(), order=3, prep=Preprocessing(), max_sweeps=50)
+    bank.warm_up()
+    data, _ = encode_camera_image(camera.film(frame, rng), "pnm")
+    empty = FastAPI()
+
+    @empty.post("/nothing")
+    async def nothing() -> dict:
+        return {}
+
+    async with DirectClient(base_url="http://empty", transport=httpx.ASGITransport(app=empty)) as http:
+        async def request() -> None:
+            await http.post("/nothing")
+
+        parts = {"film": lambda: camera.film(frame, rng),
+                 "recall (no HTTP)": lambda: bank.recall_image(data, seed=7),
+                 "empty request": request}
+        out = {}
+        for name, fn in parts.items():
+            samples = []
+            for k in range(n + 50):
+                t = time.perf_counter()
+                result = fn()
+                if asyncio.iscoroutine(result):
+                    await result
+                if k >= 50:
+                    samples.append(time.perf_counter() - t)
+            out[name] = statistics.median(samples)
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=600)
@@ -90,6 +140,14 @@ def main() -> None:
     totals = {name: sum(r.values()) - 2 / 3 * r["suggest"] for name, r in results.items()}
     print(f"{'a step (~1/3 ask)':>16} " + " ".join(f"{v * 1e3:11.3f} ms" for v in totals.values()))
     print(f"7500 steps on one core would take {', '.join(f'{n} {v * 7500:.1f} s' for n, v in totals.items())}")
+    least = asyncio.run(floor(args.steps))
+    requests = 3 + 1 / 3  # command, frame, recall, and a suggestion a third of the time
+    per_step = least["film"] + least["recall (no HTTP)"] + requests * least["empty request"]
+    print("the least a step costs in-process (each part alone, warm):")
+    for part, v in least.items():
+        print(f"{part:>18} {v * 1e3:8.3f} ms")
+    print(f"film + recall + {requests:.2f} empty requests = {per_step * 1e3:.3f} ms a step: 7500 steps on "
+          f"two cores in perfect parallel >= {7500 * per_step / 2:.1f} s")
 
 
 if __name__ == "__main__":
