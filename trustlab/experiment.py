@@ -148,12 +148,17 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
 
 
 class RunsProgress:
-    """The progress bars: one per run, in the (instructor, run) order, and one for all runs."""
+    """The progress bars: one per run, in the (instructor, run) order, and one for all runs.
+
+    Redrawn by :meth:`refresh` from the caller's polling loop, not by rich's refresh
+    thread: in-process that thread drew while the sessions ran and, with the GIL
+    hand-offs it forced, cost a quarter of the steps' speed (one run: 7.7 s -> 5.8 s).
+    """
 
     def __init__(self, opts: ExperimentOptions, console: Console) -> None:
         columns = (TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TextColumn("{task.fields[reward]}"), TimeElapsedColumn(), TimeRemainingColumn())
-        self.progress = Progress(*columns, console=console, transient=False)
+        self.progress = Progress(*columns, console=console, transient=False, auto_refresh=False)
         self.overall = self.progress.add_task("[bold]all runs", total=opts.total_runs * opts.iterations, reward="")
         self.bars = [self.progress.add_task(f"{name:>13} run {run + 1}", total=opts.iterations, reward="")
                      for name in opts.instructors for run in range(opts.runs)]
@@ -174,6 +179,9 @@ class RunsProgress:
         self.done[k] = s.steps_done
         self.progress.update(self.overall, completed=sum(self.done))
 
+    def refresh(self) -> None:
+        self.progress.refresh()
+
 
 def failure(s: SessionInfo) -> str:
     return f"{s.instructor} run {s.config.get('run', 0) + 1}: {s.error}"
@@ -186,6 +194,7 @@ async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptio
             info = await agent.experiment(info.id)
             for k, s in enumerate(info.sessions):
                 progress.show(k, s)
+            progress.refresh()
             if info.status in ("done", "failed"):
                 return info
             await asyncio.sleep(opts.poll)

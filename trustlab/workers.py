@@ -88,6 +88,7 @@ class Watch:
         while True:
             exited = [p.exitcode is not None for p in self.procs]  # before draining: their last words are in
             self.drain(progress, out)
+            progress.refresh()
             if all(exited):
                 break
             if any(gone and not self.ended(w) for w, gone in enumerate(exited)):
