@@ -1,8 +1,8 @@
 """The agent's HTTP client, side by side in one run: over loopback, httpx's own pool
-(httpcore), aiohttp's pool under httpx's API (httpx-aiohttp) and the same with
-services.common.client's DirectClient (what the services' clients use: plain requests
-straight to the transport); in-process (the screen app through httpx's ASGI transport),
-httpx's AsyncClient and the DirectClient.
+(httpcore), aiohttp's pool under httpx's API (httpx-aiohttp), services.common.client's
+DirectClient over that transport, and the DirectClient on aiohttp's pool directly (what the
+services' clients use over the network); in-process (the screen app through httpx's ASGI
+transport), httpx's AsyncClient and the DirectClient.
 
 Over loopback the screen service runs as its own uvicorn process (as `trustlab serve
 screen` does); one keep-alive client repeats what a session asks of it each step (POST
@@ -84,6 +84,7 @@ def main() -> None:
             "httpx (httpcore)": httpx.AsyncClient(base_url=url),
             "httpx + aiohttp": httpx.AsyncClient(base_url=url, transport=AiohttpTransport()),
             "DirectClient + aiohttp": DirectClient(base_url=url, transport=AiohttpTransport()),
+            "DirectClient, aiohttp pool": DirectClient(base_url=url),
         }, args.requests, args.rounds))
     print("in-process")
     asyncio.run(inprocess(args.requests, args.rounds))

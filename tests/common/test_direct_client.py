@@ -1,9 +1,10 @@
-"""DirectClient: httpx's client with plain requests handed straight to the transport.
+"""DirectClient: httpx's client with plain requests sent without its per-request machinery.
 
-The fast path must send what httpx's full path sends (method, URL, query, headers, body,
-the client's own headers and timeout) and read the whole answer, over the network (the
-aiohttp pool) and in-process (the ASGI transport); anything it does not handle goes the
-full way.
+The fast paths must send what httpx's full path sends (method, URL, query, headers, body,
+the client's own headers and timeout) and read the whole answer: over the network straight
+to aiohttp's pool (a DirectClient made without a transport), or as one request to a given
+transport (aiohttp's under httpx, or in-process the ASGI app); anything they do not handle
+goes the full way.
 """
 
 from __future__ import annotations
@@ -64,13 +65,20 @@ def url():
         yield base
 
 
-async def test_network_fast_path_sends_what_httpx_sends(url):
+@pytest.mark.parametrize("pooled", [True, False], ids=["aiohttp-pool", "aiohttp-transport"])
+async def test_network_fast_path_sends_what_httpx_sends(url, pooled):
     headers = {"X-Default": "d"}
+    transport = {} if pooled else {"transport": AiohttpTransport()}
     async with httpx.AsyncClient(base_url=url, transport=AiohttpTransport(), headers=headers) as plain, \
-            DirectClient(base_url=url, transport=AiohttpTransport(), headers=headers) as direct:
+            DirectClient(base_url=url, headers=headers, **transport) as direct:
         expected, got = await _answers(plain), await _answers(direct)
+        # unicode JSON is encoded as httpx encodes it
+        text = {"text": "Öffne 13 ✓"}
+        assert (await direct.post("/echo/u", json=text)).json()["body"] == \
+            (await plain.post("/echo/u", json=text)).json()["body"]
     assert [_comparable(a) for a in got] == [_comparable(a) for a in expected]
     assert got[1]["headers"]["x-token"] == "t0ken" and got[1]["headers"]["x-default"] == "d"
+    assert got[1]["headers"]["content-type"] == "application/json"
     assert got[0]["query"] == {"seed": "7", "x": "y z"}
     assert got[2]["body"] == "\x00P5 raw"
 
@@ -86,15 +94,20 @@ async def test_inprocess_fast_path_sends_what_httpx_sends():
 
 
 async def test_whole_answer_read_and_connection_reused(url):
-    async with DirectClient(base_url=url, transport=AiohttpTransport()) as direct:
-        for _ in range(3):  # a connection left unread would not go back to the pool
-            response = await direct.get("/big")
+    async with DirectClient(base_url=url, limits=httpx.Limits(max_connections=1)) as direct:
+        for _ in range(3):  # with one connection, an answer left unread would block the next
+            response = await asyncio.wait_for(direct.get("/big"), 5)
             assert response.content == bytes(range(256)) * 4096
         assert response.request.url == httpx.URL(url + "/big")
+        response.raise_for_status()
+        # httpx's full path (following redirects forces it) shares the pool
+        assert (await direct.get("/echo/full", follow_redirects=True)).json()["path"] == "/echo/full"
 
 
-async def test_client_timeout_applies_on_the_fast_path(url):
-    async with DirectClient(base_url=url, transport=AiohttpTransport(), timeout=0.3) as direct:
+@pytest.mark.parametrize("pooled", [True, False], ids=["aiohttp-pool", "aiohttp-transport"])
+async def test_client_timeout_applies_on_the_fast_path(url, pooled):
+    transport = {} if pooled else {"transport": AiohttpTransport()}
+    async with DirectClient(base_url=url, timeout=0.3, **transport) as direct:
         with pytest.raises(httpx.TimeoutException):
             await direct.get("/slow")
         # a per-request timeout overrides it
