@@ -25,7 +25,7 @@ from pathlib import Path
 
 from rich.console import Console
 
-from services.agent.schemas import ExperimentInfo
+from services.agent.schemas import ExperimentInfo, shard_positions
 from trustlab.experiment import ExperimentOptions, RunsProgress, collect, connected, failure, runs_failed
 
 #: seconds the workers have, once told to stop, to write their files before they are terminated
@@ -44,11 +44,6 @@ class Report:
     @property
     def ended(self) -> bool:
         return self.written is not None or self.error is not None
-
-
-def positions(total: int, worker: int, workers: int) -> range:
-    """The runs (positions in the (instructor, run) order) of a worker: its shard's."""
-    return range(worker, total, workers)
 
 
 async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, console: Console) -> None:
@@ -108,7 +103,7 @@ class Watch:
             except queue.Empty:
                 return
             if report.info is not None:
-                for k, s in zip(positions(self.opts.total_runs, report.worker, len(self.procs)),
+                for k, s in zip(shard_positions(self.opts.total_runs, report.worker, len(self.procs)),
                                 report.info.sessions, strict=True):
                     progress.show(k, s)
                 if report.worker not in self.ids:
@@ -137,7 +132,7 @@ class Watch:
                 continue
             why = report.error if report is not None and report.error else f"its process exited with code {p.exitcode}"
             failed += [f"{self.opts.run_label(k)}: worker {w}: {why}"
-                       for k in positions(self.opts.total_runs, w, len(self.procs))]
+                       for k in shard_positions(self.opts.total_runs, w, len(self.procs))]
         return failed
 
     def written(self) -> int:

@@ -22,7 +22,7 @@ from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
 
 from .sarsa import LearnerParams
-from .schemas import ExperimentCreate, SessionCreate
+from .schemas import ExperimentCreate, SessionCreate, shard_positions
 from .session import RetryPolicy, SessionConfig, SessionRunner, World
 from .settings import AgentSettings
 from .store import Store, StoreError
@@ -129,13 +129,10 @@ class SessionManager:
         experiment_id = uuid.uuid4().hex[:12]
         ids = []
         configs = []
-        index, count = req.shard or (0, 1)
-        for i, name in enumerate(req.instructors):
-            for run in range(req.runs):
-                if (i * req.runs + run) % count != index:
-                    continue  # another shard's run
-                config = self.config_for(req, name, run_seed(req.seed, i, run), scene, req.iterations, run)
-                configs.append((f"{experiment_id}-{i}-{run}", config))
+        for k in shard_positions(len(req.instructors) * req.runs, *(req.shard or (0, 1))):
+            i, run = divmod(k, req.runs)
+            config = self.config_for(req, req.instructors[i], run_seed(req.seed, i, run), scene, req.iterations, run)
+            configs.append((f"{experiment_id}-{i}-{run}", config))
         self.store.create_experiment(experiment_id, req.model_dump(), [c[0] for c in configs])
         for session_id, config in configs:
             self.store.create_session(session_id, config.as_dict(), experiment_id)

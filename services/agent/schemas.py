@@ -73,6 +73,12 @@ class SessionInfo(BaseModel):
     config: dict[str, Any]
 
 
+def shard_positions(total: int, index: int, count: int) -> range:
+    """The runs of shard [index, count]: their positions k in the (instructor, run) order of
+    an experiment of ``total`` runs (k = instructor * runs + run), those with k % count == index."""
+    return range(index, total, count)
+
+
 class ExperimentCreate(BaseModel):
     model_config = STRICT
 
