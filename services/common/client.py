@@ -63,7 +63,7 @@ class DirectClient(httpx.AsyncClient):
         target, target_yarl = self._url(url)
         if params:
             target = target.copy_merge_params(params)
-            target_yarl = yarl.URL(str(target), encoded=True) if self._pooled else None
+            target_yarl = self._pool_url(target)
         merged = self._merge_headers(headers) if headers else self.headers
         if self._pooled:
             return await self._send_pooled(method, target, target_yarl, merged, content, json, timeout)
@@ -122,17 +122,18 @@ class DirectClient(httpx.AsyncClient):
 
     def _url(self, url: httpx.URL | str) -> tuple[httpx.URL, yarl.URL | None]:
         """The request's URL as httpx has it, and as aiohttp does when it goes to the pool."""
-        if isinstance(url, httpx.URL):
-            merged = self._merge_url(url)
-            return merged, yarl.URL(str(merged), encoded=True) if self._pooled else None
-        parsed = self._urls.get(url)
+        parsed = self._urls.get(url) if isinstance(url, str) else None
         if parsed is None:
             merged = self._merge_url(url)
-            parsed = merged, yarl.URL(str(merged), encoded=True) if self._pooled else None
-            if len(self._urls) >= URLS_KEPT:
-                self._urls.clear()
-            self._urls[url] = parsed
+            parsed = merged, self._pool_url(merged)
+            if isinstance(url, str):
+                if len(self._urls) >= URLS_KEPT:
+                    self._urls.clear()
+                self._urls[url] = parsed
         return parsed
+
+    def _pool_url(self, url: httpx.URL) -> yarl.URL | None:
+        return yarl.URL(str(url), encoded=True) if self._pooled else None
 
 
 def _aiohttp_timeout(timeout: httpx.Timeout) -> aiohttp.ClientTimeout:
