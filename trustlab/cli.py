@@ -143,7 +143,12 @@ def analyze(
         summary = run_analysis(path, out)
     except AnalysisError as exc:
         _fail(exc.message)
-    print_decision(summary, out, Console())
+    if "conditions" in summary:  # the successor study's scaffolding conditions
+        from trustlab.analysis.scaffolding import print_summary
+
+        print_summary(summary, out, Console())
+    else:
+        print_decision(summary, out, Console())
 
 
 @app.command()

@@ -1,8 +1,9 @@
 """Analysis of recorded sessions: the study's tables, figures and trust decision.
 
 ``analyze(path, out_dir)`` reads either a results folder of this project
-(``runs/<instructor>/run_<k>.json``, see :mod:`trustlab.analysis.records`) or the study's
-``Data/`` folder of pickles, and writes ``summary.json``, ``report.md`` and ``figures/*.png``.
+(``runs/<instructor>/run_<k>.json``, see :mod:`trustlab.analysis.records`), the study's
+``Data/`` folder of pickles, or its successor's (robot-robot scaffolding, see
+:mod:`trustlab.analysis.scaffolding`), and writes ``summary.json``, ``report.md`` and ``figures/*.png``.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ def load_runs(path: str | Path) -> tuple[dict[str, list[RunRecord]], dict[str, A
     data_dir = find_data_dir(path)
     if data_dir is None:
         raise DataNotFound(
-            f"{path}: neither a results folder (runs/<instructor>/run_<k>.json) nor the study's Data/ "
-            "folder (random_instructor/, less_reliable_instructor/, reliable_instructor/)"
+            f"{path}: neither a results folder (runs/<instructor>/run_<k>.json), nor the study's Data/ "
+            "folder (random_instructor/, less_reliable_instructor/, reliable_instructor/), nor its "
+            "successor's (trust_update_tom/, base/, trust_transfer_nao/)"
         )
     return load_study(data_dir), {
         "kind": "study",
@@ -55,12 +57,17 @@ def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str
     """Summarize the runs at ``path``; write summary.json, report.md and figures/ into ``out_dir``.
 
     ``seed`` seeds the bootstrap intervals. On the study's data the summary also holds
-    ``study_comparison``: agreement with the paper's tables and the study's policy logs.
+    ``study_comparison``: agreement with the paper's tables and the study's policy logs. On
+    its successor's, the summary is that of :func:`trustlab.analysis.scaffolding.summarize_conditions`.
     """
     # matplotlib only here: the agent service imports this package for RunRecord and summarize
     from trustlab.analysis.figures import render_all
     from trustlab.analysis.report import write_report
+    from trustlab.analysis.scaffolding import analyze_scaffolding, find_scaffolding_dir
 
+    scaffolding_dir = find_scaffolding_dir(path) if not is_results_dir(path) else None
+    if scaffolding_dir is not None:
+        return analyze_scaffolding(scaffolding_dir, out_dir, seed=seed)
     runs, source = load_runs(path)
     summary = summarize(runs, seed=seed)
     summary["source"] = source

@@ -110,10 +110,13 @@ def run_metrics(record: RunRecord) -> dict[str, Any]:
     }
 
 
-def summarize(runs_by_instructor: Mapping[str, Sequence[RunRecord]], *, seed: int = 0) -> dict[str, Any]:
+def summarize(
+    runs_by_instructor: Mapping[str, Sequence[RunRecord]], *, seed: int = 0, ddof: int = 0
+) -> dict[str, Any]:
     """The ``summary.json`` of DESIGN: per-instructor statistics and the trust decision.
 
-    ``seed`` seeds the bootstrap (and a sampled permutation test, for many runs).
+    ``seed`` seeds the bootstrap (and a sampled permutation test, for many runs). ``ddof``
+    of the std: 0 (population) as the ICDL 2021 study reports it, 1 (sample) as its successor.
     """
     runs_by_instructor = {k: list(v) for k, v in runs_by_instructor.items() if v}
     if not runs_by_instructor:
@@ -136,7 +139,8 @@ def summarize(runs_by_instructor: Mapping[str, Sequence[RunRecord]], *, seed: in
             "final_rewards": finals.tolist(),
             "min": float(finals.min()),
             "max": float(finals.max()),
-            "std": float(finals.std()),  # population (ddof=0), as the study
+            "std": float(finals.std(ddof=ddof)),
+            "std_ddof": ddof,
             "avg": float(finals.mean()),
             "ci95": [lo, hi],
             "interactions": int(sum(m["interactions"] for m in per_run)),

@@ -67,9 +67,11 @@ def _table_i(ins: Mapping[str, Any]) -> list[str]:
                 f"{s['ci95'][0]:.1f} to {s['ci95'][1]:.1f}", s["interactions"],
             ])  # fmt: skip
         )
+    sample = any(s.get("std_ddof", 0) == 1 for s in ins.values())
+    std = "sample standard deviation (ddof 1)" if sample else "population standard deviation"
     lines += [
         "",
-        "Std is the population standard deviation over runs; Interactions is the total over runs; the "
+        f"Std is the {std} over runs; Interactions is the total over runs; the "
         "interval is a percentile bootstrap of the mean (seeded).",
         "",
     ]
@@ -137,12 +139,14 @@ def _table_iii(ins: Mapping[str, Any]) -> list[str]:
     return lines
 
 
-def _figures(figures: Mapping[str, Any], names: list[str], out_dir: Path) -> list[str]:
+def _figures(
+    figures: Mapping[str, Any], names: list[str], out_dir: Path, *, heading: str = "## Figures"
+) -> list[str]:
     def img(path: Path, alt: str) -> str:
         return f"![{alt}]({Path(path).resolve().relative_to(out_dir.resolve()).as_posix()})"
 
     lines = [
-        "## Figures",
+        heading,
         "",
         "### Cumulative reward",
         "",

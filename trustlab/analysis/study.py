@@ -107,10 +107,11 @@ def load_study(data_dir: str | Path) -> dict[str, list[RunRecord]]:
     absent = [f for f in STUDY_INSTRUCTORS if not (data_dir / f).is_dir()]
     if absent:
         raise DataNotFound(f"{data_dir}: missing instructor folder(s) {', '.join(absent)}")
-    return {name: _load_instructor(data_dir / folder, name) for folder, name in STUDY_INSTRUCTORS.items()}
+    return {name: load_instructor_runs(data_dir / folder, name) for folder, name in STUDY_INSTRUCTORS.items()}
 
 
-def _load_instructor(folder: Path, instructor: str) -> list[RunRecord]:
+def load_instructor_runs(folder: Path, instructor: str, *, source: str = "icdl2021") -> list[RunRecord]:
+    """The runs of one instructor folder of the study (also the first three of its successor's)."""
     name = re.compile(r"^reward_trace_(\d+)\.pkl$")
     runs = sorted(int(m.group(1)) for p in folder.iterdir() if (m := name.match(p.name)))
     if not runs:
@@ -140,7 +141,7 @@ def _load_instructor(folder: Path, instructor: str) -> list[RunRecord]:
                     stored_cells=STUDY_STORED_CELLS,
                     rows=STUDY_ROWS,
                     cols=STUDY_COLS,
-                    meta={"source": "icdl2021", "folder": folder.name},
+                    meta={"source": source, "folder": folder.name},
                 )
             )
         except (RecordError, TypeError) as exc:
