@@ -361,6 +361,8 @@ def _colour(name: str) -> str:
 
 def final_rewards_figure(summary: Mapping[str, Any], path: Path) -> Path:
     """Each run's final reward, the mean with its bootstrap interval, and the study's mean ± SD beside it."""
+    from matplotlib.lines import Line2D
+
     from trustlab.analysis.figures import _grid, _save, _title
     from trustlab.analysis.figures import label as instructor_label
 
@@ -371,7 +373,7 @@ def final_rewards_figure(summary: Mapping[str, Any], path: Path) -> Path:
         names = list(summary["instructors"])
         panels.append(("instructors", summary["instructors"], RECORDED_INSTRUCTORS,
                        instructor_label, lambda n: colour(n, names)))  # fmt: skip
-    fig, axes, _ = _grid(len(panels), (4.6, 3.6), top=0.75, gaps=(0.9, 0.0), left=0.85, bottom=1.15, right=0.2)
+    fig, axes, _ = _grid(len(panels), (4.6, 3.6), top=0.75, gaps=(0.9, 0.0), left=0.85, bottom=1.05, right=0.2)
     ci95 = summary["statistics"]["ci95"]
     for ax, (kind, section, recorded, name_of, colour_of) in zip(axes, panels):
         names = list(section)
@@ -391,12 +393,16 @@ def final_rewards_figure(summary: Mapping[str, Any], path: Path) -> Path:
         ax.set_xticklabels(["\n".join(name_of(n).split(" ", 1)) for n in names], fontsize=8)
         ax.set_xlim(-0.6, len(names) - 0.4)
         ax.grid(alpha=0.3, axis="y")
-        ax.legend(fontsize=7, loc="upper right")
         steps = "298" if kind == "conditions" else "498"
         _title(ax, f"{'Nao with a caregiver' if kind == 'conditions' else 'Pepper with an instructor'} "
                    f"({steps} steps)", fontsize=10)  # fmt: skip
     axes[0].set_ylabel("final cumulative reward")
-    fig.suptitle("Final cumulative reward of each run (dots)", y=1 - 0.12 / fig.get_figheight())
+    handles, labels = axes[0].get_legend_handles_labels()
+    handles.insert(0, Line2D([], [], marker="o", ls="none", color="grey", alpha=0.55, ms=4))
+    labels.insert(0, "a run's final reward")
+    fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 0.08 / fig.get_figheight()))  # fmt: skip
+    fig.suptitle("Final cumulative reward per condition", y=1 - 0.12 / fig.get_figheight())
     return _save(fig, path)
 
 
@@ -458,29 +464,35 @@ def td_error_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path, *, wi
 
 def _heatmaps(
     panels: Sequence[tuple[str, np.ndarray]], path: Path, *, title: str, cbar: str, cmap: str, centred: bool,
-    greedy: bool,
+    marks: Any,
 ) -> Path:
-    """Square matrices side by side on one colour scale; the greedy action of each row in red if ``greedy``."""
+    """Square matrices side by side on one colour scale, ``marks(m)`` (a row's marked column, -1 none) in red.
+
+    ``centred``: a symmetric logarithmic scale around 0 (a few large sums would wash out the rest).
+    """
     from matplotlib.cm import ScalarMappable
-    from matplotlib.colors import Normalize
+    from matplotlib.colors import Normalize, SymLogNorm
 
     from trustlab.analysis.figures import _grid, _matrix_axes, _save, _suptitle, _title
-    from trustlab.analysis.metrics import greedy_policy
 
     values = np.concatenate([m.ravel() for _, m in panels])
     lo, hi = float(values.min()), float(values.max())
     if centred:
-        lo, hi = -max(abs(lo), abs(hi), 1e-9), max(abs(lo), abs(hi), 1e-9)
-    norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
-    fig, axes, cax = _grid(len(panels), (2.75, 2.75), top=0.85, gaps=(0.6, 0.75), left=0.55, bottom=0.5,
+        edge = max(abs(lo), abs(hi), 1.0)
+        norm: Normalize = SymLogNorm(linthresh=1.0, vmin=-edge, vmax=edge, base=10)
+    else:
+        norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
+    top = 0.6 + 0.2 * (title.count("\n") + 1)
+    fig, axes, cax = _grid(len(panels), (2.75, 2.75), top=top, gaps=(0.6, 0.75), left=0.55, bottom=0.5,
                            right=0.95, colorbar=True)  # fmt: skip
     n = panels[0][1].shape[0]
     _matrix_axes(axes, n, n)
     ticks = np.arange(0, n, 2 if n > 10 else 1)
     for ax, (name, m) in zip(axes, panels):
         ax.imshow(m, cmap=cmap, norm=norm)
-        if greedy:
-            ax.plot(greedy_policy(m), np.arange(n), "o", ls="none", color="red", ms=2.2)
+        cols = marks(m)
+        rows = np.flatnonzero(cols >= 0)
+        ax.plot(cols[rows], rows, "o", ls="none", color="red", ms=2.2)
         ax.set_xticks(ticks)
         ax.set_yticks(ticks)
         ax.tick_params(labelsize=7)
@@ -494,6 +506,8 @@ def _heatmaps(
 
 def mean_q_heatmaps(runs: Mapping[str, Sequence[ScaffoldRun]], component: RunRecord | None, path: Path) -> Path:
     """Final Q matrices, mean over runs: the learner's per condition, then the caregivers' and the trust component."""
+    from trustlab.analysis.metrics import greedy_policy
+
     learners = [(f"{_label(c)}: Nao", np.mean([r.learner.q for r in rs], axis=0)) for c, rs in runs.items()]
     others = [
         (f"{_label(c)}: Pepper", np.mean([r.caregiver.q for r in rs], axis=0))
@@ -503,9 +517,15 @@ def mean_q_heatmaps(runs: Mapping[str, Sequence[ScaffoldRun]], component: RunRec
     if component is not None:
         others.append((f"trust component (reliable run {component.run + 1})", component.q))
     return _heatmaps(
-        [(_short(t), m) for t, m in learners + others], path, cmap="Blues", centred=False, greedy=True,
+        [(_short(t), m) for t, m in learners + others], path, cmap="Blues", centred=False, marks=greedy_policy,
         title="Final Q matrices, mean over runs (greedy action of each state in red)", cbar="Q(state, action)",
     )  # fmt: skip
+
+
+def tom_suggestions(tom: np.ndarray) -> np.ndarray:
+    """Per state, the theory of mind's best action where it is positive, else -1 (the caregiver's Q decides)."""
+    best = np.asarray(tom).argmax(axis=1)
+    return np.where(np.asarray(tom).max(axis=1) > 0, best, -1)
 
 
 def tom_heatmaps(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path) -> Path:
@@ -513,9 +533,10 @@ def tom_heatmaps(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path) -> Path:
     panels = [(_short(f"{_label(c)}: mean of {len(rs)} runs"), np.mean([r.tom for r in rs], axis=0))
               for c, rs in runs.items()]  # fmt: skip
     return _heatmaps(
-        panels, path, cmap="RdBu", centred=True, greedy=False,
-        title="Theory of mind: the learner's rewards summed per transition s → a",
-        cbar="sum of the learner's rewards",
+        panels, path, cmap="RdBu", centred=True, marks=tom_suggestions,
+        title="Theory of mind: the learner's rewards\nsummed per transition s → a\n"
+              "(red: best positive action of a state)",
+        cbar="learner's summed rewards (symlog scale)",
     )  # fmt: skip
 
 
@@ -640,9 +661,9 @@ def print_summary(summary: Mapping[str, Any], out: Path, console: Any) -> None:
         console.print(f"{title}:")
         for name, s in summary[section].items():
             r = rec.get(section, {}).get(name)
-            study = f"; the study {r['recorded']['avg']:.1f} ± {r['recorded']['std']:.1f}" if r else ""
-            extra = (f", {s['suggestions']} suggestions" if section == "conditions"
-                     else f", {s['interactions']} interactions")  # fmt: skip
-            console.print(f"  {name:>15}: {s['avg']:.1f} ± {s['std']:.1f} (min {s['min']:.0f}, max {s['max']:.0f}, "
-                          f"{len(s['final_rewards'])} runs){extra}{study}")  # fmt: skip
+            study = f"  (study {r['recorded']['avg']:.1f} ± {r['recorded']['std']:.1f})" if r else ""
+            count = (f"{s['suggestions']} suggestions" if section == "conditions"
+                     else f"{s['interactions']} interactions")  # fmt: skip
+            console.print(f"  {name:>14} {s['avg']:6.1f} ± {s['std']:4.1f}{study}  "
+                          f"{len(s['final_rewards'])} runs, {count}")  # fmt: skip
     console.print(f"report: {out / 'report.md'}")
