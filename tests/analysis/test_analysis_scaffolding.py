@@ -44,7 +44,9 @@ def _tcds_root() -> Path:
 def tcds_root() -> Path:
     root = _tcds_root()
     if not (root / "Data").is_dir():
-        pytest.skip(f"the scaffolding study's recordings are absent ({root}/Data); set TRUSTLAB_TCDS_DATA to their folder")
+        pytest.skip(
+            f"the scaffolding study's recordings are absent ({root}/Data); set TRUSTLAB_TCDS_DATA to their folder"
+        )
     return root
 
 

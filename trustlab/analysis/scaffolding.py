@@ -40,7 +40,11 @@ CONDITION_LABELS = {
     "trust-transfer": "trust transfer (no caregiver)",
 }
 #: the study's condition folders -> conditions (the trust caregiver's files are not published)
-CONDITION_FOLDERS = {"trust_update_tom": "caregiver-tom", "base": "caregiver-base", "trust_transfer_nao": "trust-transfer"}
+CONDITION_FOLDERS = {
+    "trust_update_tom": "caregiver-tom",
+    "base": "caregiver-base",
+    "trust_transfer_nao": "trust-transfer",
+}
 #: its folders of the first study's instructors -> instructor names, in the first study's table order
 INSTRUCTOR_FOLDERS = {"bot_random": "random", "lessreliable_bot": "less-reliable", "reliable_bot": "reliable"}
 #: the study's figures (``../shared/tcds2022/README.md``): final cumulative reward, mean and sample std
@@ -151,7 +155,9 @@ def _load_condition(folder: Path, condition: str) -> list[ScaffoldRun]:
         try:
             suggestions = list(raw[_SUGGESTIONS[condition]]) if with_caregiver else []
             learner = _robot_record(raw, "", condition, k, suggestions, folder.name, "nao")
-            caregiver = _robot_record(raw, "_pepper", condition, k, [], folder.name, "pepper") if with_caregiver else None
+            caregiver = None
+            if with_caregiver:
+                caregiver = _robot_record(raw, "_pepper", condition, k, [], folder.name, "pepper")
             out.append(ScaffoldRun(condition, learner, caregiver, raw.get("tom_mat")))
         except (RecordError, TypeError, ValueError) as exc:
             raise RecordError(f"{folder}, run {k}: {exc}") from exc
