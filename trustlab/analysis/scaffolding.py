@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 
 from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError
+from trustlab.analysis.metrics import summarize
 from trustlab.analysis.records import RunRecord
 from trustlab.analysis.stats import bootstrap_ci, permutation_test
 from trustlab.analysis.study import STUDY_STORED_CELLS, load_instructor_runs, safe_load
@@ -251,7 +252,7 @@ def summarize_conditions(runs: Mapping[str, Sequence[ScaffoldRun]], *, seed: int
         "statistics": {
             "seed": seed,
             "ci95": ci95,
-            "interval": "percentile bootstrap of the mean, 10000 resamples",
+            "interval": "95% percentile bootstrap of the mean",
             "permutation_tests": tests,
             "test": "two-sided permutation test of the difference in mean final cumulative reward",
         },
@@ -286,8 +287,6 @@ def trust_component(instructors: Mapping[str, Sequence[RunRecord]]) -> RunRecord
 
 def analyze_scaffolding(data_dir: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str, Any]:
     """The successor study's recordings: ``summary.json``, ``report.md`` and figures in ``out_dir``."""
-    from trustlab.analysis.metrics import summarize
-
     data_dir = Path(data_dir)
     conditions, instructors = load_scaffolding(data_dir)
     summary = summarize_conditions(conditions, seed=seed)
