@@ -123,6 +123,8 @@ def test_the_recorded_report_shows_its_figures(recorded):
     assert tom_row.endswith("| 1100 | 78.0 ± 23.9 |")
     assert "sample standard deviation (ddof 1)" in report.split("## The instructors' runs")[1]
     assert "reliable 104.2 ± 20.2" in report and "near 50" in report
+    assert "| theory-of-mind caregiver > base caregiver | 39.0 | 0.0001 | significant |" in report
+    assert "| trust transfer (no caregiver) > base caregiver | 6.8 |" in report
     _assert_pngs(out, report, at_least=5 + 3 + 3 * 3)
     for name in ("final_rewards", "mean_cumulative_reward", "td_error_abs", "q_matrices", "tom_matrix"):
         assert f"figures/{name}.png" in report

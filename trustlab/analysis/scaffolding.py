@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError
-from trustlab.analysis.metrics import summarize
+from trustlab.analysis.metrics import SIGNIFICANCE, summarize
 from trustlab.analysis.records import RunRecord
 from trustlab.analysis.stats import bootstrap_ci, permutation_test
 from trustlab.analysis.study import STUDY_STORED_CELLS, load_instructor_runs, safe_load
@@ -608,13 +608,17 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
     parts += [
         "## Permutation tests between conditions",
         "",
-        _row(["Conditions", "Difference in mean", "p (two-sided)", "Splits"]),
-        _row(["---", "---:", "---:", "---:"]),
+        _row(["Ordering", "Difference in mean", "p (two-sided)", f"At {SIGNIFICANCE:.0%}", "Splits"]),
+        _row(["---", "---:", "---:", "---", "---:"]),
     ]
     for t in stats["permutation_tests"]:
+        hi, lo = (t["a"], t["b"]) if t["difference"] >= 0 else (t["b"], t["a"])
         kind = "all" if t["exact"] else "sampled"
-        parts.append(_row([f"{_label(t['a'])} − {_label(t['b'])}", f"{t['difference']:+.1f}", f"{t['p_value']:.4f}",
-                           f"{t['splits']} ({kind})"]))  # fmt: skip
+        parts.append(_row([
+            f"{_label(hi)} {'=' if t['difference'] == 0 else '>'} {_label(lo)}", f"{abs(t['difference']):.1f}",
+            f"{t['p_value']:.4f}", "significant" if t["p_value"] < SIGNIFICANCE else "not significant",
+            f"{t['splits']} ({kind})",
+        ]))  # fmt: skip
     parts += ["", f"Each row: {stats['test']} (seeded with {stats['seed']}).", ""]
     ins = summary.get("instructors")
     if ins:
