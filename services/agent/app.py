@@ -12,7 +12,8 @@ from fastapi import Depends, FastAPI, Query, Request
 from sse_starlette.sse import EventSourceResponse
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, NotFound, install_error_handlers
+from services.common.errors import NotFound
+from services.common.http import BodyLimitMiddleware, install_error_handlers
 
 from .manager import SessionManager
 from .results import experiment_info, run_record, session_info

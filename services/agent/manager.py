@@ -16,7 +16,7 @@ from pydantic import TypeAdapter, ValidationError
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import make_robot
 from services.common.client import ServiceError
-from services.common.http import Invalid, NotFound
+from services.common.errors import Conflict, Invalid, NotFound, Unavailable
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
@@ -86,7 +86,7 @@ class SessionManager:
         try:
             layout = await self.screen.scene()
         except ServiceError as exc:
-            raise Invalid(f"cannot start a session: {exc}", status=503) from exc
+            raise Unavailable(f"cannot start a session: {exc}") from exc
         return {"rows": layout.rows, "cols": layout.cols, "stored_cells": layout.stored_cells,
                 "fingerprint": layout.fingerprint}
 
@@ -94,7 +94,7 @@ class SessionManager:
         try:
             known = {i.name for i in await self.instructors.list()}
         except ServiceError as exc:
-            raise Invalid(f"cannot start a session: {exc}", status=503) from exc
+            raise Unavailable(f"cannot start a session: {exc}") from exc
         if name not in known:
             raise Invalid(f"unknown instructor {name!r}; the instructor service offers {sorted(known)}")
 
@@ -152,8 +152,7 @@ class SessionManager:
         if row is None:
             raise NotFound(f"no session {session_id!r}")
         if row["status"] == "done":
-            raise Invalid(f"session {session_id} is done ({row['steps_done']} steps); nothing to resume",
-                          status=409)
+            raise Conflict(f"session {session_id} is done ({row['steps_done']} steps); nothing to resume")
         if row["status"] == "failed":
             self.store.set_status(session_id, "running")
         self.launch(session_id)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.common.http import NotFound
+from services.common.errors import NotFound
 from trustlab.analysis import RunRecord, summarize
 
 from .schemas import ExperimentInfo, SessionInfo

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from services.common.http import DomainError
+from services.common.errors import Unavailable
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -46,10 +46,8 @@ CREATE TABLE IF NOT EXISTS experiments (
 """
 
 
-class StoreError(DomainError):
+class StoreError(Unavailable):
     """The database cannot be opened or written (a full or read-only disk); answered as a 503."""
-
-    status = 503
 
 
 class Store:

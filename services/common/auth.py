@@ -20,16 +20,11 @@ import os
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from services.common.http import DomainError
+from services.common.errors import Unauthorized
 
 TOKEN_ENV = "TRUSTLAB_TOKEN"
 
 log = logging.getLogger("trustlab.auth")
-
-
-class Unauthorized(DomainError):
-    status = 401
-    headers = {"WWW-Authenticate": 'Bearer realm="trustlab"'}
 
 
 def configured_token() -> str | None:

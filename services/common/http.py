@@ -1,7 +1,7 @@
 """What every TrustLab service shares at its HTTP edge: JSON errors, body limits, health.
 
-Domain code raises :class:`DomainError` subclasses (or ``ValueError``-like errors of
-its own); only this layer turns them into HTTP answers, always JSON
+Domain code raises the errors of :mod:`services.common.errors`, which know nothing of
+HTTP; only this layer turns them into HTTP answers (:data:`STATUS`), always JSON
 ``{"detail": "..."}`` with the status DESIGN fixes (404 unknown, 413 too large,
 415 wrong media type, 422 invalid), never a 500 for bad input.
 """
@@ -19,39 +19,46 @@ from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from services.common.errors import (
+    Conflict,
+    DomainError,
+    Invalid,
+    NotFound,
+    TimedOut,
+    TooLarge,
+    Unauthorized,
+    Unavailable,
+    UpstreamError,
+    WrongMediaType,
+)
+
 log = logging.getLogger("trustlab.http")
 
-
-class DomainError(Exception):
-    """An error a client caused; ``status`` is the HTTP status to answer with."""
-
-    status: int = 422
-    headers: dict[str, str] | None = None  #: sent with the answer (e.g. WWW-Authenticate)
-
-    def __init__(self, message: str, *, status: int | None = None) -> None:
-        super().__init__(message)
-        if status is not None:
-            self.status = status
-
-    @property
-    def message(self) -> str:
-        return str(self.args[0]) if self.args else self.__class__.__name__
-
-
-class NotFound(DomainError):
-    status = 404
+#: the HTTP status of each kind of domain error; a class answers with its first ancestor's here
+STATUS: dict[type[DomainError], int] = {
+    Invalid: 422,
+    NotFound: 404,
+    Conflict: 409,
+    TooLarge: 413,
+    WrongMediaType: 415,
+    Unauthorized: 401,
+    Unavailable: 503,
+    UpstreamError: 502,
+    TimedOut: 504,
+}
+#: headers sent with an answer to a kind of error
+HEADERS: dict[type[DomainError], dict[str, str]] = {
+    Unauthorized: {"WWW-Authenticate": 'Bearer realm="trustlab"'},
+}
 
 
-class Invalid(DomainError):
-    status = 422
+def status_of(exc: DomainError) -> int:
+    """The status a domain error is answered with (422 for a kind with none of its own)."""
+    return next((STATUS[cls] for cls in type(exc).__mro__ if cls in STATUS), 422)
 
 
-class TooLarge(DomainError):
-    status = 413
-
-
-class WrongMediaType(DomainError):
-    status = 415
+def headers_of(exc: DomainError) -> dict[str, str] | None:
+    return next((HEADERS[cls] for cls in type(exc).__mro__ if cls in HEADERS), None)
 
 
 class ValidationIssue(BaseModel):
@@ -85,7 +92,7 @@ def install_error_handlers(app: FastAPI) -> None:
 
     @app.exception_handler(DomainError)
     async def _domain(_: Request, exc: DomainError) -> JSONResponse:
-        return JSONResponse({"detail": exc.message}, status_code=exc.status, headers=exc.headers)
+        return JSONResponse({"detail": exc.message}, status_code=status_of(exc), headers=headers_of(exc))
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_: Request, exc: RequestValidationError) -> JSONResponse:

@@ -5,10 +5,10 @@ trusts the data: the width and height are read from the file header first and
 checked against caps *before* any pixel is decoded, so a small file declaring a
 huge canvas (a decompression bomb) is refused without allocating it.
 
-Every refusal is an :class:`ImageError` with a message saying what is wrong. Its
-HTTP status follows DESIGN: 415 when the bytes are not PNG, JPEG or PNM at all, 413
-when the declared dimensions exceed the caps, 422 otherwise (empty, truncated,
-undecodable).
+Every refusal is an :class:`ImageError` with a message saying what is wrong. Its kind
+gives the HTTP status DESIGN fixes: :class:`NotAnImage` (415) when the bytes are not PNG,
+JPEG or PNM at all, :class:`ImageTooLarge` (413) when the declared dimensions exceed the
+caps, a plain ImageError (422) otherwise (empty, truncated, undecodable).
 
 PNM (binary PGM ``P5`` for gray, PPM ``P6`` for colour) is the camera's raw pixels
 behind a one-line header: encoding and decoding a 640x480 frame costs ~0.05 ms, where
@@ -23,7 +23,7 @@ import struct
 import cv2
 import numpy as np
 
-from services.common.http import Invalid
+from services.common.errors import Invalid, TooLarge, WrongMediaType
 
 MAX_SIDE = 8192
 MAX_PIXELS = 40_000_000
@@ -43,6 +43,14 @@ _STANDALONE_MARKERS = frozenset(range(0xD0, 0xD9)) | {0x01}
 
 class ImageError(Invalid):
     """Image data that cannot or must not be decoded."""
+
+
+class NotAnImage(WrongMediaType, ImageError):
+    """Bytes that are none of the image formats read here."""
+
+
+class ImageTooLarge(TooLarge, ImageError):
+    """An image whose declared size is over the limits."""
 
 
 def sniff_media_type(data: bytes) -> str | None:
@@ -144,7 +152,7 @@ def decode_image(
         raise ImageError("empty image data")
     media_type = sniff_media_type(data)
     if media_type is None:
-        raise ImageError("not a PNG, JPEG or PNM image (unrecognised leading bytes)", status=415)
+        raise NotAnImage("not a PNG, JPEG or PNM image (unrecognised leading bytes)")
     size = image_size(data)
     if size is None:
         raise ImageError(f"{media_type} header is truncated or malformed: no image dimensions")
@@ -152,10 +160,9 @@ def decode_image(
     if width == 0 or height == 0:
         raise ImageError(f"{media_type} declares an empty image ({width}x{height})")
     if width > max_side or height > max_side or width * height > max_pixels:
-        raise ImageError(
+        raise ImageTooLarge(
             f"image too large: {width}x{height} declared "
-            f"(limits: {max_side} pixels a side, {max_pixels} pixels in all)",
-            status=413,
+            f"(limits: {max_side} pixels a side, {max_pixels} pixels in all)"
         )
     if media_type in PNM_TYPES.values():
         _check_pnm_length(data, media_type, width, height)

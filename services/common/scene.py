@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from services.common.http import Invalid, NotFound
+from services.common.errors import Invalid, NotFound
 from services.common.imaging import ImageError, decode_image, encode_png
 
 KINDS = ("stored", "noisy", "occluded")

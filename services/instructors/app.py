@@ -23,7 +23,8 @@ from fastapi import Depends, FastAPI, Header, Query, Request
 from fastapi.responses import HTMLResponse
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, Invalid, NotFound, install_error_handlers
+from services.common.errors import Invalid, NotFound
+from services.common.http import BodyLimitMiddleware, install_error_handlers
 from services.instructors.console import HUMAN, HUMAN_DESCRIPTION, Console
 from services.instructors.console_page import console_html
 from services.instructors.scene_cache import SceneCache

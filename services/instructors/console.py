@@ -13,16 +13,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta, timezone
 
-from services.common.http import DomainError, Invalid, NotFound
+from services.common.errors import Invalid, NotFound, TimedOut
 
 HUMAN = "human"
 HUMAN_DESCRIPTION = "a person clicks the next cell in the web console (GET /console)"
 
 
-class NoAnswer(DomainError):
+class NoAnswer(TimedOut):
     """Nobody answered in the console in time."""
-
-    status = 504
 
 
 @dataclass

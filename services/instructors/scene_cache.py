@@ -12,16 +12,18 @@ import time
 from collections.abc import Callable
 
 from services.common.client import ServiceError
-from services.common.http import DomainError
+from services.common.errors import Unavailable, UpstreamError
 from services.instructors.strategies import SceneView
 from services.screen.client import ScreenClient
 from services.screen.schemas import SceneLayout
 
 
-class ScreenUnavailable(DomainError):
-    """The screen service could not be asked for the scene (503), or answered wrongly (502)."""
+class ScreenUnavailable(Unavailable):
+    """The screen service could not be asked for the scene."""
 
-    status = 503
+
+class ScreenRefused(UpstreamError, ScreenUnavailable):
+    """The screen service answered, but not with the scene."""
 
 
 class SceneCache:
@@ -51,7 +53,7 @@ class SceneCache:
                     f"the screen service at {self._screen.base_url} is unreachable, so the "
                     f"instructors cannot know the scene: {exc}"
                 ) from exc
-            raise ScreenUnavailable(f"the screen service refused the scene: {exc}", status=502) from exc
+            raise ScreenRefused(f"the screen service refused the scene: {exc}") from exc
         if fresh is None:  # 304: unchanged
             return known
         return fresh, SceneView.of(fresh)

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.common.http import DomainError, Invalid
+from services.common.errors import Conflict, Invalid
 from services.screen.schemas import CellInfo, SceneLayout
 
 #: how many of the most degraded cells the adversarial instructor chooses among
@@ -28,10 +28,8 @@ from services.screen.schemas import CellInfo, SceneLayout
 ADVERSARIAL_POOL = 3
 
 
-class NoCandidate(DomainError):
+class NoCandidate(Conflict):
     """The scene has no cell of the kind an instructor suggests (e.g. no stored pattern)."""
-
-    status = 409
 
 
 def degradation(cell: CellInfo) -> float:

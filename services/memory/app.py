@@ -9,7 +9,8 @@ from fastapi import Depends, FastAPI, Query, Request
 from starlette.concurrency import run_in_threadpool
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, Invalid, WrongMediaType, install_error_handlers
+from services.common.errors import Invalid, WrongMediaType
+from services.common.http import BodyLimitMiddleware, install_error_handlers
 from services.common.imaging import PNM_TYPES
 from services.common.scene import default_scene, load_scene
 

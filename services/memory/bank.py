@@ -8,7 +8,7 @@ import logging
 
 import numpy as np
 
-from services.common.http import Invalid
+from services.common.errors import Invalid
 from services.common.imaging import decode_image
 from services.common.scene import Scene
 

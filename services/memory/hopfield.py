@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.common.http import Invalid
+from services.common.errors import Invalid
 
 from .kernels import BAD_VALUE, recall2, recall3
 from .permutation import MASK64

@@ -27,7 +27,7 @@ from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-from services.common.http import Invalid
+from services.common.errors import Invalid
 
 from .kernels import edge_lines
 

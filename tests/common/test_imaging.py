@@ -5,7 +5,8 @@ import cv2
 import numpy as np
 import pytest
 
-from services.common.http import Invalid
+from services.common.errors import Invalid
+from services.common.http import status_of
 from services.common.imaging import (
     ImageError,
     decode_image,
@@ -92,7 +93,7 @@ def test_refusals_name_the_problem(data, status, words):
     with pytest.raises(ImageError) as info:
         decode_image(data)
     assert words in info.value.message
-    assert info.value.status == status
+    assert status_of(info.value) == status
     assert isinstance(info.value, Invalid)
 
 
@@ -155,4 +156,4 @@ def test_pnm_refusals_name_the_problem(data, status, words):
     with pytest.raises(ImageError) as info:
         decode_image(data, grayscale=True)
     assert words in info.value.message
-    assert info.value.status == status
+    assert status_of(info.value) == status

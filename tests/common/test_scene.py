@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from services.common import scene as scene_mod
-from services.common.http import Invalid, NotFound
+from services.common.errors import Invalid, NotFound
+from services.common.http import status_of
 from services.common.imaging import encode_png
 from services.common.scene import (
     KINDS,
@@ -332,4 +333,4 @@ def test_broken_folders_are_refused_by_name(folder, breakage, words):
         load_scene(folder)
     assert words in info.value.message
     assert str(folder) in info.value.message
-    assert info.value.status == 422
+    assert status_of(info.value) == 422

@@ -18,6 +18,7 @@ import httpx
 import pytest
 
 from agent.test_session_http import check_records
+from services.common.http import status_of
 from services.common.testing import free_port
 
 from .conftest import BODY, PATIENT
@@ -115,7 +116,7 @@ def test_a_status_the_full_disk_refuses_is_still_reported(tmp_path):
             record = {"step": 1, "cumulative_reward": 1, "asked": False}
             with pytest.raises(StoreError, match="disk is full") as refused:
                 store.record_step("s", record)
-            assert refused.value.status == 503
+            assert status_of(refused.value) == 503
             with pytest.raises(StoreError):
                 store.set_status("s", "failed", error="StoreError: disk is full")
             assert store.session("s")["status"] == "failed" and "disk is full" in store.session("s")["error"]

@@ -4,7 +4,8 @@ import numpy as np
 import pytest
 
 from instructor_scenes import DEFAULT, STORED, layout_of, rotated_scene
-from services.common.http import Invalid
+from services.common.errors import Invalid
+from services.common.http import status_of
 from services.instructors.strategies import (
     STRATEGIES,
     NoCandidate,
@@ -87,7 +88,7 @@ def test_a_scene_without_stored_cells_has_no_reliable_advice():
     view = SceneView.of(SceneLayout(rows=1, cols=2, cells=cells, fingerprint="x", stored_cells=[]))
     with pytest.raises(NoCandidate, match="no cell with a clean stored pattern") as info:
         draws("reliable", n=1, view=view)
-    assert info.value.status == 409
+    assert status_of(info.value) == 409
     assert set(draws("less-reliable", view=view)) == {0, 1}
 
 

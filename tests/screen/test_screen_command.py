@@ -2,6 +2,7 @@
 
 import pytest
 
+from services.common.http import status_of
 from services.screen.command import CommandError, parse_command
 
 
@@ -54,5 +55,5 @@ def test_number_words_reach_the_grid_size():
 def test_refuses_anything_naming_no_valid_cell(text, says):
     with pytest.raises(CommandError) as info:
         parse_command(text, 20)
-    assert info.value.status == 422
+    assert status_of(info.value) == 422
     assert says in info.value.message

@@ -4,7 +4,7 @@ from datetime import datetime, timezone
 
 import pytest
 
-from services.common.http import Invalid
+from services.common.errors import Invalid
 from services.screen.monitor import WATCHER_BACKLOG, Monitor
 
 

@@ -14,6 +14,7 @@ import sys
 
 import pytest
 
+from services.common.http import status_of
 from services.common.scene import SceneError, default_scene, load_scene
 from services.common.testing import edit_layout, free_port
 
@@ -65,7 +66,7 @@ def test_hostile_folders_are_refused_by_name(folder, breakage, words):
     with pytest.raises(SceneError) as info:
         load_scene(folder)
     assert words in info.value.message and str(folder) in info.value.message, info.value.message
-    assert info.value.status == 422
+    assert status_of(info.value) == 422
 
 
 def test_a_symlink_inside_the_folder_is_fine(folder):

@@ -1,24 +1,20 @@
 """Errors of the analysis: bad or missing recordings, refused pickles.
 
-They subclass :class:`services.common.http.DomainError`, so any API layer that hands a
+They subclass :class:`services.common.errors.DomainError`, so any API layer that hands a
 path to the analysis answers them as JSON 4xx, and the CLI can print their message.
 """
 
 from __future__ import annotations
 
-from services.common.http import DomainError, Invalid, NotFound
+from services.common.errors import Invalid, NotFound
 
 
-class AnalysisError(DomainError):
+class AnalysisError(Invalid):
     """Recorded data that cannot be analysed; the message names the file and the problem."""
 
-    status = Invalid.status
 
-
-class DataNotFound(AnalysisError):
+class DataNotFound(NotFound, AnalysisError):
     """A folder or file the analysis needs is absent."""
-
-    status = NotFound.status
 
 
 class RecordError(AnalysisError):

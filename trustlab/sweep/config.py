@@ -37,7 +37,7 @@ from clients.pepper.camera import CameraModel
 from services.agent.manager import camera_model
 from services.agent.sarsa import LearnerParams
 from services.agent.schemas import ExperimentCreate, Learner
-from services.common.http import Invalid
+from services.common.errors import Invalid
 from services.instructors.strategies import STRATEGIES
 
 
