@@ -135,7 +135,7 @@ def analyze(
     from rich.console import Console
 
     from trustlab.analysis import AnalysisError, analyze as run_analysis
-    from trustlab.analysis.records import is_results_dir
+    from services.agent.records import is_results_dir
     from trustlab.experiment import print_decision
 
     out = out or (path if is_results_dir(path) else Path("results") / f"analysis-{path.resolve().name}")

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from services.agent.metrics import summarize
+from services.agent.records import RunRecord
 from services.common.errors import NotFound
-from trustlab.analysis import RunRecord, summarize
 
 from .schemas import ExperimentInfo, SessionInfo
 from .store import Store

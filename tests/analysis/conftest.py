@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from trustlab.analysis.records import RunRecord
+from services.agent.records import RunRecord
 
 REPO = Path(__file__).resolve().parents[2]
 

@@ -9,8 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread, imsave
 
-from trustlab.analysis import analyze
-from trustlab.analysis.errors import DataNotFound
+from trustlab.analysis import DataNotFound, analyze
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

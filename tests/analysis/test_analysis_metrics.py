@@ -7,8 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from trustlab.analysis.errors import AnalysisError
-from trustlab.analysis.metrics import (
+from services.agent.metrics import (
     average_energy,
     correct_actions,
     greedy_policy,
@@ -16,7 +15,8 @@ from trustlab.analysis.metrics import (
     running_mean,
     summarize,
 )
-from trustlab.analysis.stats import bootstrap_ci, permutation_test
+from services.agent.records import AnalysisError
+from services.agent.stats import bootstrap_ci, permutation_test
 
 
 def test_average_energy_marks_unvisited_as_nan_and_never_correct():

@@ -7,8 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from trustlab.analysis.errors import DataNotFound, RecordError
-from trustlab.analysis.records import RunRecord, load_results, run_path
+from services.agent.records import DataNotFound, RecordError, RunRecord, load_results, run_path
 
 
 def test_save_load_round_trip_is_exact(tmp_path, make_run):

@@ -8,7 +8,7 @@ import pickle
 import numpy as np
 import pytest
 
-from trustlab.analysis.errors import DataNotFound, RecordError, UnsafePickleError
+from trustlab.analysis import DataNotFound, RecordError, UnsafePickleError
 from trustlab.analysis.study import STUDY_INSTRUCTORS, load_policy_logs, load_study, safe_load
 
 

@@ -1,7 +1,7 @@
 """Analysis of recorded sessions: the study's tables, figures and trust decision.
 
 ``analyze(path, out_dir)`` reads either a results folder of this project
-(``runs/<instructor>/run_<k>.json``, see :mod:`trustlab.analysis.records`) or the study's
+(``runs/<instructor>/run_<k>.json``, see :mod:`services.agent.records`) or the study's
 ``Data/`` folder of pickles, and writes ``summary.json``, ``report.md`` and ``figures/*.png``.
 """
 
@@ -11,11 +11,18 @@ import json
 from pathlib import Path
 from typing import Any
 
+from services.agent.metrics import summarize
+from services.agent.records import (
+    AnalysisError,
+    DataNotFound,
+    RecordError,
+    RunRecord,
+    is_results_dir,
+    load_results,
+    run_path,
+)
 from trustlab.analysis.comparison import compare_with_paper, compare_with_policy_logs
-from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError, UnsafePickleError
-from trustlab.analysis.metrics import summarize
-from trustlab.analysis.records import RunRecord, is_results_dir, load_results, run_path
-from trustlab.analysis.study import find_data_dir, load_policy_logs, load_study
+from trustlab.analysis.study import UnsafePickleError, find_data_dir, load_policy_logs, load_study
 
 __all__ = [
     "AnalysisError",
@@ -57,7 +64,7 @@ def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str
     ``seed`` seeds the bootstrap intervals. On the study's data the summary also holds
     ``study_comparison``: agreement with the paper's tables and the study's policy logs.
     """
-    # matplotlib only here: the agent service imports this package for RunRecord and summarize
+    # matplotlib only here: the CLI and the experiment import this package without drawing
     from trustlab.analysis.figures import render_all
     from trustlab.analysis.report import write_report
 

@@ -9,8 +9,8 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from services.agent.metrics import policy_cycles
 from trustlab.analysis import published
-from trustlab.analysis.metrics import policy_cycles
 
 
 def compare_with_paper(summary: Mapping[str, Any]) -> dict[str, Any]:

@@ -35,9 +35,9 @@ from matplotlib.patches import FancyArrowPatch
 from matplotlib.text import Text
 from PIL import Image
 
+from services.agent.metrics import average_energy, greedy_policy, instructor_order, policy_cycles, running_mean
+from services.agent.records import RunRecord
 from services.common.imaging import encode_png
-from trustlab.analysis.metrics import average_energy, greedy_policy, instructor_order, policy_cycles, running_mean
-from trustlab.analysis.records import RunRecord
 
 TD_WINDOW = 200
 COLOURS = {"reliable": "tab:red", "less-reliable": "tab:green", "random": "tab:blue"}

@@ -14,8 +14,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from trustlab.analysis.errors import DataNotFound, RecordError, UnsafePickleError
-from trustlab.analysis.records import RunRecord
+from services.agent.records import AnalysisError, DataNotFound, RecordError, RunRecord
 
 try:  # numpy >= 2 keeps the implementation in numpy._core (numpy.core is a deprecated alias)
     from numpy._core import multiarray as _multiarray
@@ -23,6 +22,12 @@ try:  # numpy >= 2 keeps the implementation in numpy._core (numpy.core is a depr
 except ImportError:  # pragma: no cover - numpy 1.x
     from numpy.core import multiarray as _multiarray  # type: ignore[no-redef]
     from numpy.core import numeric as _numeric  # type: ignore[no-redef]
+
+
+
+class UnsafePickleError(AnalysisError):
+    """A pickle asked for a global outside the allow-list (it could run code)."""
+
 
 STUDY_ROWS, STUDY_COLS = 4, 5
 STUDY_STORED_CELLS = [0, 1, 9, 11, 13]

@@ -5,6 +5,10 @@ Layout of a results folder (written by ``trustlab experiment``, read by ``trustl
     DIR/runs/<instructor>/run_<k>.json         one RunRecord each, k = 0, 1, ...
     DIR/runs/<instructor>/run_<k>.steps.jsonl  per-step records (not read here)
     DIR/scene.png                              the screen's grid image, optional
+
+Written by the agent (a finished session's record) and by the experiment, read by the
+analysis (trustlab.analysis). The errors are domain errors, so an API that hands a path
+here answers them as JSON 4xx, and the CLI prints their message.
 """
 
 from __future__ import annotations
@@ -17,10 +21,22 @@ from typing import Any
 
 import numpy as np
 
-from trustlab.analysis.errors import DataNotFound, RecordError
+from services.common.errors import Invalid, NotFound
 
 FORMAT = "trustlab.run/1"
 _RUN_FILE = re.compile(r"^run_(\d+)\.json$")
+
+
+class AnalysisError(Invalid):
+    """Recorded data that cannot be analysed; the message names the file and the problem."""
+
+
+class DataNotFound(NotFound, AnalysisError):
+    """A folder or file the analysis needs is absent."""
+
+
+class RecordError(AnalysisError):
+    """A run record (JSON or study pickle) is malformed."""
 
 
 @dataclass

@@ -13,9 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from trustlab.analysis.errors import AnalysisError
-from trustlab.analysis.records import RunRecord
-from trustlab.analysis.stats import bootstrap_ci, permutation_test
+from services.agent.records import AnalysisError, RunRecord
+from services.agent.stats import bootstrap_ci, permutation_test
 
 #: the paper's table order; other instructor names follow alphabetically
 KNOWN_ORDER = ("random", "less-reliable", "reliable")
