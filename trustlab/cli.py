@@ -90,7 +90,8 @@ def experiment(
 
     from services.agent.schemas import Learner
     from trustlab.analysis import AnalysisError
-    from trustlab.experiment import ExperimentError, ExperimentOptions, print_decision, run_experiment
+    from trustlab.experiment import ExperimentError, ExperimentOptions, print_decision
+    from trustlab.protocol import run_experiment
 
     if transport not in ("http", "inprocess"):
         _fail(f"--transport must be http or inprocess, not {transport!r}", 2)
@@ -134,8 +135,8 @@ def analyze(
     """The summary, report and figures from recorded sessions."""
     from rich.console import Console
 
-    from trustlab.analysis import AnalysisError, analyze as run_analysis
     from services.agent.records import is_results_dir
+    from trustlab.analysis import AnalysisError, analyze as run_analysis
     from trustlab.experiment import print_decision
 
     out = out or (path if is_results_dir(path) else Path("results") / f"analysis-{path.resolve().name}")

@@ -1,10 +1,10 @@
-"""The study's protocol end to end: every instructor x runs x iterations, then the analysis.
+"""An experiment (every instructor x runs x iterations) from this process, and its parts.
 
 Runs over HTTP against the services at their URLs (``TRUSTLAB_*_URL``), starting them
-on loopback itself when none answer, or inside this process (``transport="inprocess"``),
-or split over worker processes with an in-process system each (trustlab/workers.py).
-Writes the results folder that `trustlab analyze` reads, plus summary.json, report.md
-and the figures. Interrupted (Ctrl-C), it keeps what has finished and says how to resume.
+on loopback itself when none answer, or inside this process (``transport="inprocess"``).
+Writes the results folder that `trustlab analyze` reads. Interrupted (Ctrl-C), it keeps
+what has finished and says how to resume. trustlab/workers.py runs one over worker
+processes with these parts; trustlab/protocol.py picks one of the two, then analyses.
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
 from services.common.serve import URL_ENV, default_url
 from services.screen.client import ScreenClient
-from trustlab.analysis import RunRecord, analyze, run_path
+from trustlab.analysis import RunRecord, run_path
 from trustlab.launcher import ORDER, LaunchError, Launcher, healthy
 
 STUDY_INSTRUCTORS = ("reliable", "less-reliable", "random")
@@ -219,26 +219,6 @@ async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo
     if scene:
         (out / "scene.png").write_bytes(await screen.scene_png())
     return written
-
-
-async def run_experiment(opts: ExperimentOptions, console: Console | None = None) -> dict:
-    console = console or Console()
-    out = opts.out_dir()
-    workers = opts.processes()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        probe = out / ".write-test"
-        probe.write_text("ok")
-        probe.unlink()
-    except OSError as exc:
-        raise ExperimentError(f"cannot write results to {out}: {exc}") from exc
-    if workers > 1:
-        from trustlab.workers import run_in_workers
-
-        await run_in_workers(opts, out, workers, console)
-    else:
-        await run_here(opts, out, console)
-    return await asyncio.to_thread(analyze, out, out)
 
 
 async def run_here(opts: ExperimentOptions, out: Path, console: Console) -> None:

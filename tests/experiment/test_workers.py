@@ -17,7 +17,8 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from trustlab.experiment import ExperimentError, ExperimentOptions, run_experiment
+from trustlab.experiment import ExperimentError, ExperimentOptions
+from trustlab.protocol import run_experiment
 
 PROTOCOL = {"runs": 2, "iterations": 40, "seed": 9, "transport": "inprocess"}  # 3 instructors x 2 runs
 
