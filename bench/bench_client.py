@@ -24,9 +24,9 @@ import httpx
 from httpx_aiohttp import AiohttpTransport
 
 from services.common.client import DirectClient
-from services.common.testing import free_port
 from services.screen.app import create_app as screen_app
 from trustlab.launcher import Launcher
+from workload import free_port  # bench/ is on the path when run as a script
 
 
 async def one_round(http: httpx.AsyncClient, requests: int) -> tuple[float, float]:

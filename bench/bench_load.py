@@ -28,8 +28,7 @@ from dataclasses import dataclass, field
 import httpx
 import numpy as np
 
-from services.common.testing import free_port
-from workload import IMAGE_TYPE, recall_workload  # bench/ is on the path when run as a script
+from workload import IMAGE_TYPE, free_port, recall_workload  # bench/ is on the path when run as a script
 from trustlab.launcher import ORDER, Launcher
 
 INSTRUCTORS = ("reliable", "less-reliable", "random")

@@ -27,7 +27,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from services.common.testing import free_port
+from workload import free_port  # bench/ is on the path when run as a script
 
 REPO = Path(__file__).resolve().parents[1]
 BASELINE = "394f2d6"

@@ -20,9 +20,10 @@ from pathlib import Path
 import httpx
 from rich.console import Console
 
-from services.common.testing import free_port
-from trustlab.experiment import ExperimentOptions, run_experiment
+from trustlab.experiment import ExperimentOptions
 from trustlab.launcher import ORDER, Launcher
+from trustlab.protocol import run_experiment
+from workload import free_port  # bench/ is on the path when run as a script
 
 
 def wait(http: httpx.Client, path: str) -> dict:

@@ -29,9 +29,9 @@ from services.agent.session import encode_camera_image
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
-from services.common.testing import free_port
 from trustlab.launcher import Launcher
 from trustlab.system import BASE, inprocess_system
+from workload import free_port  # bench/ is on the path when run as a script
 
 PARTS = ("command", "frame", "film", "encode", "recall", "suggest")
 

@@ -1,6 +1,9 @@
-"""The requests the benchmarks send: what the robot's memory is asked on a learning step."""
+"""What the benchmarks share: the requests they send (what the robot's memory is asked on a
+learning step) and a free loopback port for the services they start."""
 
 from __future__ import annotations
+
+import socket
 
 import numpy as np
 
@@ -26,3 +29,9 @@ def recall_workload(rng: np.random.Generator, *, bodies: int = 64, images: int =
 
 #: the media type of :func:`recall_workload`'s images
 IMAGE_TYPE = PNM_TYPES[b"P5"]
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]

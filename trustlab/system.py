@@ -46,21 +46,3 @@ async def inprocess_system(*, scene: Path | None = None, db: Path | str = ":memo
             clients[name] = await stack.enter_async_context(
                 DirectClient(transport=transport, base_url=BASE[name], timeout=30))
         yield clients
-
-
-@contextlib.contextmanager
-def loopback_system(*, db: Path | str | None = None, **agent_settings):
-    """The loopback-HTTP twin of :func:`inprocess_system`: each app under a real uvicorn
-    server on a free port, in threads. Yields {name: URL}; the agent only when ``db`` is given."""
-    from services.common.testing import running_server
-
-    with contextlib.ExitStack() as stack:
-        urls = {"screen": stack.enter_context(running_server(screen_app()))}
-        urls["memory"] = stack.enter_context(running_server(memory_app()))
-        urls["instructors"] = stack.enter_context(
-            running_server(instructors_app(InstructorSettings(screen_url=urls["screen"]))))
-        if db is not None:
-            urls["agent"] = stack.enter_context(running_server(agent_app(AgentSettings(
-                db=db, memory_url=urls["memory"], screen_url=urls["screen"],
-                instructors_url=urls["instructors"], **agent_settings))))
-        yield urls

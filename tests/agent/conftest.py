@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from trustlab.system import loopback_system
+from servers import loopback_system
 
 
 @pytest.fixture(scope="module")

@@ -10,7 +10,7 @@ import time
 
 import httpx
 
-from services.common.testing import free_port
+from servers import free_port
 
 from .test_session_http import check_records, wait_done
 

@@ -9,9 +9,9 @@ import time
 import httpx
 import pytest
 
+from servers import running_server
 from services.agent.app import create_app
 from services.agent.settings import AgentSettings
-from services.common.testing import running_server
 
 
 @pytest.fixture()

@@ -7,9 +7,9 @@ import httpx
 import pytest
 
 from robot_sim_process import RobotSimProcess
+from servers import free_port, running_server
 from services.agent.app import create_app
 from services.agent.settings import AgentSettings
-from services.common.testing import free_port, running_server
 
 from .test_session_http import check_records, wait_done
 

@@ -16,8 +16,8 @@ import pytest
 from fastapi import FastAPI, Request
 from httpx_aiohttp import AiohttpTransport
 
+from servers import running_server
 from services.common.client import DirectClient, ServiceClient, ServiceError
-from services.common.testing import running_server
 
 
 def echo_app() -> FastAPI:

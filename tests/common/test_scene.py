@@ -4,6 +4,7 @@ import shutil
 import numpy as np
 import pytest
 
+from servers import edit_layout
 from services.common import scene as scene_mod
 from services.common.errors import Invalid, NotFound
 from services.common.http import status_of
@@ -20,7 +21,6 @@ from services.common.scene import (
     salt_and_pepper,
     save_scene,
 )
-from services.common.testing import edit_layout
 from services.memory.preprocess import pattern_vectors, to_bipolar
 
 N = 1024

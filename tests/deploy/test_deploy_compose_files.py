@@ -14,8 +14,8 @@ import pytest
 from config_reference import COMPOSE, SHARED, settings
 from deploy_compose import BRIDGE, FILES, HOST, ROOT, load, variables
 
+from servers import free_port, running_server
 from services.common.serve import SERVICES, URL_ENV
-from services.common.testing import free_port, running_server
 from services.memory.app import create_app as create_memory
 from services.memory.settings import MemorySettings
 from trustlab.experiment import ExperimentOptions

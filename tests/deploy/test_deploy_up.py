@@ -20,8 +20,8 @@ from pathlib import Path
 import httpx
 import pytest
 
+from servers import free_port
 from services.common.serve import URL_ENV
-from services.common.testing import free_port
 from trustlab.launcher import ORDER, LaunchCancelled, LaunchError, Launcher, configured_ports, port_free
 
 TRUSTLAB = [sys.executable, "-m", "trustlab"]

@@ -12,9 +12,10 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from services.common.testing import free_port
+from servers import free_port
 from trustlab.analysis import load_results
-from trustlab.experiment import ExperimentOptions, run_experiment
+from trustlab.experiment import ExperimentOptions
+from trustlab.protocol import run_experiment
 
 
 def services_on_free_ports() -> tuple[dict[str, int], dict[str, str]]:

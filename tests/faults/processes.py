@@ -17,7 +17,7 @@ from pathlib import Path
 
 import httpx
 
-from services.common.testing import free_port
+from servers import free_port
 from trustlab.launcher import Launcher
 
 READY = 60.0

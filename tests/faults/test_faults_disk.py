@@ -18,8 +18,8 @@ import httpx
 import pytest
 
 from agent.test_session_http import check_records
+from servers import free_port
 from services.common.http import status_of
-from services.common.testing import free_port
 
 from .conftest import BODY, PATIENT
 from .processes import wait_for, without_frames

@@ -11,8 +11,8 @@ import pytest
 
 from agent.test_session_http import check_records
 from robot_sim_process import RobotSimProcess
-from services.common.testing import free_port
 
+from servers import free_port
 from .processes import wait_for, wait_steps
 
 pytest.importorskip("qi", reason="robot-sim needs the 'qi' package (pip install -e '.[dev]')")

@@ -22,9 +22,9 @@ from schemathesis.specs.openapi.checks import (
     response_schema_conformance,
 )
 
+from servers import free_port, running_server
 from services.agent.app import create_app as agent_app
 from services.agent.settings import AgentSettings
-from services.common.testing import free_port, running_server
 from services.instructors.app import create_app as instructors_app
 from services.instructors.settings import InstructorSettings
 from services.memory.app import create_app as memory_app

@@ -2,7 +2,7 @@
 
 import pytest
 
-from services.common.testing import running_server
+from servers import running_server
 from services.screen.app import create_app as create_screen
 from services.screen.settings import ScreenSettings
 

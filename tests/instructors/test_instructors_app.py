@@ -6,9 +6,9 @@ import httpx
 import pytest
 
 from instructor_scenes import DEFAULT, STORED, rotated_scene
+from servers import free_port, running_server
 from services.common.client import ServiceError
 from services.common.scene import save_scene
-from services.common.testing import free_port, running_server
 from services.instructors.app import create_app
 from services.instructors.client import InstructorsClient
 from services.instructors.settings import InstructorSettings

@@ -4,7 +4,7 @@ import asyncio
 
 import pytest
 
-from services.common.testing import running_server
+from servers import running_server
 from services.instructors.app import create_app
 from services.instructors.client import InstructorsClient
 from services.instructors.settings import InstructorSettings

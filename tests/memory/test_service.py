@@ -6,9 +6,9 @@ import httpx
 import numpy as np
 import pytest
 
+from servers import inprocess_client, running_server
 from services.common.imaging import encode_png
 from services.common.scene import default_scene
-from services.common.testing import inprocess_client, running_server
 from services.memory.app import create_app
 from services.memory.client import MemoryClient
 from services.memory.preprocess import pattern_vectors

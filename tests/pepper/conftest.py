@@ -8,7 +8,7 @@ from collections.abc import Iterator
 import pytest
 
 from robot_sim_process import RobotSimProcess
-from services.common.testing import free_port, running_server
+from servers import free_port, running_server
 from services.screen.app import create_app
 
 

@@ -18,8 +18,8 @@ import qi
 
 from clients.pepper.naoqi import NaoqiPepper, decode_alimage
 from clients.pepper.robot import RobotError, RobotUnavailable
+from servers import free_port
 from services.common.scene import default_scene
-from services.common.testing import free_port
 from services.memory.preprocess import to_bipolar
 
 SCENE = default_scene()

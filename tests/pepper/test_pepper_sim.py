@@ -8,8 +8,8 @@ from fastapi import FastAPI, Response
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import RobotError
 from clients.pepper.sim import FRAMES, FrameCache, SimulatedPepper
+from servers import free_port, running_server
 from services.common.scene import default_scene
-from services.common.testing import free_port, running_server
 from services.memory.preprocess import to_bipolar
 from services.screen.display import Display
 

@@ -7,10 +7,10 @@ import httpx
 import numpy as np
 import pytest
 
+from servers import running_server
 from services.common.client import ServiceError
 from services.common.imaging import decode_image
 from services.common.scene import Scene, default_scene, save_scene
-from services.common.testing import running_server
 from services.screen.app import create_app
 from services.screen.client import ScreenClient
 from services.screen.render import grid_size

@@ -9,7 +9,7 @@ from pathlib import Path
 import httpx
 import pytest
 
-from services.common.testing import running_server
+from servers import running_server
 from services.screen.app import create_app
 from services.screen.settings import ScreenSettings
 

@@ -3,7 +3,7 @@
 import httpx
 import pytest
 
-from services.common.testing import running_server
+from servers import running_server
 from services.screen.app import create_app
 
 

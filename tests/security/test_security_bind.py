@@ -14,8 +14,8 @@ import time
 import pytest
 import typer
 
+from servers import free_port
 from services.common.serve import DEFAULT_HOST
-from services.common.testing import free_port
 from trustlab.cli import app as cli
 from trustlab.launcher import Launcher
 

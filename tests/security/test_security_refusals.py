@@ -17,7 +17,7 @@ import zlib
 import httpx
 import pytest
 
-from trustlab.system import loopback_system
+from servers import loopback_system
 
 #: each service's body limit (its settings' defaults)
 LIMITS = {"memory": 16 * 1024 * 1024, "screen": 4096, "instructors": 4096, "agent": 1024 * 1024}

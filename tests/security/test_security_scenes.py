@@ -14,9 +14,9 @@ import sys
 
 import pytest
 
+from servers import edit_layout, free_port
 from services.common.http import status_of
 from services.common.scene import SceneError, default_scene, load_scene
-from services.common.testing import edit_layout, free_port
 
 JPEG_BOMB = (b"\xff\xd8\xff\xe0\x00\x10JFIF\x00\x01\x01\x00\x00\x01\x00\x01\x00\x00"
              b"\xff\xc0\x00\x11\x08\xea\x60\xea\x60\x03\x01\x22\x00\x02\x11\x01\x03\x11\x01")
@@ -90,7 +90,7 @@ async def test_a_memory_set_with_one_bad_image_leaves_the_stored_set_as_it_was()
     import base64
 
     from services.common.imaging import encode_png
-    from services.common.testing import inprocess_client
+    from servers import inprocess_client
     from services.memory.app import create_app
 
     good = base64.b64encode(encode_png(default_scene().memory["house"])).decode()

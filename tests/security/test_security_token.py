@@ -18,9 +18,8 @@ import time
 import httpx
 import pytest
 
+from servers import free_port, loopback_system
 from services.common.auth import TOKEN_ENV
-from services.common.testing import free_port
-from trustlab.system import loopback_system
 
 TOKEN = "tl-0123456789abcdef-secret"
 GUESS = "tl-guessed-wrong-token"

@@ -1,7 +1,8 @@
-"""Run an ASGI app under a real uvicorn server on a loopback port, in a thread.
+"""Servers for the tests: an ASGI app under a real uvicorn server on a loopback port, in a
+thread, and the four services so (not a mock: the same server the CLI runs, only
+in-process so a test can start and stop it quickly); an app behind httpx's ASGI transport.
 
-Used by the tests and benchmarks for real-HTTP checks (not a mock: the same server
-the CLI runs, only in-process so a test can start and stop it quickly).
+Imported as ``servers`` (tests/ is on the path, as for every helper here).
 """
 
 from __future__ import annotations
@@ -11,8 +12,16 @@ import socket
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import uvicorn
+
+from services.agent.app import create_app as agent_app
+from services.agent.settings import AgentSettings
+from services.instructors.app import create_app as instructors_app
+from services.instructors.settings import InstructorSettings
+from services.memory.app import create_app as memory_app
+from services.screen.app import create_app as screen_app
 
 
 def free_port() -> int:
@@ -42,6 +51,22 @@ def running_server(app, port: int | None = None, timeout: float = 30.0) -> Itera
     finally:
         server.should_exit = True
         thread.join(timeout=10)
+
+
+@contextlib.contextmanager
+def loopback_system(*, db: Path | str | None = None, **agent_settings):
+    """The loopback-HTTP twin of :func:`trustlab.system.inprocess_system`: each app under a real
+    uvicorn server on a free port, in threads. Yields {name: URL}; the agent only when ``db`` is given."""
+    with contextlib.ExitStack() as stack:
+        urls = {"screen": stack.enter_context(running_server(screen_app()))}
+        urls["memory"] = stack.enter_context(running_server(memory_app()))
+        urls["instructors"] = stack.enter_context(
+            running_server(instructors_app(InstructorSettings(screen_url=urls["screen"]))))
+        if db is not None:
+            urls["agent"] = stack.enter_context(running_server(agent_app(AgentSettings(
+                db=db, memory_url=urls["memory"], screen_url=urls["screen"],
+                instructors_url=urls["instructors"], **agent_settings))))
+        yield urls
 
 
 @contextlib.asynccontextmanager
