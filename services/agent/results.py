@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.common.http import NotFound
-from trustlab.analysis import RunRecord, summarize
+from services.agent.metrics import summarize
+from services.agent.records import RunRecord
+from services.common.errors import NotFound
 
 from .schemas import ExperimentInfo, SessionInfo
 from .store import Store

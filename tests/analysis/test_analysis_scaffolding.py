@@ -18,7 +18,7 @@ from matplotlib.image import imread
 from typer.testing import CliRunner
 
 from trustlab.analysis import analyze
-from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError
+from services.agent.records import AnalysisError, DataNotFound, RecordError
 from trustlab.analysis.scaffolding import (
     CONDITION_FOLDERS,
     RECORDED,

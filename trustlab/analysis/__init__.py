@@ -1,7 +1,7 @@
 """Analysis of recorded sessions: the study's tables, figures and trust decision.
 
 ``analyze(path, out_dir)`` reads either a results folder of this project
-(``runs/<instructor>/run_<k>.json``, see :mod:`trustlab.analysis.records`), the study's
+(``runs/<instructor>/run_<k>.json``, see :mod:`services.agent.records`), the study's
 ``Data/`` folder of pickles, or its successor's (robot-robot scaffolding, see
 :mod:`trustlab.analysis.scaffolding`), and writes ``summary.json``, ``report.md`` and ``figures/*.png``.
 """
@@ -12,11 +12,18 @@ import json
 from pathlib import Path
 from typing import Any
 
+from services.agent.metrics import summarize
+from services.agent.records import (
+    AnalysisError,
+    DataNotFound,
+    RecordError,
+    RunRecord,
+    is_results_dir,
+    load_results,
+    run_path,
+)
 from trustlab.analysis.comparison import compare_with_paper, compare_with_policy_logs
-from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError, UnsafePickleError
-from trustlab.analysis.metrics import summarize
-from trustlab.analysis.records import RunRecord, is_results_dir, load_results, run_path
-from trustlab.analysis.study import find_data_dir, load_policy_logs, load_study
+from trustlab.analysis.study import UnsafePickleError, find_data_dir, load_policy_logs, load_study
 
 __all__ = [
     "AnalysisError",
@@ -60,7 +67,7 @@ def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str
     ``study_comparison``: agreement with the paper's tables and the study's policy logs. On
     its successor's, the summary is that of :func:`trustlab.analysis.scaffolding.summarize_conditions`.
     """
-    # matplotlib only here: the agent service imports this package for RunRecord and summarize
+    # matplotlib only here: the CLI and the experiment import this package without drawing
     from trustlab.analysis.figures import render_all
     from trustlab.analysis.report import write_report
     from trustlab.analysis.scaffolding import analyze_scaffolding, find_scaffolding_dir

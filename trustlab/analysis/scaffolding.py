@@ -10,7 +10,7 @@ mind. :func:`summarize_conditions` takes such runs, from the study's recordings
 
 The study's ``Data/`` folder also holds three folders of the first study's online
 instructors (10 runs of 498 steps); they are summarized with the first study's code
-(:func:`trustlab.analysis.metrics.summarize`), with the sample std the successor reports.
+(:func:`services.agent.metrics.summarize`), with the sample std the successor reports.
 """
 
 from __future__ import annotations
@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError
-from trustlab.analysis.metrics import SIGNIFICANCE, summarize
-from trustlab.analysis.records import RunRecord
-from trustlab.analysis.stats import bootstrap_ci, permutation_test
+from services.agent.records import AnalysisError, DataNotFound, RecordError
+from services.agent.metrics import SIGNIFICANCE, summarize
+from services.agent.records import RunRecord
+from services.agent.stats import bootstrap_ci, permutation_test
 from trustlab.analysis.study import STUDY_STORED_CELLS, load_instructor_runs, safe_load
 
 #: the conditions in report order: caregivers with a theory of mind, the trust component, memory
@@ -447,7 +447,7 @@ def reward_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path) -> Path
 def td_error_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path, *, window: int = TD_WINDOW) -> Path:
     """Running mean of |TD error| (mean over runs) per condition and robot."""
     from trustlab.analysis.figures import _line_figure, _save, _title
-    from trustlab.analysis.metrics import running_mean
+    from services.agent.metrics import running_mean
 
     shown = window
 
@@ -511,7 +511,7 @@ def _heatmaps(
 
 def mean_q_heatmaps(runs: Mapping[str, Sequence[ScaffoldRun]], component: RunRecord | None, path: Path) -> Path:
     """Final Q matrices, mean over runs: the learner's per condition, then the caregivers' and the trust component."""
-    from trustlab.analysis.metrics import greedy_policy
+    from services.agent.metrics import greedy_policy
 
     learners = [(f"{_label(c)}: Nao", np.mean([r.learner.q for r in rs], axis=0)) for c, rs in runs.items()]
     others = [
