@@ -1,10 +1,13 @@
-"""Recalls per second of the numba kernel beside the plain-numpy reference, in one run.
+"""Recall speed: the plain-numpy reference, the one-shot ``recall(patterns, state)`` and
+the prepared ``HopfieldMemory.recall``, side by side in one run.
 
 N = 1024 (32x32), P = 5: the built-in scene's own stored patterns, both orders,
 inputs with 0/10/20/40% of their bits flipped and an occluded input (the scene's
-most occluded cell). Prints microseconds per recall (median of interleaved rounds) and
-the speed-up of the prepared memory over the reference; recall() also validates and
-lays out the patterns on every call.
+most occluded cell). Prints microseconds per recall (median of interleaved rounds, so
+that a load change on the machine hits every path alike) and each fast path's speed-up
+over the reference, then whether the bars hold at 20% noise: one-shot at least 200x,
+prepared at least 300x. The one-shot call finds the memory it prepared on its first call
+in its cache; the cost of preparing one (a cache miss) is printed too.
 
     .venv/bin/python bench/bench_hopfield.py [--repeat 300] [--rounds 15]
 """
@@ -20,6 +23,9 @@ from services.common.scene import default_scene
 from services.memory.hopfield import HopfieldMemory, recall
 from services.memory.preprocess import pattern_vectors, to_bipolar
 from services.memory.reference import recall_reference
+
+BARS = {"one-shot": 200.0, "prepared": 300.0}
+BAR_INPUT = "20% noise"
 
 
 def inputs(scene, vectors, rng):
@@ -44,8 +50,7 @@ def timed(fn, repeat, offset=0):
 
 
 def side_by_side(paths, repeats, rounds):
-    """Median seconds per call of each path, timed in interleaved rounds so that a load
-    change on the machine hits every path alike."""
+    """Median seconds per call of each path, timed in interleaved rounds."""
     for fn, _ in zip(paths, repeats):
         fn(0)
     samples = [[] for _ in paths]
@@ -63,19 +68,30 @@ def main() -> None:
     scene = default_scene()
     names, vectors = pattern_vectors(scene)
     rng = np.random.default_rng(0)
-    print(f"N = {vectors.shape[1]}, P = {vectors.shape[0]} ({', '.join(names)})")
-    print(f"{'order':>5} {'input':>18} {'energy':>6} {'numba us':>9} {'recall() us':>11} "
-          f"{'numpy ref us':>12} {'speed-up':>8}")
+    print(f"N = {vectors.shape[1]}, P = {vectors.shape[0]} ({', '.join(names)}); "
+          f"median us per recall over {args.rounds} interleaved rounds")
+    print(f"{'order':>5} {'input':>18} {'energy':>6} {'reference':>10} {'one-shot':>9} {'prepared':>9} "
+          f"{'one-shot x':>10} {'prepared x':>10}")
+    verdicts = []
     for order in (3, 2):
         memory = HopfieldMemory(vectors, order=order)
         for label, state in inputs(scene, vectors, rng):
-            fast, oneshot, ref = side_by_side(
-                [lambda k: memory.recall(state, seed=k), lambda k: recall(vectors, state, order=order, seed=k),
-                 lambda k: recall_reference(vectors, state, order=order, seed=k)],
-                [args.repeat, args.repeat, 1], args.rounds)
+            ref, oneshot, fast = side_by_side(
+                [lambda k: recall_reference(vectors, state, order=order, seed=k),
+                 lambda k: recall(vectors, state, order=order, seed=k),
+                 lambda k: memory.recall(state, seed=k)],
+                [1, args.repeat, args.repeat], args.rounds)
             energy = memory.recall(state, seed=0).energy
-            print(f"{order:>5} {label:>18} {energy:>6} {fast * 1e6:>9.1f} {oneshot * 1e6:>11.1f} "
-                  f"{ref * 1e6:>12.0f} {ref / fast:>7.0f}x")
+            print(f"{order:>5} {label:>18} {energy:>6} {ref * 1e6:>10.0f} {oneshot * 1e6:>9.1f} "
+                  f"{fast * 1e6:>9.1f} {ref / oneshot:>9.0f}x {ref / fast:>9.0f}x")
+            if label == BAR_INPUT:
+                verdicts += [(order, "one-shot", ref / oneshot), (order, "prepared", ref / fast)]
+    prepare = side_by_side([lambda k: HopfieldMemory(vectors, order=3)], [args.repeat // 10 or 1], args.rounds)[0]
+    print(f"preparing a memory (a one-shot cache miss): {prepare * 1e6:.1f} us")
+    for order, path, ratio in verdicts:
+        bar = BARS[path]
+        print(f"bar: order {order}, {BAR_INPUT}, {path:>8} {ratio:5.0f}x the reference "
+              f"(bar {bar:.0f}x): {'met' if ratio >= bar else 'NOT met'}")
 
 
 if __name__ == "__main__":

@@ -5,35 +5,42 @@ order 3 by default, order 2 available) from a perceived bipolar pattern to a fix
 point. The *energy* of the perception is the number of unit flips on the way.
 
 For repeated recalls against one set of patterns build a :class:`HopfieldMemory`
-once: it validates and lays the patterns out for the kernel a single time.
+once: it validates and lays the patterns out for the kernel a single time. ``recall``
+keeps the last few memories it prepared, keyed by the patterns' bytes, so that calling
+it again with the same patterns costs what the prepared path does.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
 from services.common.http import Invalid
 
-from .kernels import BAD_VALUE, recall2, recall3
+from .kernels import BAD_VALUE, LANES, recall2, recall3
 from .permutation import MASK64
 
 ORDERS = (2, 3)
 DEFAULT_MAX_SWEEPS = 100
+#: memories ``recall`` keeps prepared (least recently used dropped first)
+PREPARED_CACHE_SIZE = 16
 
 
 class PatternError(Invalid):
     """Patterns or a state that the memory cannot take (shape, values)."""
 
 
-@dataclass(frozen=True)
-class RecallResult:
+class RecallResult(NamedTuple):
+    """A recall's outcome (a named tuple: immutable, and four times cheaper to make than a
+    frozen dataclass, which counts at a few microseconds a recall)."""
+
     state: np.ndarray  #: the fixed point reached (or the last state), int8 (N,)
     energy: int  #: unit flips performed: the cost of the recall
     sweeps: int  #: sweeps run, the last one flipping nothing when converged
     converged: bool  #: whether a fixed point was reached within max_sweeps
-    overlaps: np.ndarray = field(repr=False)  #: m_p = xi^p . state at the end, int64 (P,)
+    overlaps: np.ndarray  #: m_p = xi^p . state at the end, int64 (P,)
 
     def relation(self, names: list[str] | None = None) -> tuple[str, str | None, float, str | None]:
         """What the state settled on: (relation, recalled name or None, overlap, nearest name).
@@ -78,9 +85,12 @@ class HopfieldMemory:
         self.patterns.flags.writeable = False
         self.names = list(names) if names is not None else [str(i) for i in range(xi.shape[0])]
         # int32 whenever the largest field, P * N^2, cannot overflow it
-        dtype = np.int32 if xi.shape[0] * xi.shape[1] ** 2 < 2**31 else np.int64
-        self._xi = np.ascontiguousarray(xi.T, dtype=dtype)  # (N, P), unit-major
-        self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)
+        p_count, n = xi.shape
+        dtype = np.int32 if p_count * n**2 < 2**31 else np.int64
+        lanes = -(-p_count // LANES) * LANES
+        self._xi = np.zeros((n, lanes), dtype=dtype)  # (N, L) unit-major, zero padded
+        self._xi[:, :p_count] = xi.T
+        self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)  # (P, N)
         self._kernel = recall3 if order == 3 else recall2
 
     @property
@@ -97,11 +107,12 @@ class HopfieldMemory:
             raise PatternError(f"state must have shape ({self.n},), got {np.shape(state)}")
         if max_sweeps < 1:
             raise PatternError("max_sweeps must be at least 1")
+        bits = int(seed) & MASK64  # the seed's 64 bits, passed as an int64 (no numpy scalar)
         final, overlaps, flips, sweeps, converged = self._kernel(
-            self._xi, self._xi_pn, start, np.uint64(int(seed) & MASK64), int(max_sweeps))
+            self._xi, self._xi_pn, start, bits - (1 << 64) if bits >> 63 else bits, int(max_sweeps))
         if flips == BAD_VALUE:
             raise PatternError("state must hold only +1 and -1")
-        return RecallResult(final, int(flips), int(sweeps), bool(converged), overlaps)
+        return RecallResult(final, flips, sweeps, converged, overlaps)
 
     def overlap_matrix(self) -> np.ndarray:
         xi = self.patterns.astype(np.int64)
@@ -127,6 +138,20 @@ def recall(patterns, state, *, order: int = 3, seed: int = 0,
     """Recall ``state`` (int8 (N,) of +-1) against ``patterns`` (int8 (P, N) of +-1).
 
     Asynchronous updates in a fresh seeded random order each sweep, until a sweep
-    flips nothing or ``max_sweeps``. Neither input is modified.
+    flips nothing or ``max_sweeps``. Neither input is modified. The prepared memory is
+    reused while the patterns' values, shape and dtype stay the same.
     """
-    return HopfieldMemory(patterns, order=order).recall(state, seed=seed, max_sweeps=max_sweeps)
+    return prepared(patterns, order=order).recall(state, seed=seed, max_sweeps=max_sweeps)
+
+
+def prepared(patterns, *, order: int = 3) -> HopfieldMemory:
+    """The :class:`HopfieldMemory` of ``patterns``, from a small cache keyed by their bytes."""
+    xi = np.asarray(patterns)
+    if xi.dtype.kind not in "biuf":  # bytes would not stand for the values (object arrays)
+        return HopfieldMemory(xi, order=order)
+    return _prepared(order, xi.dtype.str, xi.shape, xi.tobytes())
+
+
+@lru_cache(maxsize=PREPARED_CACHE_SIZE)
+def _prepared(order: int, dtype: str, shape: tuple[int, ...], data: bytes) -> HopfieldMemory:
+    return HopfieldMemory(np.frombuffer(data, dtype=dtype).reshape(shape), order=order)

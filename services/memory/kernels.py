@@ -13,8 +13,9 @@ generator mirrors ``permutation.py`` bit for bit.
 
 Recall speed notes (see bench/bench_hopfield.py): compiled without the GIL, so recalls in
 threads (the service's thread pool) run in parallel; one kernel per order so the inner loop
-has no branch on it; and before each permuted sweep a vectorised check of whether
-the state is already a fixed point. A sweep that flips nothing does not depend on
+has no branch on it; a unit's field a fixed-width (LANES) dot product, its patterns padded
+with zeros; no permutation drawn for an input that is already a fixed point; and before
+each permuted sweep a vectorised check of whether the state is already a fixed point. A sweep that flips nothing does not depend on
 the order the units are visited in, so the check gives the very same result as
 running that last sweep unit by unit, at a fraction of the cost.
 """
@@ -28,6 +29,8 @@ _XS_MUL = uint64(0x2545F4914F6CDD1D)
 
 #: returned as ``flips`` when the state holds a value other than +-1
 BAD_VALUE = -1
+#: a unit's pattern values are padded to a multiple of this many (8 int32: one AVX2 register)
+LANES = 8
 
 
 @njit(cache=True, inline="always")
@@ -60,12 +63,16 @@ def _shuffle(order_buf, s):
 
 
 @njit(cache=True, nogil=True)
-def _overlaps(xi_by_pattern, state, overlaps):
+def _start(xi_by_pattern, state, overlaps):
+    """The overlaps of ``state`` into ``overlaps[:P]`` (the padding lanes zeroed); False
+    when ``state`` holds a value other than +-1. Branch-free loops: they vectorise."""
     p_count, n = xi_by_pattern.shape
+    bad = 0
     for i in range(n):
-        v = state[i]
-        if v != 1 and v != -1:
-            return False
+        bad |= (np.int32(state[i]) + 1) & ~2  # 0 exactly for -1 and +1
+    if bad != 0:
+        return False
+    overlaps[:] = 0
     for p in range(p_count):
         acc = 0
         for i in range(n):
@@ -80,15 +87,26 @@ def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling):
 
     Order 3: w = m^2, c = 0; order 2: w = m, c = P (the removed self-coupling)."""
     p_count, n = xi_by_pattern.shape
-    field[:] = 0
-    for p in range(p_count):
+    w = weights[0]
+    for i in range(n):
+        field[i] = xi_by_pattern[0, i] * w
+    for p in range(1, p_count):
         w = weights[p]
         for i in range(n):
             field[i] += xi_by_pattern[p, i] * w
+    wrong = 0
     for i in range(n):
-        if (1 if field[i] - self_coupling * state[i] >= 0 else -1) != state[i]:
-            return False
-    return True
+        s = state[i]
+        wrong += (field[i] - self_coupling * s >= 0) != (s > 0)
+    return wrong == 0
+
+
+@njit(cache=True, inline="always")
+def _result_overlaps(m, p_count):
+    out = np.empty(p_count, dtype=np.int64)
+    for p in range(p_count):
+        out[p] = m[p]
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -96,74 +114,88 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     """Order-3 dynamics from ``start`` (int8 (N,), not modified).
 
     Returns (state, overlaps, flips, sweeps, converged); flips is BAD_VALUE when
-    ``start`` holds a value other than +-1. xi_by_unit: (N, P); xi_by_pattern: (P, N),
-    the same patterns, both int32 when P * N^2 fits (SIMD-friendly: AVX2 has no 64-bit
-    multiply), else int64; seed: uint64, spread by splitmix64 as in permutation.py.
+    ``start`` holds a value other than +-1. xi_by_pattern: (P, N); xi_by_unit: (N, L), the
+    same patterns unit-major with the columns padded by zeros to L, a multiple of LANES,
+    so that a unit's field is a fixed-width dot product (one SIMD multiply at P <= 8).
+    Both int32 whenever P * N^2 fits (AVX2 has no 64-bit multiply), else int64. seed:
+    int64 or uint64, its 64 bits spread by splitmix64 as in permutation.py.
     """
-    n, p_count = xi_by_unit.shape
+    n, lanes = xi_by_unit.shape
+    p_count = xi_by_pattern.shape[0]
     state = start.copy()
-    overlaps = np.empty(p_count, dtype=np.int64)
-    if not _overlaps(xi_by_pattern, state, overlaps):
-        return state, overlaps, BAD_VALUE, 0, False
-    order_buf = np.arange(n)
-    sq = (overlaps * overlaps).astype(xi_by_unit.dtype)
+    m = np.empty(lanes, dtype=xi_by_unit.dtype)
+    if not _start(xi_by_pattern, state, m):
+        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
+    sq = m * m
     field = np.empty(n, dtype=xi_by_unit.dtype)
+    order_buf = np.empty(0, dtype=np.int64)  # drawn into only when a sweep is needed
     flips = 0
     sweeps = 0
-    s = splitmix64(seed)
+    s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
         if _is_fixed_point(xi_by_pattern, state, sq, field, 0):
-            return state, overlaps, flips, sweeps, True
+            return state, _result_overlaps(m, p_count), flips, sweeps, True
+        if order_buf.shape[0] == 0:
+            order_buf = np.arange(n)
         s = _shuffle(order_buf, s)
         for k in range(n):
             i = order_buf[k]
             h = 0
-            for p in range(p_count):
-                h += xi_by_unit[i, p] * sq[p]
+            for b in range(0, lanes, LANES):
+                for lane in range(LANES):
+                    h += xi_by_unit[i, b + lane] * sq[b + lane]
             new = 1 if h >= 0 else -1
             if new != state[i]:
                 state[i] = new
-                for p in range(p_count):
-                    m = overlaps[p] + 2 * new * xi_by_unit[i, p]
-                    overlaps[p] = m
-                    sq[p] = m * m
+                two = 2 * new
+                for b in range(0, lanes, LANES):
+                    for lane in range(LANES):
+                        v = m[b + lane] + two * xi_by_unit[i, b + lane]
+                        m[b + lane] = v
+                        sq[b + lane] = v * v
                 flips += 1
-    return state, overlaps, flips, sweeps, False
+    return state, _result_overlaps(m, p_count), flips, sweeps, False
 
 
 @njit(cache=True, nogil=True)
 def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
-    """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling)."""
-    n, p_count = xi_by_unit.shape
+    """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling):
+    ``h_i = sum_p xi_i^p m_p - P S_i``."""
+    n, lanes = xi_by_unit.shape
+    p_count = xi_by_pattern.shape[0]
     state = start.copy()
-    overlaps = np.empty(p_count, dtype=np.int64)
-    if not _overlaps(xi_by_pattern, state, overlaps):
-        return state, overlaps, BAD_VALUE, 0, False
-    order_buf = np.arange(n)
+    m = np.empty(lanes, dtype=xi_by_unit.dtype)
+    if not _start(xi_by_pattern, state, m):
+        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
     field = np.empty(n, dtype=xi_by_unit.dtype)
+    order_buf = np.empty(0, dtype=np.int64)
     flips = 0
     sweeps = 0
-    s = splitmix64(seed)
+    s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, overlaps, field, p_count):
-            return state, overlaps, flips, sweeps, True
+        if _is_fixed_point(xi_by_pattern, state, m, field, p_count):
+            return state, _result_overlaps(m, p_count), flips, sweeps, True
+        if order_buf.shape[0] == 0:
+            order_buf = np.arange(n)
         s = _shuffle(order_buf, s)
         for k in range(n):
             i = order_buf[k]
             old = state[i]
-            h = 0
-            for p in range(p_count):
-                x = xi_by_unit[i, p]
-                h += x * (overlaps[p] - x * old)
+            h = -p_count * old
+            for b in range(0, lanes, LANES):
+                for lane in range(LANES):
+                    h += xi_by_unit[i, b + lane] * m[b + lane]
             new = 1 if h >= 0 else -1
             if new != old:
                 state[i] = new
-                for p in range(p_count):
-                    overlaps[p] += 2 * new * xi_by_unit[i, p]
+                two = 2 * new
+                for b in range(0, lanes, LANES):
+                    for lane in range(LANES):
+                        m[b + lane] += two * xi_by_unit[i, b + lane]
                 flips += 1
-    return state, overlaps, flips, sweeps, False
+    return state, _result_overlaps(m, p_count), flips, sweeps, False
 
 
 @njit(cache=True, nogil=True)

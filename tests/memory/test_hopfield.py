@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from services.memory.hopfield import HopfieldMemory, PatternError, recall
+from services.memory.hopfield import PREPARED_CACHE_SIZE, HopfieldMemory, PatternError, prepared, recall
 from services.memory.permutation import shuffle, splitmix64
 from services.memory.reference import recall_reference
 
@@ -30,6 +30,53 @@ def test_fast_path_equals_reference(order, n, p):
         assert np.array_equal(fast.state, ref_state)
         assert (fast.energy, fast.sweeps, fast.converged) == (flips, sweeps, converged)
         assert np.array_equal(fast.overlaps, xi.astype(np.int64) @ fast.state.astype(np.int64))
+
+
+@pytest.mark.parametrize("order", [2, 3])
+@pytest.mark.parametrize("p", [1, 8, 9, 17])
+def test_fast_path_equals_reference_across_lane_padding(order, p):
+    """Patterns padded to a multiple of the kernel's lanes: one, a full, and several blocks."""
+    rng = np.random.default_rng(100 * p + order)
+    xi = random_patterns(rng, p, 96)
+    for trial in range(4):
+        start = noisy(rng, xi[trial % p], rate=[0.05, 0.2, 0.35, 0.5][trial])
+        fast = HopfieldMemory(xi, order=order).recall(start, seed=trial)
+        ref_state, flips, sweeps, converged = recall_reference(xi, start, order=order, seed=trial)
+        assert np.array_equal(fast.state, ref_state)
+        assert (fast.energy, fast.sweeps, fast.converged) == (flips, sweeps, converged)
+        assert np.array_equal(fast.overlaps, xi.astype(np.int64) @ fast.state.astype(np.int64))
+
+
+def test_one_shot_reuses_the_memory_it_prepared_while_the_patterns_stay_the_same():
+    rng = np.random.default_rng(23)
+    xi = random_patterns(rng, 5, 256)
+    first = prepared(xi, order=3)
+    assert prepared(xi.copy(), order=3) is first  # same bytes, another array
+    assert prepared(xi, order=2) is not first
+    assert prepared(xi.astype(np.int16), order=3) is not first
+    assert prepared(xi.reshape(10, 128), order=3) is not first
+    # a pattern changed in place after a recall: the next recall sees the new values
+    start = noisy(rng, xi[0], 0.2)
+    before = recall(xi, start, seed=4)
+    xi[0] = -xi[0]
+    after = recall(xi, start, seed=4)
+    ref_state, flips, sweeps, _ = recall_reference(xi, start, seed=4)
+    assert np.array_equal(after.state, ref_state) and (after.energy, after.sweeps) == (flips, sweeps)
+    assert not np.array_equal(after.state, before.state)
+    # lists (no bytes of their own) and bad patterns go the same way as before
+    assert np.array_equal(recall(xi.tolist(), start, seed=4).state, ref_state)
+    with pytest.raises(PatternError, match=r"\+1 and -1"):
+        recall(np.zeros((2, 8), dtype=np.int8), np.ones(8, dtype=np.int8))
+
+
+def test_the_one_shot_cache_is_bounded():
+    rng = np.random.default_rng(29)
+    sets = [random_patterns(rng, 2, 64) for _ in range(PREPARED_CACHE_SIZE + 1)]
+    first = prepared(sets[0])
+    for xi in sets[1:]:
+        prepared(xi)
+    assert prepared(sets[-1]) is prepared(sets[-1])
+    assert prepared(sets[0]) is not first  # dropped, least recently used
 
 
 def dense_weights(xi, order):
