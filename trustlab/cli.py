@@ -28,12 +28,20 @@ def serve(
     host: str = typer.Option(DEFAULT_HOST, help="address to bind (loopback unless told otherwise)"),
     port: int = typer.Option(None, help="port (default: the service's own, see DESIGN)"),
     log_level: str = typer.Option("info"),
+    perception: str = typer.Option(None, help="memory: perception profile, study|clean "
+                                              "(sets TRUSTLAB_MEMORY_PERCEPTION)"),
 ) -> None:
     """Run one service in the foreground."""
+    import os
+
     from services.common.serve import serve as run
 
     if name not in SERVICES:
         _fail(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}", 2)
+    if perception is not None:
+        if name != "memory" or perception not in ("study", "clean"):
+            _fail("--perception is the memory service's: study or clean", 2)
+        os.environ["TRUSTLAB_MEMORY_PERCEPTION"] = perception
     run(name, host=host, port=port, log_level=log_level)
 
 

@@ -14,7 +14,6 @@ from services.common.imaging import PNM_TYPES
 from services.common.scene import default_scene, load_scene
 
 from .bank import MemoryBank, decode_b64
-from .preprocess import Preprocessing
 from .schemas import MemoriesInfo, MemoriesUpdate, RecallRequest, RecallResponse
 from .settings import MemorySettings
 
@@ -39,18 +38,13 @@ async def _recall_image(bank: MemoryBank, data: bytes, **options) -> RecallRespo
     return await run_in_threadpool(bank.recall_image, data, **options)
 
 
-def _preprocessing(settings: MemorySettings) -> Preprocessing:
-    return Preprocessing(threshold=settings.threshold, region=settings.region, locate=settings.locate)
-
-
 def create_app(settings: MemorySettings | None = None) -> FastAPI:
     settings = settings or MemorySettings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         scene = load_scene(settings.scene) if settings.scene else default_scene()
-        app.state.bank = MemoryBank.from_scene(
-            scene, order=settings.order, prep=_preprocessing(settings), max_sweeps=settings.max_sweeps)
+        app.state.bank = MemoryBank.from_settings(scene, settings)
         app.state.bank.warm_up()
         yield
 
@@ -62,7 +56,8 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
 
     @app.get("/healthz")
     async def healthz(b: Bank) -> dict:
-        return {"status": "ok", "service": "memory", "patterns": b.memory.count, "order": b.memory.order}
+        return {"status": "ok", "service": "memory", "patterns": b.memory.count, "order": b.memory.order,
+                "perception": b.perception, "energy": b.memory.energy}
 
     @app.get("/memories", response_model=MemoriesInfo)
     async def memories(b: Bank) -> MemoriesInfo:
@@ -78,11 +73,11 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
                 if item.pattern is not None:
                     vectors.append(np.asarray(item.pattern))
                 else:
-                    vectors.append(b.vector_from_image(decode_b64(item.image_png_b64, item.name)))
+                    vectors.append(b.pattern_from_image(decode_b64(item.image_png_b64, item.name)))
             if len({v.shape for v in vectors}) != 1:
                 raise Invalid("all stored patterns must have the same length")
-            return MemoryBank([p.name for p in update.patterns], np.stack(vectors),
-                              order=update.order or b.memory.order, prep=b.prep, max_sweeps=b.max_sweeps)
+            options = b.options() | ({"order": update.order} if update.order else {})
+            return MemoryBank([p.name for p in update.patterns], np.stack(vectors), **options)
 
         request.app.state.bank = await run_in_threadpool(build)
         return request.app.state.bank.info

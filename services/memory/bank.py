@@ -5,6 +5,7 @@ from __future__ import annotations
 import base64
 import binascii
 import logging
+from dataclasses import replace
 
 import numpy as np
 
@@ -12,9 +13,10 @@ from services.common.http import Invalid
 from services.common.imaging import decode_image
 from services.common.scene import Scene
 
-from .hopfield import HopfieldMemory, PatternError
+from .hopfield import DEFAULT_WINDOW, HopfieldMemory, PatternError
 from .preprocess import Preprocessing, pattern_vectors, to_bipolar
 from .schemas import MemoriesInfo, RecallResponse, StoredPattern
+from .settings import MemorySettings
 
 log = logging.getLogger("trustlab.memory")
 
@@ -27,33 +29,61 @@ def decode_b64(data: str, what: str) -> bytes:
 
 
 class MemoryBank:
+    """``perception`` names the profile the preprocessing and energy rule came from (reported
+    by GET /memories); the parts themselves are ``prep``, ``order``, ``energy``, ``window``."""
+
     def __init__(self, names: list[str], patterns: np.ndarray, *, order: int,
-                 prep: Preprocessing, max_sweeps: int) -> None:
+                 prep: Preprocessing, max_sweeps: int, energy: str = "flips",
+                 window: int = DEFAULT_WINDOW, perception: str = "clean") -> None:
         if len(set(names)) != len(names):
             raise PatternError("stored pattern names must be unique")
-        self.memory = HopfieldMemory(patterns, order=order, names=names)
+        self.memory = HopfieldMemory(patterns, order=order, names=names, energy=energy, window=window)
         self.prep = prep
         self.max_sweeps = max_sweeps
+        self.perception = perception
         self.info = self._describe()
         for warning in self.info.warnings:
             log.warning(warning)
 
     @classmethod
-    def from_scene(cls, scene: Scene, *, order: int, prep: Preprocessing, max_sweeps: int) -> "MemoryBank":
+    def from_scene(cls, scene: Scene, *, prep: Preprocessing, **options) -> "MemoryBank":
         names, vectors = pattern_vectors(scene, prep)
-        return cls(names, vectors, order=order, prep=prep, max_sweeps=max_sweeps)
+        return cls(names, vectors, prep=prep, **options)
+
+    @classmethod
+    def from_settings(cls, scene: Scene, settings: MemorySettings) -> "MemoryBank":
+        """The bank the settings describe: their perception (the profile with its overrides)."""
+        parts = settings.resolved()
+        prep = Preprocessing(
+            threshold=None if parts.threshold == "otsu" else parts.threshold,
+            region=settings.region, locate=settings.locate, resize=parts.resize,
+            crop=(*settings.crop_rows, *settings.crop_cols) if parts.crop == "fixed" else None)
+        return cls.from_scene(scene, prep=prep, order=parts.order, energy=parts.energy,
+                              window=settings.energy_window, max_sweeps=settings.max_sweeps,
+                              perception=parts.profile)
+
+    def options(self) -> dict:
+        """This bank's settings, to build another one the same way (PUT /memories)."""
+        mem = self.memory
+        return {"order": mem.order, "prep": self.prep, "max_sweeps": self.max_sweeps,
+                "energy": mem.energy, "window": mem.window, "perception": self.perception}
 
     def warm_up(self) -> None:
         """Load the compiled kernels (the recall's and the screen search's) now, not in the
         first recalls: ~0.5 s from numba's cache, seconds when it is not yet cached."""
-        camera = np.full((120, 160), 40, np.uint8)
-        camera[30:90, 40:120] = 220  # a bright screen in a dark room
+        camera = np.full((480, 640), 40, np.uint8)
+        camera[120:360, 160:480] = 220  # a bright screen in a dark room
         to_bipolar(camera, self.prep)
+        to_bipolar(camera, replace(self.prep, crop=None))
         self.recall(self.memory.patterns[0].copy())  # writable, as a perceived vector is
 
     def vector_from_image(self, data: bytes) -> np.ndarray:
         # decoded straight to gray: the preprocessing's first step, and cheaper for JPEG
         return to_bipolar(decode_image(data, grayscale=True), self.prep)
+
+    def pattern_from_image(self, data: bytes) -> np.ndarray:
+        """A stored pattern's image: an image of the pattern itself, never cropped as a camera frame is."""
+        return to_bipolar(decode_image(data, grayscale=True), replace(self.prep, crop=None))
 
     def recall(self, vector, *, seed: int = 0, max_sweeps: int | None = None) -> RecallResponse:
         start = np.asarray(vector)
@@ -92,4 +122,5 @@ class MemoryBank:
                     f"recalling it costs energy (largest overlap {patterns[-1].max_overlap} of "
                     f"{mem.n} with {patterns[-1].most_similar!r})")
         return MemoriesInfo(names=mem.names, n=mem.n, order=mem.order, count=mem.count,
-                            patterns=patterns, warnings=warnings)
+                            patterns=patterns, warnings=warnings, perception=self.perception,
+                            energy=mem.energy)

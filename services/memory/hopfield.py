@@ -2,7 +2,9 @@
 
 ``recall(patterns, state)`` runs the asynchronous dynamics of the study (Eq. 1-2,
 order 3 by default, order 2 available) from a perceived bipolar pattern to a fixed
-point. The *energy* of the perception is the number of unit flips on the way.
+point. The *energy* of the perception is the number of unit flips on the way (rule
+``flips``); rule ``study`` is the study's own: one drawn unit per iteration, counting the
+iterations at which the updated unit differs from the input (``kernels.study_energy``).
 
 For repeated recalls against one set of patterns build a :class:`HopfieldMemory`
 once: it validates and lays the patterns out for the kernel a single time. ``recall``
@@ -19,11 +21,15 @@ import numpy as np
 
 from services.common.http import Invalid
 
-from .kernels import BAD_VALUE, LANES, recall2, recall3
+from .kernels import BAD_VALUE, LANES, recall2, recall3, study_energy
 from .permutation import MASK64
 
 ORDERS = (2, 3)
+ENERGY_RULES = ("flips", "study")
 DEFAULT_MAX_SWEEPS = 100
+#: U of the study's rule: it stops after this many consecutive iterations away from the input
+#: (not published; the study's recorded energies imply at least ~1700)
+DEFAULT_WINDOW = 2000
 #: memories ``recall`` keeps prepared (least recently used dropped first)
 PREPARED_CACHE_SIZE = 16
 
@@ -72,15 +78,29 @@ def _as_bipolar(array, what: str, ndim: int) -> np.ndarray:
 
 
 class HopfieldMemory:
-    """Stored patterns prepared once for the kernel."""
+    """Stored patterns prepared once for the kernel, with the energy rule recalls use.
 
-    def __init__(self, patterns, *, order: int = 3, names: list[str] | None = None) -> None:
+    Rule ``study``: ``window`` is its U; its cap is ``max_sweeps`` sweeps' worth of unit
+    updates (max_sweeps * N iterations), and a result's ``sweeps`` the iterations run in
+    those units (rounded up), ``converged`` whether the window rule stopped it.
+    """
+
+    def __init__(self, patterns, *, order: int = 3, names: list[str] | None = None,
+                 energy: str = "flips", window: int = DEFAULT_WINDOW) -> None:
         if order not in ORDERS:
             raise PatternError(f"order must be one of {ORDERS}, got {order}")
+        if energy not in ENERGY_RULES:
+            raise PatternError(f"energy rule must be one of {ENERGY_RULES}, got {energy!r}")
+        if not isinstance(window, int) or window < 1:
+            raise PatternError(f"the study rule's window must be a positive integer, got {window!r}")
         xi = _as_bipolar(patterns, "patterns", 2)
         if names is not None and len(names) != xi.shape[0]:
             raise PatternError(f"{len(names)} names for {xi.shape[0]} patterns")
+        if energy == "study" and xi.shape[1] < 2:
+            raise PatternError("the study rule draws from units 0..N-2: it needs N >= 2")
         self.order = order
+        self.energy = energy
+        self.window = window
         self.patterns = xi.copy()
         self.patterns.flags.writeable = False
         self.names = list(names) if names is not None else [str(i) for i in range(xi.shape[0])]
@@ -108,8 +128,15 @@ class HopfieldMemory:
         if max_sweeps < 1:
             raise PatternError("max_sweeps must be at least 1")
         bits = int(seed) & MASK64  # the seed's 64 bits, passed as an int64 (no numpy scalar)
-        final, overlaps, flips, sweeps, converged = self._kernel(
-            self._xi, self._xi_pn, start, bits - (1 << 64) if bits >> 63 else bits, int(max_sweeps))
+        seed64 = bits - (1 << 64) if bits >> 63 else bits
+        if self.energy == "study":
+            n = self.n
+            final, overlaps, flips, iterations, converged = study_energy(
+                self._xi, self._xi_pn, start, seed64, self.order, self.window, int(max_sweeps) * n)
+            sweeps = -(-iterations // n)
+        else:
+            final, overlaps, flips, sweeps, converged = self._kernel(
+                self._xi, self._xi_pn, start, seed64, int(max_sweeps))
         if flips == BAD_VALUE:
             raise PatternError("state must hold only +1 and -1")
         return RecallResult(final, flips, sweeps, converged, overlaps)

@@ -1,5 +1,5 @@
 """All of the memory service's compiled (numba) code: the high-order Hopfield recall
-kernels and the sub-pixel edge fit of a located screen (:func:`edge_lines`, for
+kernels, the study's energy rule (:func:`study_energy`) and the sub-pixel edge fit of a located screen (:func:`edge_lines`, for
 ``preprocess.py``). Each has a plain-numpy twin in ``reference.py`` that tests pin it to.
 
 Recall: the field is computed from the pattern overlaps ``m_p = xi^p . S`` instead of the
@@ -15,9 +15,10 @@ Recall speed notes (see bench/bench_hopfield.py): compiled without the GIL, so r
 threads (the service's thread pool) run in parallel; one kernel per order so the inner loop
 has no branch on it; a unit's field a fixed-width (LANES) dot product, its patterns padded
 with zeros; no permutation drawn for an input that is already a fixed point; and before
-each permuted sweep a vectorised check of whether the state is already a fixed point. A sweep that flips nothing does not depend on
-the order the units are visited in, so the check gives the very same result as
-running that last sweep unit by unit, at a fraction of the cost.
+each permuted sweep a vectorised check of whether the state is already a fixed point.
+A sweep that flips nothing does not depend on the order the units are visited in, so
+the check gives the very same result as running that last sweep unit by unit, at a
+fraction of the cost.
 """
 
 from __future__ import annotations
@@ -82,8 +83,9 @@ def _start(xi_by_pattern, state, overlaps):
 
 
 @njit(cache=True, nogil=True)
-def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling):
-    """Vectorised: does every unit already agree with sgn(sum_p xi_i^p w_p - c S_i)?
+def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling, units):
+    """Vectorised: does each of the first ``units`` units already agree with
+    sgn(sum_p xi_i^p w_p - c S_i)?
 
     Order 3: w = m^2, c = 0; order 2: w = m, c = P (the removed self-coupling)."""
     p_count, n = xi_by_pattern.shape
@@ -95,7 +97,7 @@ def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling):
         for i in range(n):
             field[i] += xi_by_pattern[p, i] * w
     wrong = 0
-    for i in range(n):
+    for i in range(units):
         s = state[i]
         wrong += (field[i] - self_coupling * s >= 0) != (s > 0)
     return wrong == 0
@@ -134,7 +136,7 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, sq, field, 0):
+        if _is_fixed_point(xi_by_pattern, state, sq, field, 0, n):
             return state, _result_overlaps(m, p_count), flips, sweeps, True
         if order_buf.shape[0] == 0:
             order_buf = np.arange(n)
@@ -175,7 +177,7 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, m, field, p_count):
+        if _is_fixed_point(xi_by_pattern, state, m, field, p_count, n):
             return state, _result_overlaps(m, p_count), flips, sweeps, True
         if order_buf.shape[0] == 0:
             order_buf = np.arange(n)
@@ -196,6 +198,69 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
                         m[b + lane] += two * xi_by_unit[i, b + lane]
                 flips += 1
     return state, _result_overlaps(m, p_count), flips, sweeps, False
+
+
+@njit(cache=True, nogil=True)
+def study_energy(xi_by_unit, xi_by_pattern, start, seed, order, window, max_iterations):
+    """The study's energy rule (DESIGN, rule ``study``) from ``start`` (int8 (N,), not modified).
+
+    One unit per iteration, drawn with replacement from 0..N-2 (the study's
+    ``randint(N - 1)``: the last unit is never drawn) by the same generator as the
+    permutations, set to the sign of its field (sgn(0) = +1; order 2 without
+    self-coupling). The energy counts the iterations at which the updated unit differs
+    from the input; the run stops after ``window`` (U) consecutive iterations in which the
+    state differs from the input anywhere, or after ``max_iterations``. An input whose
+    drawable units are all stable costs 0 (no iteration could change it).
+
+    Returns (state, overlaps, energy, iterations, stopped), ``stopped`` False at the cap;
+    energy is BAD_VALUE when ``start`` holds a value other than +-1. The pattern layouts
+    are those of :func:`recall3`.
+    """
+    n, lanes = xi_by_unit.shape
+    p_count = xi_by_pattern.shape[0]
+    state = start.copy()
+    m = np.empty(lanes, dtype=xi_by_unit.dtype)
+    if not _start(xi_by_pattern, state, m):
+        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
+    third = order == 3
+    sq = m * m
+    field = np.empty(n, dtype=xi_by_unit.dtype)
+    if _is_fixed_point(xi_by_pattern, state, sq if third else m, field, 0 if third else p_count, n - 1):
+        return state, _result_overlaps(m, p_count), 0, 0, True
+    s = splitmix64(uint64(seed))
+    drawable = uint64(n - 1)
+    energy = 0
+    away = 0  # units where the state differs from the input
+    run = 0  # consecutive iterations with away > 0
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        s, out = _next(s)
+        i = np.int64(((out >> uint64(32)) * drawable) >> uint64(32))
+        old = state[i]
+        h = 0 if third else -p_count * old
+        for b in range(0, lanes, LANES):
+            for lane in range(LANES):
+                h += xi_by_unit[i, b + lane] * (sq[b + lane] if third else m[b + lane])
+        new = 1 if h >= 0 else -1
+        if new != old:
+            state[i] = new
+            away += 1 if new != start[i] else -1
+            two = 2 * new
+            for b in range(0, lanes, LANES):
+                for lane in range(LANES):
+                    v = m[b + lane] + two * xi_by_unit[i, b + lane]
+                    m[b + lane] = v
+                    sq[b + lane] = v * v
+        if new != start[i]:
+            energy += 1
+        if away > 0:
+            run += 1
+            if run >= window:
+                return state, _result_overlaps(m, p_count), energy, iterations, True
+        else:
+            run = 0
+    return state, _result_overlaps(m, p_count), energy, iterations, False
 
 
 @njit(cache=True, nogil=True)

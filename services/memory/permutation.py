@@ -1,4 +1,5 @@
-"""The seeded permutation generator both recall paths share.
+"""The seeded permutation generator both recall paths share (and the unit draws of the
+study's energy rule, from the same stream).
 
 Each sweep visits the units in a fresh random order. numpy's Generator costs more
 than the whole sweep of the fast kernel, so both the numba kernel and the numpy
@@ -36,3 +37,9 @@ def shuffle(order: list[int], state: int) -> int:
         j = ((out >> 32) * (i + 1)) >> 32  # Lemire's multiply-shift: no 64-bit division
         order[i], order[j] = order[j], order[i]
     return state
+
+
+def draw_unit(state: int, bound: int) -> tuple[int, int]:
+    """One unit drawn uniformly from 0..bound-1: (new state, unit)."""
+    state, out = xorshift64star(state)
+    return state, ((out >> 32) * bound) >> 32

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import cv2
@@ -52,6 +52,8 @@ _OVERSAMPLE = 4
 # A reduced image spanning fewer gray levels than this is one flat tone.
 _FLAT = 24
 _DARK, _LIGHT = np.int8(1), np.int8(-1)
+# The final reduction to size x size.
+_RESIZE = {"area": cv2.INTER_AREA, "linear": cv2.INTER_LINEAR}
 # Unit steps away from the screen at each corner (tl, tr, br, bl).
 _OUTWARD = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float32)
 # Sub-pixel edges: profiles per edge, how far each reaches either side of the edge
@@ -77,6 +79,13 @@ class Preprocessing:
     locate: look for the bright screen first.
     margin: fraction of the side trimmed on each edge inside a located screen (also
         when the located screen is the whole image), not inside ``region``.
+    crop: (row0, row1, col0, col1): take ``image[row0:row1, col0:col1]`` as it is, no
+        search (the study's robot: rows 232:452, columns 238:464 of its 640x480 camera);
+        None: the screen found as above.
+    resize: the reduction to size x size: ``area`` (area-averaged) or ``linear``
+        (cv2.INTER_LINEAR, what the study's ``cv2.resize`` did by default: each output
+        pixel interpolated between its nearest samples, grains kept; a found screen is
+        then warped straight to the grid rather than oversampled and averaged).
     """
 
     size: int = 32
@@ -84,10 +93,13 @@ class Preprocessing:
     region: tuple[int, int, int, int] | None = None
     locate: bool = True
     margin: float = 0.0
+    crop: tuple[int, int, int, int] | None = None
+    resize: str = "area"
 
     def __post_init__(self) -> None:
-        if isinstance(self.region, list):  # e.g. from JSON or settings
-            object.__setattr__(self, "region", tuple(self.region))
+        for name in ("region", "crop"):
+            if isinstance(getattr(self, name), list):  # e.g. from JSON or settings
+                object.__setattr__(self, name, tuple(getattr(self, name)))
         if not _is_int(self.size) or not 2 <= self.size <= 256:
             raise Invalid(f"preprocessing size must be an integer in 2..256, got {self.size!r}")
         if self.threshold is not None and not (
@@ -106,6 +118,14 @@ class Preprocessing:
                 raise Invalid(f"region needs x, y >= 0 and w, h >= 1, got {self.region!r}")
         if not isinstance(self.margin, (int, float)) or not 0.0 <= self.margin < 0.5:
             raise Invalid(f"margin must be a fraction in [0, 0.5), got {self.margin!r}")
+        if self.crop is not None:
+            if not isinstance(self.crop, tuple) or len(self.crop) != 4 or not all(_is_int(v) for v in self.crop):
+                raise Invalid(f"crop must be four integers (row0, row1, col0, col1), got {self.crop!r}")
+            r0, r1, c0, c1 = self.crop
+            if not (0 <= r0 < r1 and 0 <= c0 < c1):
+                raise Invalid(f"crop needs 0 <= row0 < row1 and 0 <= col0 < col1, got {self.crop!r}")
+        if self.resize not in _RESIZE:
+            raise Invalid(f"resize must be one of {', '.join(_RESIZE)}, got {self.resize!r}")
 
     @property
     def n(self) -> int:
@@ -346,21 +366,34 @@ def _region(gray: np.ndarray, region: tuple[int, int, int, int]) -> np.ndarray:
     return roi
 
 
+def _crop(gray: np.ndarray, crop: tuple[int, int, int, int]) -> np.ndarray:
+    r0, r1, c0, c1 = crop
+    H, W = gray.shape
+    if r1 > H or c1 > W:
+        raise Invalid(f"crop rows {r0}:{r1}, columns {c0}:{c1} do not fit in the {W}x{H} image")
+    return gray[r0:r1, c0:c1]
+
+
 def to_bipolar(image: np.ndarray, prep: Preprocessing = Preprocessing()) -> np.ndarray:
     """Bipolar int8 vector (size * size,) of the pattern in ``image``: dark = +1, light = -1."""
     gray = _gray(image)
-    quad = _find_quad(gray) if prep.locate else None
-    if quad is not None and not _is_frame(quad, gray.shape):
-        roi = _warp_screen(gray, quad, prep.size * _OVERSAMPLE, prep.margin)
-        # halved twice: ~3x cheaper than one 4x area step (and equal to a gray level)
-        roi = cv2.resize(roi, (2 * prep.size, 2 * prep.size), interpolation=cv2.INTER_AREA)
+    quad = _find_quad(gray) if prep.locate and prep.crop is None else None
+    if prep.crop is not None:
+        roi = _crop(gray, prep.crop)
+    elif quad is not None and not _is_frame(quad, gray.shape):
+        if prep.resize == "linear":  # sampled straight at the grid, as a linear resize does
+            roi = _warp_screen(gray, quad, prep.size, prep.margin)
+        else:
+            roi = _warp_screen(gray, quad, prep.size * _OVERSAMPLE, prep.margin)
+            # halved twice: ~3x cheaper than one 4x area step (and equal to a gray level)
+            roi = cv2.resize(roi, (2 * prep.size, 2 * prep.size), interpolation=cv2.INTER_AREA)
     elif quad is not None:
         roi = _crop_margin(gray, prep.margin)
     elif prep.region is not None:
         roi = _region(gray, prep.region)
     else:
         roi = gray
-    small = cv2.resize(roi, (prep.size, prep.size), interpolation=cv2.INTER_AREA)
+    small = cv2.resize(roi, (prep.size, prep.size), interpolation=_RESIZE[prep.resize])
     darkest, lightest, _, _ = cv2.minMaxLoc(small)
     if prep.threshold is not None:
         level = prep.threshold
@@ -374,6 +407,11 @@ def to_bipolar(image: np.ndarray, prep: Preprocessing = Preprocessing()) -> np.n
 def pattern_vectors(
     scene: Scene, prep: Preprocessing = Preprocessing()
 ) -> tuple[list[str], np.ndarray]:
-    """The scene's stored patterns: names (memory order) and their int8 (P, N) bipolar vectors."""
+    """The scene's stored patterns: names (memory order) and their int8 (P, N) bipolar vectors.
+
+    A stored pattern is an image of the pattern itself, not a camera frame: a fixed crop
+    (camera coordinates) is not applied to it; the rest of ``prep`` is.
+    """
     names = scene.pattern_names
+    prep = replace(prep, crop=None)
     return names, np.stack([to_bipolar(scene.memory[name], prep) for name in names])

@@ -3,6 +3,8 @@ pinned to, written to be obviously right rather than fast.
 
 - :func:`recall_reference`: the same dynamics and permutations as the recall kernels,
   a Python loop over units, numpy for each unit's field, overlaps updated on each flip.
+- :func:`study_energy_reference`: the study's energy rule (one drawn unit per iteration),
+  the same draws as ``kernels.study_energy``, each field and the stop test from scratch.
 - :func:`edge_lines`: the same sub-pixel edge fit as ``kernels.edge_lines``, every
   profile sampled in full in one numpy pass.
 """
@@ -11,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .permutation import shuffle, splitmix64
+from .permutation import draw_unit, shuffle, splitmix64
 
 
 def recall_reference(patterns: np.ndarray, state: np.ndarray, *, order: int = 3, seed: int = 0,
@@ -45,6 +47,44 @@ def recall_reference(patterns: np.ndarray, state: np.ndarray, *, order: int = 3,
             converged = True
             break
     return s.astype(np.int8), flips, sweeps, converged
+
+
+def study_energy_reference(patterns: np.ndarray, state: np.ndarray, *, order: int = 2, seed: int = 0,
+                           window: int = 2000, max_iterations: int = 100_000
+                           ) -> tuple[np.ndarray, int, int, bool]:
+    """Returns (final state, energy, iterations, stopped by the window rule); inputs are not
+    modified. The rule as DESIGN states it, with no bookkeeping to get wrong."""
+    xi = np.asarray(patterns, dtype=np.int64)
+    start = np.array(state, dtype=np.int64)
+    s = start.copy()
+    m = xi @ s
+    n, p_count = s.shape[0], xi.shape[0]
+
+    def sign_of_field(i: int) -> int:
+        column = xi[:, i]
+        h = column @ (m * m) if order == 3 else column @ m - p_count * s[i]
+        return 1 if h >= 0 else -1
+
+    if all(sign_of_field(i) == s[i] for i in range(n - 1)):
+        return s.astype(np.int8), 0, 0, True
+    rng = splitmix64(seed)
+    energy = run = iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        rng, i = draw_unit(rng, n - 1)
+        new = sign_of_field(i)
+        if new != s[i]:
+            s[i] = new
+            m += 2 * new * xi[:, i]
+        if new != start[i]:
+            energy += 1
+        if np.any(s != start):
+            run += 1
+            if run >= window:
+                return s.astype(np.int8), energy, iterations, True
+        else:
+            run = 0
+    return s.astype(np.int8), energy, iterations, False
 
 
 def edge_lines(gray: np.ndarray, quad: np.ndarray, along: np.ndarray, steps: np.ndarray,

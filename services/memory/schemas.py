@@ -48,6 +48,8 @@ class MemoriesInfo(BaseModel):
     count: int
     patterns: list[StoredPattern]
     warnings: list[str]
+    perception: str = Field("clean", description="the perception profile the service runs (clean | study)")
+    energy: Literal["flips", "study"] = Field("flips", description="the energy rule recalls use")
 
 
 class NamedPattern(BaseModel):

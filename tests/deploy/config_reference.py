@@ -61,6 +61,26 @@ COMPOSE: dict[str, tuple[str, str]] = {
 }
 
 
+#: a value for each variable whose default is no value a shell could set (unset, a tuple):
+#: what a user would write, used by the test that sets every variable in a real environment
+EXAMPLES: dict[str, str] = {
+    "TRUSTLAB_MEMORY_ORDER": "2",
+    "TRUSTLAB_MEMORY_THRESHOLD": "125",
+    "TRUSTLAB_MEMORY_CROP": "fixed",
+    "TRUSTLAB_MEMORY_CROP_ROWS": "[232, 452]",
+    "TRUSTLAB_MEMORY_CROP_COLS": "[238, 464]",
+    "TRUSTLAB_MEMORY_RESIZE": "linear",
+    "TRUSTLAB_MEMORY_ENERGY": "study",
+    "TRUSTLAB_MEMORY_REGION": "[238, 232, 226, 220]",
+    "TRUSTLAB_MEMORY_SCENE": "scenes/study",
+    "TRUSTLAB_INSTRUCTORS_SEED": "7",
+    "TRUSTLAB_SCREEN_SCENE": "scenes/study",
+    TOKEN_ENV: "s3cret",
+    USER_ENV: "nao",
+    PASSWORD_ENV: "nao-password",
+}
+
+
 @dataclass(frozen=True)
 class Setting:
     service: str
