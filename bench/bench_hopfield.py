@@ -4,12 +4,13 @@ the prepared ``HopfieldMemory.recall``, side by side in one run.
 N = 1024 (32x32), P = 5: the built-in scene's own stored patterns, both orders,
 inputs with 0/10/20/40% of their bits flipped and an occluded input (the scene's
 most occluded cell). Prints microseconds per recall (median of interleaved rounds, so
-that a load change on the machine hits every path alike) and each fast path's speed-up
-over the reference, then whether the bars hold at 20% noise: one-shot at least 200x,
+that a load change on the machine hits every path alike; the benchmarking thread's CPU
+time by default, so that the time other processes hold the cores does not count, or
+wall time with --clock wall) and each fast path's speed-up over the reference, then whether the bars hold at 20% noise: one-shot at least 200x,
 prepared at least 300x. The one-shot call finds the memory it prepared on its first call
 in its cache; the cost of preparing one (a cache miss) is printed too.
 
-    .venv/bin/python bench/bench_hopfield.py [--repeat 300] [--rounds 15]
+    .venv/bin/python bench/bench_hopfield.py [--repeat 300] [--rounds 15] [--clock cpu|wall]
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ from services.memory.reference import recall_reference
 
 BARS = {"one-shot": 200.0, "prepared": 300.0}
 BAR_INPUT = "20% noise"
+CLOCKS = {"cpu": time.thread_time, "wall": time.perf_counter}
+clock = CLOCKS["cpu"]
 
 
 def inputs(scene, vectors, rng):
@@ -43,10 +46,10 @@ def inputs(scene, vectors, rng):
 
 
 def timed(fn, repeat, offset=0):
-    t = time.perf_counter()
+    t = clock()
     for k in range(offset, offset + repeat):
         fn(k)
-    return (time.perf_counter() - t) / repeat
+    return (clock() - t) / repeat
 
 
 def side_by_side(paths, repeats, rounds):
@@ -64,12 +67,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=300, help="fast recalls per round")
     ap.add_argument("--rounds", type=int, default=15, help="interleaved rounds (one reference recall each)")
+    ap.add_argument("--clock", choices=CLOCKS, default="cpu", help="the thread's CPU time, or wall time")
     args = ap.parse_args()
+    global clock
+    clock = CLOCKS[args.clock]
     scene = default_scene()
     names, vectors = pattern_vectors(scene)
     rng = np.random.default_rng(0)
     print(f"N = {vectors.shape[1]}, P = {vectors.shape[0]} ({', '.join(names)}); "
-          f"median us per recall over {args.rounds} interleaved rounds")
+          f"median us ({args.clock} time) per recall over {args.rounds} interleaved rounds")
     print(f"{'order':>5} {'input':>18} {'energy':>6} {'reference':>10} {'one-shot':>9} {'prepared':>9} "
           f"{'one-shot x':>10} {'prepared x':>10}")
     verdicts = []

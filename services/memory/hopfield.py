@@ -66,6 +66,15 @@ class RecallResult(NamedTuple):
         return "mixture", None, m / n, name
 
 
+_INT64_MIN, _INT64_MAX = -(1 << 63), (1 << 63) - 1
+
+
+def _low_bits(seed) -> int:
+    """Any integer seed's low 64 bits as an int64: what the kernels take (no numpy scalar)."""
+    bits = int(seed) & MASK64
+    return bits - (1 << 64) if bits >> 63 else bits
+
+
 def _as_bipolar(array, what: str, ndim: int) -> np.ndarray:
     a = np.asarray(array)
     if a.ndim != ndim:
@@ -127,8 +136,7 @@ class HopfieldMemory:
             raise PatternError(f"state must have shape ({self.n},), got {np.shape(state)}")
         if max_sweeps < 1:
             raise PatternError("max_sweeps must be at least 1")
-        bits = int(seed) & MASK64  # the seed's 64 bits, passed as an int64 (no numpy scalar)
-        seed64 = bits - (1 << 64) if bits >> 63 else bits
+        seed64 = seed if type(seed) is int and _INT64_MIN <= seed <= _INT64_MAX else _low_bits(seed)
         if self.energy == "study":
             n = self.n
             final, overlaps, flips, iterations, converged = study_energy(
@@ -171,12 +179,24 @@ def recall(patterns, state, *, order: int = 3, seed: int = 0,
     return prepared(patterns, order=order).recall(state, seed=seed, max_sweeps=max_sweeps)
 
 
+#: (key, bytes, memory) of the last ``prepared`` call: the same patterns again cost a
+#: comparison of their bytes, not a hash of them (1-2 us at P = 5, N = 1024)
+_last: tuple | None = None
+
+
 def prepared(patterns, *, order: int = 3) -> HopfieldMemory:
     """The :class:`HopfieldMemory` of ``patterns``, from a small cache keyed by their bytes."""
+    global _last
     xi = np.asarray(patterns)
     if xi.dtype.kind not in "biuf":  # bytes would not stand for the values (object arrays)
         return HopfieldMemory(xi, order=order)
-    return _prepared(order, xi.dtype.str, xi.shape, xi.tobytes())
+    key, data = (order, xi.dtype.str, xi.shape), xi.tobytes()
+    last = _last  # one read: another thread may replace it meanwhile
+    if last is not None and last[0] == key and last[1] == data:
+        return last[2]
+    memory = _prepared(*key, data)
+    _last = (key, data, memory)
+    return memory
 
 
 @lru_cache(maxsize=PREPARED_CACHE_SIZE)

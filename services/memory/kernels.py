@@ -123,6 +123,7 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     int64 or uint64, its 64 bits spread by splitmix64 as in permutation.py.
     """
     n, lanes = xi_by_unit.shape
+    blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
     p_count = xi_by_pattern.shape[0]
     state = start.copy()
     m = np.empty(lanes, dtype=xi_by_unit.dtype)
@@ -144,14 +145,16 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
         for k in range(n):
             i = order_buf[k]
             h = 0
-            for b in range(0, lanes, LANES):
+            for block in range(blocks):
+                b = block * LANES
                 for lane in range(LANES):
                     h += xi_by_unit[i, b + lane] * sq[b + lane]
             new = 1 if h >= 0 else -1
             if new != state[i]:
                 state[i] = new
                 two = 2 * new
-                for b in range(0, lanes, LANES):
+                for block in range(blocks):
+                    b = block * LANES
                     for lane in range(LANES):
                         v = m[b + lane] + two * xi_by_unit[i, b + lane]
                         m[b + lane] = v
@@ -165,6 +168,7 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling):
     ``h_i = sum_p xi_i^p m_p - P S_i``."""
     n, lanes = xi_by_unit.shape
+    blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
     p_count = xi_by_pattern.shape[0]
     state = start.copy()
     m = np.empty(lanes, dtype=xi_by_unit.dtype)
@@ -186,14 +190,16 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
             i = order_buf[k]
             old = state[i]
             h = -p_count * old
-            for b in range(0, lanes, LANES):
+            for block in range(blocks):
+                b = block * LANES
                 for lane in range(LANES):
                     h += xi_by_unit[i, b + lane] * m[b + lane]
             new = 1 if h >= 0 else -1
             if new != old:
                 state[i] = new
                 two = 2 * new
-                for b in range(0, lanes, LANES):
+                for block in range(blocks):
+                    b = block * LANES
                     for lane in range(LANES):
                         m[b + lane] += two * xi_by_unit[i, b + lane]
                 flips += 1
@@ -217,6 +223,7 @@ def study_energy(xi_by_unit, xi_by_pattern, start, seed, order, window, max_iter
     are those of :func:`recall3`.
     """
     n, lanes = xi_by_unit.shape
+    blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
     p_count = xi_by_pattern.shape[0]
     state = start.copy()
     m = np.empty(lanes, dtype=xi_by_unit.dtype)
@@ -239,7 +246,8 @@ def study_energy(xi_by_unit, xi_by_pattern, start, seed, order, window, max_iter
         i = np.int64(((out >> uint64(32)) * drawable) >> uint64(32))
         old = state[i]
         h = 0 if third else -p_count * old
-        for b in range(0, lanes, LANES):
+        for block in range(blocks):
+            b = block * LANES
             for lane in range(LANES):
                 h += xi_by_unit[i, b + lane] * (sq[b + lane] if third else m[b + lane])
         new = 1 if h >= 0 else -1
@@ -247,7 +255,8 @@ def study_energy(xi_by_unit, xi_by_pattern, start, seed, order, window, max_iter
             state[i] = new
             away += 1 if new != start[i] else -1
             two = 2 * new
-            for b in range(0, lanes, LANES):
+            for block in range(blocks):
+                b = block * LANES
                 for lane in range(LANES):
                     v = m[b + lane] + two * xi_by_unit[i, b + lane]
                     m[b + lane] = v
