@@ -2,38 +2,51 @@
 
 ``recall(patterns, state)`` runs the asynchronous dynamics of the study (Eq. 1-2,
 order 3 by default, order 2 available) from a perceived bipolar pattern to a fixed
-point. The *energy* of the perception is the number of unit flips on the way.
+point. The *energy* of the perception is the number of unit flips on the way (rule
+``flips``); rule ``study`` is the study's own: one drawn unit per iteration, counting the
+iterations at which the updated unit differs from the input (``kernels.study_energy``).
 
 For repeated recalls against one set of patterns build a :class:`HopfieldMemory`
-once: it validates and lays the patterns out for the kernel a single time.
+once: it validates and lays the patterns out for the kernel a single time. ``recall``
+keeps the last few memories it prepared, keyed by the patterns' bytes, so that calling
+it again with the same patterns costs what the prepared path does.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import NamedTuple
 
 import numpy as np
 
 from services.common.errors import Invalid
 
-from .kernels import BAD_VALUE, recall2, recall3
+from .kernels import BAD_VALUE, LANES, recall2, recall3, study_energy
 from .permutation import MASK64
 
 ORDERS = (2, 3)
+ENERGY_RULES = ("flips", "study")
 DEFAULT_MAX_SWEEPS = 100
+#: U of the study's rule: it stops after this many consecutive iterations away from the input
+#: (not published; the study's recorded energies imply at least ~1700)
+DEFAULT_WINDOW = 2000
+#: memories ``recall`` keeps prepared (least recently used dropped first)
+PREPARED_CACHE_SIZE = 16
 
 
 class PatternError(Invalid):
     """Patterns or a state that the memory cannot take (shape, values)."""
 
 
-@dataclass(frozen=True)
-class RecallResult:
+class RecallResult(NamedTuple):
+    """A recall's outcome (a named tuple: immutable, and four times cheaper to make than a
+    frozen dataclass, which counts at a few microseconds a recall)."""
+
     state: np.ndarray  #: the fixed point reached (or the last state), int8 (N,)
     energy: int  #: unit flips performed: the cost of the recall
     sweeps: int  #: sweeps run, the last one flipping nothing when converged
     converged: bool  #: whether a fixed point was reached within max_sweeps
-    overlaps: np.ndarray = field(repr=False)  #: m_p = xi^p . state at the end, int64 (P,)
+    overlaps: np.ndarray  #: m_p = xi^p . state at the end, int64 (P,)
 
     def relation(self, names: list[str] | None = None) -> tuple[str, str | None, float, str | None]:
         """What the state settled on: (relation, recalled name or None, overlap, nearest name).
@@ -53,6 +66,15 @@ class RecallResult:
         return "mixture", None, m / n, name
 
 
+_INT64_MIN, _INT64_MAX = -(1 << 63), (1 << 63) - 1
+
+
+def _low_bits(seed) -> int:
+    """Any integer seed's low 64 bits as an int64: what the kernels take (no numpy scalar)."""
+    bits = int(seed) & MASK64
+    return bits - (1 << 64) if bits >> 63 else bits
+
+
 def _as_bipolar(array, what: str, ndim: int) -> np.ndarray:
     a = np.asarray(array)
     if a.ndim != ndim:
@@ -65,22 +87,39 @@ def _as_bipolar(array, what: str, ndim: int) -> np.ndarray:
 
 
 class HopfieldMemory:
-    """Stored patterns prepared once for the kernel."""
+    """Stored patterns prepared once for the kernel, with the energy rule recalls use.
 
-    def __init__(self, patterns, *, order: int = 3, names: list[str] | None = None) -> None:
+    Rule ``study``: ``window`` is its U; its cap is ``max_sweeps`` sweeps' worth of unit
+    updates (max_sweeps * N iterations), and a result's ``sweeps`` the iterations run in
+    those units (rounded up), ``converged`` whether the window rule stopped it.
+    """
+
+    def __init__(self, patterns, *, order: int = 3, names: list[str] | None = None,
+                 energy: str = "flips", window: int = DEFAULT_WINDOW) -> None:
         if order not in ORDERS:
             raise PatternError(f"order must be one of {ORDERS}, got {order}")
+        if energy not in ENERGY_RULES:
+            raise PatternError(f"energy rule must be one of {ENERGY_RULES}, got {energy!r}")
+        if not isinstance(window, int) or window < 1:
+            raise PatternError(f"the study rule's window must be a positive integer, got {window!r}")
         xi = _as_bipolar(patterns, "patterns", 2)
         if names is not None and len(names) != xi.shape[0]:
             raise PatternError(f"{len(names)} names for {xi.shape[0]} patterns")
+        if energy == "study" and xi.shape[1] < 2:
+            raise PatternError("the study rule draws from units 0..N-2: it needs N >= 2")
         self.order = order
+        self.energy = energy
+        self.window = window
         self.patterns = xi.copy()
         self.patterns.flags.writeable = False
         self.names = list(names) if names is not None else [str(i) for i in range(xi.shape[0])]
         # int32 whenever the largest field, P * N^2, cannot overflow it
-        dtype = np.int32 if xi.shape[0] * xi.shape[1] ** 2 < 2**31 else np.int64
-        self._xi = np.ascontiguousarray(xi.T, dtype=dtype)  # (N, P), unit-major
-        self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)
+        p_count, n = xi.shape
+        dtype = np.int32 if p_count * n**2 < 2**31 else np.int64
+        lanes = -(-p_count // LANES) * LANES
+        self._xi = np.zeros((n, lanes), dtype=dtype)  # (N, L) unit-major, zero padded
+        self._xi[:, :p_count] = xi.T
+        self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)  # (P, N)
         self._kernel = recall3 if order == 3 else recall2
 
     @property
@@ -97,11 +136,18 @@ class HopfieldMemory:
             raise PatternError(f"state must have shape ({self.n},), got {np.shape(state)}")
         if max_sweeps < 1:
             raise PatternError("max_sweeps must be at least 1")
-        final, overlaps, flips, sweeps, converged = self._kernel(
-            self._xi, self._xi_pn, start, np.uint64(int(seed) & MASK64), int(max_sweeps))
+        seed64 = seed if type(seed) is int and _INT64_MIN <= seed <= _INT64_MAX else _low_bits(seed)
+        if self.energy == "study":
+            n = self.n
+            final, overlaps, flips, iterations, converged = study_energy(
+                self._xi, self._xi_pn, start, seed64, self.order, self.window, int(max_sweeps) * n)
+            sweeps = -(-iterations // n)
+        else:
+            final, overlaps, flips, sweeps, converged = self._kernel(
+                self._xi, self._xi_pn, start, seed64, int(max_sweeps))
         if flips == BAD_VALUE:
             raise PatternError("state must hold only +1 and -1")
-        return RecallResult(final, int(flips), int(sweeps), bool(converged), overlaps)
+        return RecallResult(final, flips, sweeps, converged, overlaps)
 
     def overlap_matrix(self) -> np.ndarray:
         xi = self.patterns.astype(np.int64)
@@ -127,6 +173,32 @@ def recall(patterns, state, *, order: int = 3, seed: int = 0,
     """Recall ``state`` (int8 (N,) of +-1) against ``patterns`` (int8 (P, N) of +-1).
 
     Asynchronous updates in a fresh seeded random order each sweep, until a sweep
-    flips nothing or ``max_sweeps``. Neither input is modified.
+    flips nothing or ``max_sweeps``. Neither input is modified. The prepared memory is
+    reused while the patterns' values, shape and dtype stay the same.
     """
-    return HopfieldMemory(patterns, order=order).recall(state, seed=seed, max_sweeps=max_sweeps)
+    return prepared(patterns, order=order).recall(state, seed=seed, max_sweeps=max_sweeps)
+
+
+#: (key, bytes, memory) of the last ``prepared`` call: the same patterns again cost a
+#: comparison of their bytes, not a hash of them (1-2 us at P = 5, N = 1024)
+_last: tuple | None = None
+
+
+def prepared(patterns, *, order: int = 3) -> HopfieldMemory:
+    """The :class:`HopfieldMemory` of ``patterns``, from a small cache keyed by their bytes."""
+    global _last
+    xi = np.asarray(patterns)
+    if xi.dtype.kind not in "biuf":  # bytes would not stand for the values (object arrays)
+        return HopfieldMemory(xi, order=order)
+    key, data = (order, xi.dtype.str, xi.shape), xi.tobytes()
+    last = _last  # one read: another thread may replace it meanwhile
+    if last is not None and last[0] == key and last[1] == data:
+        return last[2]
+    memory = _prepared(*key, data)
+    _last = (key, data, memory)
+    return memory
+
+
+@lru_cache(maxsize=PREPARED_CACHE_SIZE)
+def _prepared(order: int, dtype: str, shape: tuple[int, ...], data: bytes) -> HopfieldMemory:
+    return HopfieldMemory(np.frombuffer(data, dtype=dtype).reshape(shape), order=order)

@@ -1,5 +1,5 @@
 """All of the memory service's compiled (numba) code: the high-order Hopfield recall
-kernels and the sub-pixel edge fit of a located screen (:func:`edge_lines`, for
+kernels, the study's energy rule (:func:`study_energy`) and the sub-pixel edge fit of a located screen (:func:`edge_lines`, for
 ``preprocess.py``). Each has a plain-numpy twin in ``reference.py`` that tests pin it to.
 
 Recall: the field is computed from the pattern overlaps ``m_p = xi^p . S`` instead of the
@@ -13,10 +13,12 @@ generator mirrors ``permutation.py`` bit for bit.
 
 Recall speed notes (see bench/bench_hopfield.py): compiled without the GIL, so recalls in
 threads (the service's thread pool) run in parallel; one kernel per order so the inner loop
-has no branch on it; and before each permuted sweep a vectorised check of whether
-the state is already a fixed point. A sweep that flips nothing does not depend on
-the order the units are visited in, so the check gives the very same result as
-running that last sweep unit by unit, at a fraction of the cost.
+has no branch on it; a unit's field a fixed-width (LANES) dot product, its patterns padded
+with zeros; no permutation drawn for an input that is already a fixed point; and before
+each permuted sweep a vectorised check of whether the state is already a fixed point.
+A sweep that flips nothing does not depend on the order the units are visited in, so
+the check gives the very same result as running that last sweep unit by unit, at a
+fraction of the cost.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ _XS_MUL = uint64(0x2545F4914F6CDD1D)
 
 #: returned as ``flips`` when the state holds a value other than +-1
 BAD_VALUE = -1
+#: a unit's pattern values are padded to a multiple of this many (8 int32: one AVX2 register)
+LANES = 8
 
 
 @njit(cache=True, inline="always")
@@ -60,12 +64,16 @@ def _shuffle(order_buf, s):
 
 
 @njit(cache=True, nogil=True)
-def _overlaps(xi_by_pattern, state, overlaps):
+def _start(xi_by_pattern, state, overlaps):
+    """The overlaps of ``state`` into ``overlaps[:P]`` (the padding lanes zeroed); False
+    when ``state`` holds a value other than +-1. Branch-free loops: they vectorise."""
     p_count, n = xi_by_pattern.shape
+    bad = 0
     for i in range(n):
-        v = state[i]
-        if v != 1 and v != -1:
-            return False
+        bad |= (np.int32(state[i]) + 1) & ~2  # 0 exactly for -1 and +1
+    if bad != 0:
+        return False
+    overlaps[:] = 0
     for p in range(p_count):
         acc = 0
         for i in range(n):
@@ -75,20 +83,32 @@ def _overlaps(xi_by_pattern, state, overlaps):
 
 
 @njit(cache=True, nogil=True)
-def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling):
-    """Vectorised: does every unit already agree with sgn(sum_p xi_i^p w_p - c S_i)?
+def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling, units):
+    """Vectorised: does each of the first ``units`` units already agree with
+    sgn(sum_p xi_i^p w_p - c S_i)?
 
     Order 3: w = m^2, c = 0; order 2: w = m, c = P (the removed self-coupling)."""
     p_count, n = xi_by_pattern.shape
-    field[:] = 0
-    for p in range(p_count):
+    w = weights[0]
+    for i in range(n):
+        field[i] = xi_by_pattern[0, i] * w
+    for p in range(1, p_count):
         w = weights[p]
         for i in range(n):
             field[i] += xi_by_pattern[p, i] * w
-    for i in range(n):
-        if (1 if field[i] - self_coupling * state[i] >= 0 else -1) != state[i]:
-            return False
-    return True
+    wrong = 0
+    for i in range(units):
+        s = state[i]
+        wrong += (field[i] - self_coupling * s >= 0) != (s > 0)
+    return wrong == 0
+
+
+@njit(cache=True, inline="always")
+def _result_overlaps(m, p_count):
+    out = np.empty(p_count, dtype=np.int64)
+    for p in range(p_count):
+        out[p] = m[p]
+    return out
 
 
 @njit(cache=True, nogil=True)
@@ -96,74 +116,160 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     """Order-3 dynamics from ``start`` (int8 (N,), not modified).
 
     Returns (state, overlaps, flips, sweeps, converged); flips is BAD_VALUE when
-    ``start`` holds a value other than +-1. xi_by_unit: (N, P); xi_by_pattern: (P, N),
-    the same patterns, both int32 when P * N^2 fits (SIMD-friendly: AVX2 has no 64-bit
-    multiply), else int64; seed: uint64, spread by splitmix64 as in permutation.py.
+    ``start`` holds a value other than +-1. xi_by_pattern: (P, N); xi_by_unit: (N, L), the
+    same patterns unit-major with the columns padded by zeros to L, a multiple of LANES,
+    so that a unit's field is a fixed-width dot product (one SIMD multiply at P <= 8).
+    Both int32 whenever P * N^2 fits (AVX2 has no 64-bit multiply), else int64. seed:
+    int64 or uint64, its 64 bits spread by splitmix64 as in permutation.py.
     """
-    n, p_count = xi_by_unit.shape
+    n, lanes = xi_by_unit.shape
+    blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
+    p_count = xi_by_pattern.shape[0]
     state = start.copy()
-    overlaps = np.empty(p_count, dtype=np.int64)
-    if not _overlaps(xi_by_pattern, state, overlaps):
-        return state, overlaps, BAD_VALUE, 0, False
-    order_buf = np.arange(n)
-    sq = (overlaps * overlaps).astype(xi_by_unit.dtype)
+    m = np.empty(lanes, dtype=xi_by_unit.dtype)
+    if not _start(xi_by_pattern, state, m):
+        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
+    sq = m * m
     field = np.empty(n, dtype=xi_by_unit.dtype)
+    order_buf = np.empty(0, dtype=np.int64)  # drawn into only when a sweep is needed
     flips = 0
     sweeps = 0
-    s = splitmix64(seed)
+    s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, sq, field, 0):
-            return state, overlaps, flips, sweeps, True
+        if _is_fixed_point(xi_by_pattern, state, sq, field, 0, n):
+            return state, _result_overlaps(m, p_count), flips, sweeps, True
+        if order_buf.shape[0] == 0:
+            order_buf = np.arange(n)
         s = _shuffle(order_buf, s)
         for k in range(n):
             i = order_buf[k]
             h = 0
-            for p in range(p_count):
-                h += xi_by_unit[i, p] * sq[p]
+            for block in range(blocks):
+                b = block * LANES
+                for lane in range(LANES):
+                    h += xi_by_unit[i, b + lane] * sq[b + lane]
             new = 1 if h >= 0 else -1
             if new != state[i]:
                 state[i] = new
-                for p in range(p_count):
-                    m = overlaps[p] + 2 * new * xi_by_unit[i, p]
-                    overlaps[p] = m
-                    sq[p] = m * m
+                two = 2 * new
+                for block in range(blocks):
+                    b = block * LANES
+                    for lane in range(LANES):
+                        v = m[b + lane] + two * xi_by_unit[i, b + lane]
+                        m[b + lane] = v
+                        sq[b + lane] = v * v
                 flips += 1
-    return state, overlaps, flips, sweeps, False
+    return state, _result_overlaps(m, p_count), flips, sweeps, False
 
 
 @njit(cache=True, nogil=True)
 def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
-    """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling)."""
-    n, p_count = xi_by_unit.shape
+    """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling):
+    ``h_i = sum_p xi_i^p m_p - P S_i``."""
+    n, lanes = xi_by_unit.shape
+    blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
+    p_count = xi_by_pattern.shape[0]
     state = start.copy()
-    overlaps = np.empty(p_count, dtype=np.int64)
-    if not _overlaps(xi_by_pattern, state, overlaps):
-        return state, overlaps, BAD_VALUE, 0, False
-    order_buf = np.arange(n)
+    m = np.empty(lanes, dtype=xi_by_unit.dtype)
+    if not _start(xi_by_pattern, state, m):
+        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
     field = np.empty(n, dtype=xi_by_unit.dtype)
+    order_buf = np.empty(0, dtype=np.int64)
     flips = 0
     sweeps = 0
-    s = splitmix64(seed)
+    s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, overlaps, field, p_count):
-            return state, overlaps, flips, sweeps, True
+        if _is_fixed_point(xi_by_pattern, state, m, field, p_count, n):
+            return state, _result_overlaps(m, p_count), flips, sweeps, True
+        if order_buf.shape[0] == 0:
+            order_buf = np.arange(n)
         s = _shuffle(order_buf, s)
         for k in range(n):
             i = order_buf[k]
             old = state[i]
-            h = 0
-            for p in range(p_count):
-                x = xi_by_unit[i, p]
-                h += x * (overlaps[p] - x * old)
+            h = -p_count * old
+            for block in range(blocks):
+                b = block * LANES
+                for lane in range(LANES):
+                    h += xi_by_unit[i, b + lane] * m[b + lane]
             new = 1 if h >= 0 else -1
             if new != old:
                 state[i] = new
-                for p in range(p_count):
-                    overlaps[p] += 2 * new * xi_by_unit[i, p]
+                two = 2 * new
+                for block in range(blocks):
+                    b = block * LANES
+                    for lane in range(LANES):
+                        m[b + lane] += two * xi_by_unit[i, b + lane]
                 flips += 1
-    return state, overlaps, flips, sweeps, False
+    return state, _result_overlaps(m, p_count), flips, sweeps, False
+
+
+@njit(cache=True, nogil=True)
+def study_energy(xi_by_unit, xi_by_pattern, start, seed, order, window, max_iterations):
+    """The study's energy rule (DESIGN, rule ``study``) from ``start`` (int8 (N,), not modified).
+
+    One unit per iteration, drawn with replacement from 0..N-2 (the study's
+    ``randint(N - 1)``: the last unit is never drawn) by the same generator as the
+    permutations, set to the sign of its field (sgn(0) = +1; order 2 without
+    self-coupling). The energy counts the iterations at which the updated unit differs
+    from the input; the run stops after ``window`` (U) consecutive iterations in which the
+    state differs from the input anywhere, or after ``max_iterations``. An input whose
+    drawable units are all stable costs 0 (no iteration could change it).
+
+    Returns (state, overlaps, energy, iterations, stopped), ``stopped`` False at the cap;
+    energy is BAD_VALUE when ``start`` holds a value other than +-1. The pattern layouts
+    are those of :func:`recall3`.
+    """
+    n, lanes = xi_by_unit.shape
+    blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
+    p_count = xi_by_pattern.shape[0]
+    state = start.copy()
+    m = np.empty(lanes, dtype=xi_by_unit.dtype)
+    if not _start(xi_by_pattern, state, m):
+        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
+    third = order == 3
+    sq = m * m
+    field = np.empty(n, dtype=xi_by_unit.dtype)
+    if _is_fixed_point(xi_by_pattern, state, sq if third else m, field, 0 if third else p_count, n - 1):
+        return state, _result_overlaps(m, p_count), 0, 0, True
+    s = splitmix64(uint64(seed))
+    drawable = uint64(n - 1)
+    energy = 0
+    away = 0  # units where the state differs from the input
+    run = 0  # consecutive iterations with away > 0
+    iterations = 0
+    while iterations < max_iterations:
+        iterations += 1
+        s, out = _next(s)
+        i = np.int64(((out >> uint64(32)) * drawable) >> uint64(32))
+        old = state[i]
+        h = 0 if third else -p_count * old
+        for block in range(blocks):
+            b = block * LANES
+            for lane in range(LANES):
+                h += xi_by_unit[i, b + lane] * (sq[b + lane] if third else m[b + lane])
+        new = 1 if h >= 0 else -1
+        if new != old:
+            state[i] = new
+            away += 1 if new != start[i] else -1
+            two = 2 * new
+            for block in range(blocks):
+                b = block * LANES
+                for lane in range(LANES):
+                    v = m[b + lane] + two * xi_by_unit[i, b + lane]
+                    m[b + lane] = v
+                    sq[b + lane] = v * v
+        if new != start[i]:
+            energy += 1
+        if away > 0:
+            run += 1
+            if run >= window:
+                return state, _result_overlaps(m, p_count), energy, iterations, True
+        else:
+            run = 0
+    return state, _result_overlaps(m, p_count), energy, iterations, False
 
 
 @njit(cache=True, nogil=True)
