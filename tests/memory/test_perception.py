@@ -13,10 +13,10 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from services.common.http import Invalid
+from services.common.errors import Invalid
 from services.common.imaging import encode_png
 from services.common.scene import default_scene
-from services.common.testing import free_port, inprocess_client
+from servers import free_port, inprocess_client
 from services.memory.app import create_app
 from services.memory.bank import MemoryBank
 from services.memory.hopfield import HopfieldMemory
