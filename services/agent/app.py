@@ -1,4 +1,4 @@
-"""The agent's control API: start sessions and experiments, follow them, resume them."""
+"""The agent's control API: start sessions and experiments, follow them, resume or cancel them."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from services.common.http import BodyLimitMiddleware, NotFound, install_error_ha
 
 from .manager import SessionManager
 from .results import experiment_info, run_record, session_info
-from .schemas import (ExperimentCreate, ExperimentInfo, SessionCreate, SessionCreated, SessionInfo)
+from .schemas import ExperimentCreate, ExperimentInfo, SessionCreate, SessionCreated, SessionInfo, Status
 from .settings import AgentSettings
 from .store import Store
 
@@ -63,20 +63,25 @@ def create_app(settings: AgentSettings | None = None,
 
     @app.get("/healthz")
     async def healthz(m: Manager) -> dict:
-        running = sum(1 for t in m.tasks.values() if not t.done())
-        return {"status": "ok", "service": "agent", "sessions_running": running}
+        """``sessions_resumed``: the unfinished sessions it found in its database at start."""
+        return {"status": "ok", "service": "agent", "sessions_running": len(m.slots.stepping),
+                "sessions_queued": len(m.slots.waiting), "sessions_resumed": m.resumed}
 
     @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=needs_token)
     async def create_session(req: SessionCreate, m: Manager) -> SessionCreated:
-        return SessionCreated(id=await m.create_session(req), status="running")
+        """``running`` when a slot is free, else ``queued`` (it starts once one is)."""
+        session_id = await m.create_session(req)
+        return SessionCreated(id=session_id, status=m.store.session(session_id)["status"])
 
     @app.get("/sessions", response_model=list[SessionInfo])
-    async def list_sessions(m: Manager) -> list[SessionInfo]:
-        return [session_info(row) for row in m.store.sessions()]
+    async def list_sessions(m: Manager, status: Annotated[Status | None, Query(
+            description="only the sessions of this status")] = None) -> list[SessionInfo]:
+        positions = m.slots.positions()
+        return [session_info(row, positions.get(row["id"])) for row in m.store.sessions(status=status)]
 
     @app.get("/sessions/{session_id}", response_model=SessionInfo)
-    async def get_session(row: Session) -> SessionInfo:
-        return session_info(row)
+    async def get_session(row: Session, m: Manager) -> SessionInfo:
+        return session_info(row, m.queue_position(row["id"]))
 
     @app.get("/sessions/{session_id}/steps")
     async def get_steps(row: Session, m: Manager,
@@ -91,7 +96,12 @@ def create_app(settings: AgentSettings | None = None,
 
     @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=needs_token)
     async def resume(row: Session, m: Manager) -> SessionInfo:
-        return session_info(await m.resume(row["id"]))
+        return session_info(await m.resume(row["id"]), m.queue_position(row["id"]))
+
+    @app.post("/sessions/{session_id}/cancel", response_model=SessionInfo, dependencies=needs_token)
+    async def cancel(row: Session, m: Manager) -> SessionInfo:
+        """Stop the session at a step boundary; its steps are kept, it is never resumed (409 if done)."""
+        return session_info(await m.cancel_session(row["id"]))
 
     @app.get("/sessions/{session_id}/events")
     async def events(row: Session, m: Manager) -> EventSourceResponse:
@@ -103,7 +113,7 @@ def create_app(settings: AgentSettings | None = None,
             try:
                 current = m.store.session(session_id)
                 yield {"event": "status", "data": session_info(current).model_dump_json()}
-                if current["status"] in ("done", "failed"):
+                if current["status"] in ("done", "failed", "cancelled"):
                     return
                 while True:
                     record = await queue.get()
@@ -119,10 +129,16 @@ def create_app(settings: AgentSettings | None = None,
     @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=needs_token)
     async def create_experiment(req: ExperimentCreate, m: Manager) -> ExperimentInfo:
         experiment_id, _ = await m.create_experiment(req)
-        return experiment_info(m.store, experiment_id)
+        return experiment_info(m.store, experiment_id, queue_positions=m.slots.positions())
 
     @app.get("/experiments/{experiment_id}", response_model=ExperimentInfo)
     async def get_experiment(experiment_id: str, m: Manager) -> ExperimentInfo:
-        return await asyncio.to_thread(experiment_info, m.store, experiment_id, True)
+        return await asyncio.to_thread(experiment_info, m.store, experiment_id, True, m.slots.positions())
+
+    @app.post("/experiments/{experiment_id}/cancel", response_model=ExperimentInfo, dependencies=needs_token)
+    async def cancel_experiment(experiment_id: str, m: Manager) -> ExperimentInfo:
+        """Cancel every session of the experiment that has not finished; their steps are kept."""
+        await m.cancel_experiment(experiment_id)
+        return experiment_info(m.store, experiment_id)
 
     return app

@@ -34,3 +34,15 @@ class AgentClient(ServiceClient):
 
     async def experiment(self, experiment_id: str) -> ExperimentInfo:
         return ExperimentInfo.model_validate(await self.get_json(f"/experiments/{experiment_id}"))
+
+    async def sessions(self, status: str | None = None) -> list[SessionInfo]:
+        params = {"status": status} if status else None
+        return [SessionInfo.model_validate(s) for s in await self.get_json("/sessions", params=params)]
+
+    async def cancel(self, session_id: str) -> SessionInfo:
+        r = await self.request("POST", f"/sessions/{session_id}/cancel")
+        return SessionInfo.model_validate(r.json())
+
+    async def cancel_experiment(self, experiment_id: str) -> ExperimentInfo:
+        r = await self.request("POST", f"/experiments/{experiment_id}/cancel")
+        return ExperimentInfo.model_validate(r.json())

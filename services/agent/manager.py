@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import dataclasses
 import logging
 import uuid
@@ -16,7 +15,7 @@ from pydantic import TypeAdapter, ValidationError
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import make_robot
 from services.common.client import ServiceError
-from services.common.http import Invalid, NotFound
+from services.common.http import Invalid, NotFound, TooLarge
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
@@ -25,6 +24,7 @@ from .sarsa import LearnerParams
 from .schemas import ExperimentCreate, SessionCreate, shard_positions
 from .session import RetryPolicy, SessionConfig, SessionRunner, World
 from .settings import AgentSettings
+from .slots import Slots
 from .store import Store, StoreError
 
 log = logging.getLogger("trustlab.agent")
@@ -47,6 +47,10 @@ def camera_model(fields: dict) -> CameraModel:
 _CAMERA = TypeAdapter(CameraModel)
 
 
+#: the statuses of a session the agent resumes when it starts
+UNFINISHED = ("running", "paused", "queued")
+
+
 def run_seed(seed: int, instructor_index: int, run: int) -> int:
     """The seed of one run of an experiment, derived from the experiment's seed."""
     return int(np.random.SeedSequence([seed, instructor_index, run]).generate_state(1)[0])
@@ -63,16 +67,17 @@ class SessionManager:
         self.instructors = InstructorsClient(settings.instructors_url, transport=transports.get("instructors"),
                                              timeout=timeout)
         self.tasks: dict[str, asyncio.Task] = {}
-        self.slots = asyncio.Semaphore(settings.max_concurrent)
-        #: one physical robot before one physical monitor: its sessions run one at a time
-        self.robot_locks: dict[str, asyncio.Lock] = defaultdict(asyncio.Lock)
+        self.slots = Slots(settings.max_concurrent)
+        self.cancelling: set[str] = set()  #: sessions whose task is being cancelled by request
         self.watchers: dict[str, set[asyncio.Queue]] = defaultdict(set)
+        self.resumed = 0  #: sessions found unfinished in the database at start, and resumed
 
     async def start(self) -> None:
         if self.settings.resume_on_start:
-            for row in self.store.sessions(status="running") + self.store.sessions(status="paused"):
+            for row in self.store.sessions(status=UNFINISHED):
                 log.info("resuming session %s found %s after step %d", row["id"], row["status"], row["steps_done"])
                 self.launch(row["id"])
+                self.resumed += 1
 
     async def stop(self) -> None:
         for task in self.tasks.values():
@@ -114,7 +119,27 @@ class SessionManager:
                              robot=req.robot or self.settings.robot, learner=params,
                              instructor_params=instructor_params, run=run, camera=dict(req.camera))
 
+    def check_room(self, sessions: int, iterations: int, what: str) -> None:
+        """Refuse a request past the step limit (413), or one the queue has no room for now (503)."""
+        steps, limit = sessions * iterations, self.settings.max_steps
+        if steps > limit:
+            raise TooLarge(f"{what} asks for {steps:,} steps ({sessions} session(s) x {iterations:,} iterations); "
+                           f"the agent takes at most {limit:,} in one request (TRUSTLAB_AGENT_MAX_STEPS)")
+        capacity, most = self.settings.max_concurrent, self.settings.max_queued
+        if sessions - capacity > most:
+            raise TooLarge(f"{what} has {sessions} sessions: more than the agent ever holds at once "
+                           f"({capacity} stepping, TRUSTLAB_AGENT_MAX_CONCURRENT, and {most} queued, "
+                           "TRUSTLAB_AGENT_MAX_QUEUED); split it into shards")
+        queued = len(self.slots.waiting)
+        would_queue = sessions if queued else max(0, sessions - self.slots.free())
+        if queued + would_queue > most:
+            raise Invalid(f"the agent is busy: {queued} session(s) wait for a slot and {what} would queue "
+                          f"{would_queue} more, past its limit of {most} (TRUSTLAB_AGENT_MAX_QUEUED); try again "
+                          "once the queue has drained, or cancel queued work (`trustlab sessions --status queued`, "
+                          "`trustlab cancel ID`)", status=503)
+
     async def create_session(self, req: SessionCreate) -> str:
+        self.check_room(1, req.iterations, "this session")
         await self.check_instructor(req.instructor)
         config = self.config_for(req, req.instructor, req.seed, await self.scene(), req.iterations)
         session_id = uuid.uuid4().hex[:12]
@@ -123,13 +148,15 @@ class SessionManager:
         return session_id
 
     async def create_experiment(self, req: ExperimentCreate) -> tuple[str, list[str]]:
+        positions = shard_positions(len(req.instructors) * req.runs, *(req.shard or (0, 1)))
+        self.check_room(len(positions), req.iterations, "this experiment")
         for name in dict.fromkeys(req.instructors):
             await self.check_instructor(name)
         scene = await self.scene()
         experiment_id = uuid.uuid4().hex[:12]
         ids = []
         configs = []
-        for k in shard_positions(len(req.instructors) * req.runs, *(req.shard or (0, 1))):
+        for k in positions:
             i, run = divmod(k, req.runs)
             config = self.config_for(req, req.instructors[i], run_seed(req.seed, i, run), scene, req.iterations, run)
             configs.append((f"{experiment_id}-{i}-{run}", config))
@@ -142,49 +169,106 @@ class SessionManager:
         return experiment_id, ids
 
     def launch(self, session_id: str) -> None:
+        """Start the session now if a slot is free (status ``running``), else queue it (``queued``)."""
         task = self.tasks.get(session_id)
         if task is not None and not task.done():
             return
-        self.tasks[session_id] = asyncio.create_task(self._run(session_id), name=f"session-{session_id}")
+        row = self.store.session(session_id)
+        robot = row["config"]["robot"]
+        # a simulated robot has a monitor of its own; a real robot (or robot-sim) looks at the
+        # main monitor, so two of its sessions at once would see each other's frames
+        admitted = self.slots.take(session_id, None if robot == "sim" else robot)
+        status = "running" if admitted is None else "queued"
+        if row["status"] != status:
+            self.store.set_status(session_id, status)
+        self.tasks[session_id] = asyncio.create_task(self._run(session_id, admitted), name=f"session-{session_id}")
+
+    def queue_position(self, session_id: str) -> int | None:
+        return self.slots.position(session_id)
 
     async def resume(self, session_id: str) -> dict:
         row = self.store.session(session_id)
         if row is None:
             raise NotFound(f"no session {session_id!r}")
-        if row["status"] == "done":
-            raise Invalid(f"session {session_id} is done ({row['steps_done']} steps); nothing to resume",
+        if row["status"] in ("done", "cancelled"):
+            raise Invalid(f"session {session_id} is {row['status']} ({row['steps_done']} steps); nothing to resume",
                           status=409)
-        if row["status"] == "failed":
-            self.store.set_status(session_id, "running")
         self.launch(session_id)
         return self.store.session(session_id)
 
-    async def _run(self, session_id: str) -> None:
+    async def cancel(self, session_ids: list[str]) -> None:
+        """Stop the sessions, keep their steps, mark them ``cancelled``; done sessions stay done.
+
+        A session's task is cancelled where it awaits: a step is recorded in one transaction
+        with no await inside, so the session stops between two steps, the one in flight dropped.
+        """
+        tasks = []
+        # every task is told before any is awaited: a slot freed meanwhile goes to no session of these
+        for session_id in session_ids:
+            task = self.tasks.get(session_id)
+            if task is not None and not task.done():
+                self.cancelling.add(session_id)
+                task.cancel()
+                tasks.append(task)
+        if tasks:
+            await asyncio.wait(tasks)
+        for session_id in session_ids:
+            if session_id in self.cancelling:  # its task was cancelled before it ran: no cleanup of its own
+                self.cancelling.discard(session_id)
+                self.slots.release(session_id)
+                self._publish(session_id, None)
+            row = self.store.session(session_id)  # cancelled by now, or had no task: failed, or not resumed
+            if row is not None and row["status"] not in ("done", "cancelled"):
+                self.store.set_status(session_id, "cancelled", error=row["error"])
+
+    async def cancel_session(self, session_id: str) -> dict:
         row = self.store.session(session_id)
-        config = SessionConfig.from_dict(row["config"])
+        if row is None:
+            raise NotFound(f"no session {session_id!r}")
+        if row["status"] == "done":
+            raise Invalid(f"session {session_id} is done ({row['steps_done']} steps); nothing to cancel",
+                          status=409)
+        await self.cancel([session_id])
+        return self.store.session(session_id)
+
+    async def cancel_experiment(self, experiment_id: str) -> None:
+        experiment = self.store.experiment(experiment_id)
+        if experiment is None:
+            raise NotFound(f"no experiment {experiment_id!r}")
+        await self.cancel(experiment["sessions"])
+
+    async def _run(self, session_id: str, admitted: asyncio.Future | None) -> None:
         robot = None
-        # a simulated robot has a monitor of its own; a real robot (or robot-sim) looks at the
-        # main monitor, so two of its sessions at once would see each other's frames
-        exclusive = self.robot_locks[config.robot] if config.robot != "sim" else contextlib.nullcontext()
         try:
-            async with exclusive, self.slots:
-                # a simulated robot looks at a monitor of its own (concurrent sessions never see
-                # each other's frames); a real robot looks at the physical, main monitor
-                monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
-                screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
-                if config.robot == "sim":
-                    options = {"camera": camera_model(config.camera)}
-                else:  # NAOqi lets one name subscribe to the camera six times: one name per session
-                    options = {"name": "trustlab_" + session_id.replace("-", "_")}
-                robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
-                                   http=self.screen.http, **options)
-                world = World(robot, screen, self.memory, self.instructors, self.settings.image_format)
-                runner = SessionRunner(session_id, config, self.store, world,
-                                       RetryPolicy(give_up_after=self.settings.retry_for),
-                                       on_step=lambda record: self._publish(session_id, record))
-                await runner.run()
+            if admitted is not None:  # queued: wait for a slot (and for the robot, if real)
+                await admitted
+                self.store.set_status(session_id, "running")
+            row = self.store.session(session_id)
+            config = SessionConfig.from_dict(row["config"])
+            # a simulated robot looks at a monitor of its own (concurrent sessions never see
+            # each other's frames); a real robot looks at the physical, main monitor
+            monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
+            screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
+            if config.robot == "sim":
+                options = {"camera": camera_model(config.camera)}
+            else:  # NAOqi lets one name subscribe to the camera six times: one name per session
+                options = {"name": "trustlab_" + session_id.replace("-", "_")}
+            robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
+                               http=self.screen.http, **options)
+            world = World(robot, screen, self.memory, self.instructors, self.settings.image_format)
+            runner = SessionRunner(session_id, config, self.store, world,
+                                   RetryPolicy(give_up_after=self.settings.retry_for),
+                                   on_step=lambda record: self._publish(session_id, record))
+            await runner.run()
         except asyncio.CancelledError:
-            raise  # the agent is stopping: the session stays "running" and resumes next start
+            if session_id not in self.cancelling:
+                raise  # the agent is stopping: the session stays unfinished and resumes next start
+            self.cancelling.discard(session_id)
+            log.info("session %s cancelled", session_id)
+            try:
+                self.store.set_status(session_id, "cancelled")
+            except StoreError as unrecorded:
+                log.error("session %s: its cancellation could not be recorded: %s", session_id, unrecorded)
         except Exception as exc:  # noqa: BLE001 - any failure ends the session, its steps kept
             log.exception("session %s failed", session_id)
             try:
@@ -192,6 +276,7 @@ class SessionManager:
             except StoreError as unrecorded:  # reported from memory until it can be written
                 log.error("session %s: its failure could not be recorded either: %s", session_id, unrecorded)
         finally:
+            self.slots.release(session_id)
             if robot is not None:
                 await robot.close()
             self._publish(session_id, None)

@@ -7,17 +7,18 @@ import numpy as np
 from services.common.http import NotFound
 from trustlab.analysis import RunRecord, summarize
 
-from .schemas import ExperimentInfo, SessionInfo
+from .schemas import STATUSES, ExperimentInfo, SessionInfo
 from .store import Store
 
 
-def session_info(row: dict) -> SessionInfo:
+def session_info(row: dict, queue_position: int | None = None) -> SessionInfo:
     config = row["config"]
     return SessionInfo(
         id=row["id"], status=row["status"], steps_done=row["steps_done"], iterations=config["iterations"],
         cumulative_reward=row["cumulative_reward"], interactions=row["interactions"],
         instructor=config["instructor"], seed=config["seed"], robot=config["robot"],
-        experiment_id=row["experiment_id"], error=row["error"], config=config,
+        experiment_id=row["experiment_id"], error=row["error"],
+        queue_position=queue_position if row["status"] == "queued" else None, config=config,
     )
 
 
@@ -39,13 +40,19 @@ def run_record(row: dict, steps: list[dict]) -> RunRecord:
     )
 
 
-def experiment_info(store: Store, experiment_id: str, with_summary: bool = False) -> ExperimentInfo:
+def experiment_info(store: Store, experiment_id: str, with_summary: bool = False,
+                    queue_positions: dict[str, int] | None = None) -> ExperimentInfo:
+    """``queue_positions``: the waiting sessions' places in the agent's queue."""
     exp = store.experiment(experiment_id)
     if exp is None:
         raise NotFound(f"no experiment {experiment_id!r}")
     rows = [store.session(sid) for sid in exp["sessions"]]
-    infos = [session_info(r) for r in rows]
-    if any(i.status == "failed" for i in infos):
+    positions = queue_positions or {}
+    infos = [session_info(r, positions.get(r["id"])) for r in rows]
+    counts = {status: sum(1 for i in infos if i.status == status) for status in STATUSES}
+    if counts["cancelled"]:
+        status = "cancelled"
+    elif counts["failed"]:
         status = "failed"
     elif all(i.status == "done" for i in infos):
         status = "done"
@@ -60,5 +67,5 @@ def experiment_info(store: Store, experiment_id: str, with_summary: bool = False
         summary = summarize(runs)
     return ExperimentInfo(
         id=experiment_id, status=status, steps_done=sum(i.steps_done for i in infos),
-        steps_total=sum(i.iterations for i in infos), sessions=infos, summary=summary,
+        steps_total=sum(i.iterations for i in infos), counts=counts, sessions=infos, summary=summary,
     )

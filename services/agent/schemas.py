@@ -6,7 +6,10 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationInfo, field_validator
 
-Status = Literal["running", "paused", "done", "failed"]
+#: queued: waiting for a slot; running: stepping; paused: waiting for a lost service;
+#: done, failed, cancelled: ended (cancelled sessions are never resumed)
+Status = Literal["queued", "running", "paused", "done", "failed", "cancelled"]
+STATUSES: tuple[str, ...] = Status.__args__
 
 #: requests are read strictly: ``"gamma": false`` or ``"iterations": "5"`` is a 422, not 0 or 5
 STRICT = ConfigDict(strict=True)
@@ -70,6 +73,7 @@ class SessionInfo(BaseModel):
     robot: str
     experiment_id: str | None = None
     error: str | None = None
+    queue_position: int | None = Field(None, description="while queued: its place in the queue (1 starts next)")
     config: dict[str, Any]
 
 
@@ -115,8 +119,10 @@ class ExperimentCreate(BaseModel):
 
 class ExperimentInfo(BaseModel):
     id: str
-    status: Literal["running", "done", "failed"]
+    status: Literal["running", "done", "failed", "cancelled"]
     steps_done: int
     steps_total: int
+    counts: dict[Status, int] = Field(default_factory=dict, description="how many of its sessions are queued, "
+                                      "running, paused, done, failed, cancelled")
     sessions: list[SessionInfo]
     summary: dict[str, Any] | None = Field(None, description="summary.json once every session is done")

@@ -5,8 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Literal
 
-from pydantic import Field
+import platformdirs
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
+
+
+def default_database() -> Path:
+    """The agent's database when TRUSTLAB_AGENT_DB is unset: one per user, whatever the current
+    folder (``~/.local/share/trustlab/agent.sqlite`` on Linux, or under ``$XDG_DATA_HOME``)."""
+    return platformdirs.user_data_path("trustlab") / "agent.sqlite"
 
 
 def _url(name: str, port: int):
@@ -18,7 +25,9 @@ def _url(name: str, port: int):
 class AgentSettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="TRUSTLAB_AGENT_", populate_by_name=True)
 
-    db: Path = Field(Path("trustlab-agent.sqlite"), description="SQLite file of sessions and steps")
+    db: Path = Field(None, validate_default=True,  # unset: filled in by _default_db
+                     description="SQLite file of sessions and steps; unset: agent.sqlite in the user's data "
+                     "folder (~/.local/share/trustlab on Linux; `trustlab up` prints where)")
     memory_url: str = _url("MEMORY", 8001)
     instructors_url: str = _url("INSTRUCTORS", 8002)
     screen_url: str = _url("SCREEN", 8003)
@@ -29,4 +38,13 @@ class AgentSettings(BaseSettings):
     image_format: Literal["pnm", "jpeg", "png"] = Field(
         "pnm", description="how camera images travel to the memory service: pnm (raw pixels, "
         "~0.05 ms to encode), jpeg (quality 95, ~1 ms, 3x smaller: for a slow link) or png")
-    resume_on_start: bool = Field(True, description="resume the sessions found running at start")
+    resume_on_start: bool = Field(True, description="resume the sessions found running, paused or queued at start")
+    max_steps: int = Field(5_000_000, ge=1, description="most steps one request may create in all (sessions x "
+                           "iterations); larger requests get 413")
+    max_queued: int = Field(1000, ge=0, description="most sessions waiting for a slot; new work that would queue "
+                            "more gets 503 until the queue drains")
+
+    @field_validator("db", mode="before")
+    @classmethod
+    def _default_db(cls, value: object) -> object:
+        return default_database() if value is None or value == "" else value

@@ -90,9 +90,10 @@ class Store:
 
     # sessions -----------------------------------------------------------------
     def create_session(self, session_id: str, config: dict, experiment_id: str | None = None) -> None:
+        """A new session, ``queued`` until the agent gives it a slot."""
         now = time.time()
         self._write([("INSERT INTO sessions (id, config, status, experiment_id, created, updated) "
-                      "VALUES (?, ?, 'running', ?, ?, ?)",
+                      "VALUES (?, ?, 'queued', ?, ?, ?)",
                       (session_id, json.dumps(config), experiment_id, now, now))])
 
     def set_start(self, session_id: str, start: dict) -> None:
@@ -127,11 +128,13 @@ class Store:
         row = self.db.execute("SELECT * FROM sessions WHERE id = ?", (session_id,)).fetchone()
         return self._session_dict(row) if row else None
 
-    def sessions(self, status: str | None = None, experiment_id: str | None = None) -> list[dict]:
+    def sessions(self, status: str | tuple[str, ...] | None = None, experiment_id: str | None = None) -> list[dict]:
+        """In the order they were created; ``status`` one or any of several."""
         sql, args = "SELECT * FROM sessions WHERE 1=1", []
         if status:
-            sql += " AND status = ?"
-            args.append(status)
+            statuses = (status,) if isinstance(status, str) else status
+            sql += f" AND status IN ({', '.join('?' * len(statuses))})"
+            args.extend(statuses)
         if experiment_id:
             sql += " AND experiment_id = ?"
             args.append(experiment_id)
