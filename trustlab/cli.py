@@ -55,6 +55,7 @@ def up(
         for name, url in urls.items():
             typer.echo(f"  {name:<12} {url}   (API docs {url}/docs)")
         typer.echo(f"  kiosk page   {urls['screen']}/")
+        typer.echo(f"  agent data   {_agent_data(urls['agent'])}")
         typer.echo(f"  try          curl '{urls['instructors']}/instructors/reliable/suggest?state=3'")
         typer.echo("Ctrl-C stops them all.")
 
@@ -66,6 +67,28 @@ def up(
     if died:
         _fail(died)
     typer.echo("stopped.")
+
+
+def _agent_data(url: str) -> str:
+    """Where the agent launched by `up` keeps its sessions (it reads the same environment), and
+    how many unfinished ones it found there and resumed."""
+    import httpx
+    from pydantic import ValidationError
+
+    from services.agent.settings import AgentSettings
+
+    try:
+        where = str(AgentSettings().db.resolve())
+    except ValidationError:  # the agent itself started, so this cannot be; say nothing wrong
+        where = "(see TRUSTLAB_AGENT_DB)"
+    try:
+        resumed = httpx.get(f"{url}/healthz", timeout=5).json()["sessions_resumed"]
+    except (httpx.HTTPError, ValueError, KeyError):
+        return where
+    if not resumed:
+        return f"{where}   (no unfinished sessions to resume)"
+    return (f"{where}   (resuming {resumed} unfinished session(s): `trustlab sessions` lists them, "
+            "`trustlab cancel ID` stops one)")
 
 
 @app.command()
@@ -84,8 +107,15 @@ def experiment(
     reliability: float = typer.Option(None, min=0, max=1, help="for the 'mixed' instructor"),
     workers: int = typer.Option(None, min=1, help="processes sharing the runs, each with an in-process system "
                                 "of its own (inprocess only; default: min(cores, runs))"),
+    detach: bool = typer.Option(False, "--detach", help="post the experiment to the running agent, print its id "
+                                "and return (follow it with `trustlab sessions`, stop it with `trustlab cancel`)"),
+    agent_wait: float = typer.Option(120.0, min=0, help="seconds to wait for an agent that stops answering "
+                                     "(restarting) before giving up"),
 ) -> None:
-    """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts."""
+    """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts.
+
+    Ctrl-C cancels the experiment in the agent and writes the runs' steps so far (exit code 130).
+    """
     from rich.console import Console
 
     from services.agent.schemas import Learner
@@ -101,12 +131,22 @@ def experiment(
         runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene, robot=robot,
         transport=transport, learner=Learner(epsilon=epsilon, mu=mu, gamma=gamma),
         instructor_params={"reliability": reliability} if reliability is not None else {}, workers=workers,
+        agent_wait=agent_wait,
     )
     try:
         opts.processes()
     except ExperimentError as exc:
         _fail(str(exc), 2)
     console = Console()
+    if detach:
+        from services.common.client import ServiceError
+        from trustlab.experiment import post_detached
+
+        try:
+            asyncio.run(post_detached(opts, console))
+        except (ExperimentError, ServiceError) as exc:
+            _fail(str(exc))
+        return
     out_dir = opts.out_dir()
     opts.out = out_dir
     try:
@@ -123,6 +163,44 @@ def experiment(
             _fail(str(exc))
         raise
     print_decision(summary, out_dir, console)
+
+
+@app.command()
+def sessions(
+    status: str = typer.Option(None, help="only these: queued, running, paused, done, failed or cancelled"),
+) -> None:
+    """The agent's sessions (at TRUSTLAB_AGENT_URL): status, place in the queue, steps, reward, experiment."""
+    from services.agent.schemas import STATUSES
+    from trustlab.control import ControlError, list_sessions, session_lines
+
+    if status is not None and status not in STATUSES:
+        _fail(f"--status must be one of {', '.join(STATUSES)}, not {status!r}", 2)
+    try:
+        found = asyncio.run(list_sessions(status))
+    except ControlError as exc:
+        _fail(str(exc))
+    for line in session_lines(found):
+        typer.echo(line)
+
+
+@app.command()
+def cancel(
+    ids: list[str] = typer.Argument(..., help="ids of sessions or experiments (as `trustlab sessions` shows them)"),
+) -> None:
+    """Cancel sessions or whole experiments in the agent (at TRUSTLAB_AGENT_URL), their steps kept.
+
+    A cancelled session stops at a step boundary and is never resumed.
+    """
+    from trustlab.control import ControlError, cancel as cancel_ids
+
+    try:
+        done, refused = asyncio.run(cancel_ids(ids))
+    except ControlError as exc:
+        _fail(str(exc))
+    for line in done:
+        typer.echo(line)
+    if refused:
+        _fail("\n  ".join(["not cancelled:", *refused]))
 
 
 @app.command()

@@ -4,7 +4,9 @@ Runs over HTTP against the services at their URLs (``TRUSTLAB_*_URL``), starting
 on loopback itself when none answer, or inside this process (``transport="inprocess"``),
 or split over worker processes with an in-process system each (trustlab/workers.py).
 Writes the results folder that `trustlab analyze` reads, plus summary.json, report.md
-and the figures. Interrupted (Ctrl-C), it keeps what has finished and says how to resume.
+and the figures. Interrupted (Ctrl-C), it cancels the experiment in the agent and writes
+what there is; an agent that goes away (a restart) is waited for, a bounded time, and
+followed again once it is back, where it resumed the experiment's sessions itself.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import asyncio
 import contextlib
 import json
 import os
+import time
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
@@ -24,6 +27,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
+from services.common.client import ServiceError
 from services.common.serve import URL_ENV, default_url
 from services.screen.client import ScreenClient
 from trustlab.analysis import RunRecord, analyze, run_path
@@ -49,6 +53,8 @@ class ExperimentOptions:
     learner: Learner = field(default_factory=Learner)
     instructor_params: dict[str, Any] = field(default_factory=dict)
     poll: float = 0.25
+    #: seconds to wait for an agent that stopped answering (restarting) before giving up
+    agent_wait: float = 120.0
     #: processes of an in-process experiment, each running its share of the runs in a system of
     #: its own; None: as many as useful, min(cores, runs)
     workers: int | None = 1
@@ -163,6 +169,7 @@ class RunsProgress:
         self.bars = [self.progress.add_task(f"{name:>13} run {run + 1}", total=opts.iterations, reward="")
                      for name in opts.instructors for run in range(opts.runs)]
         self.done = [0] * len(self.bars)
+        self.waiting: str | None = None
 
     def __enter__(self) -> RunsProgress:
         self.progress.start()
@@ -179,6 +186,12 @@ class RunsProgress:
         self.done[k] = s.steps_done
         self.progress.update(self.overall, completed=sum(self.done))
 
+    def wait(self, note: str | None) -> None:
+        """Say on the overall bar what the experiment waits for (None: nothing, it goes on)."""
+        if note != self.waiting:
+            self.waiting = note
+            self.progress.update(self.overall, description=f"[yellow]all runs: {note}" if note else "[bold]all runs")
+
     def refresh(self) -> None:
         self.progress.refresh()
 
@@ -188,14 +201,42 @@ def failure(s: SessionInfo) -> str:
 
 
 async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptions, console: Console) -> ExperimentInfo:
-    """Progress bars until every session has finished (or one failed)."""
+    """Progress bars until every session has finished (or one failed, or was cancelled).
+
+    An agent that stops answering is waited for, up to ``opts.agent_wait`` seconds, the wait on
+    the progress display; back (restarted on its database), it has resumed the sessions itself.
+    """
+    lost_at = None
     with RunsProgress(opts, console) as progress:
         while True:
-            info = await agent.experiment(info.id)
+            try:
+                info = await agent.experiment(info.id)
+            except ServiceError as exc:
+                if not exc.unreachable:
+                    raise
+                now = time.monotonic()
+                if lost_at is None:
+                    lost_at = now
+                    console.print(f"[yellow]{exc}; waiting up to {opts.agent_wait:.0f} s for it to come back"
+                                  "[/yellow]")
+                if now - lost_at > opts.agent_wait:
+                    raise ExperimentError(
+                        f"the agent at {agent.base_url} did not answer for {opts.agent_wait:.0f} s; experiment "
+                        f"{info.id} goes on there if it comes back (`trustlab sessions`, `trustlab cancel "
+                        f"{info.id}`)") from exc
+                progress.wait(f"agent unreachable, waiting ({now - lost_at:.0f} s of {opts.agent_wait:.0f} s)")
+                progress.refresh()
+                await asyncio.sleep(max(opts.poll, 0.5))
+                continue
+            if lost_at is not None:
+                console.print(f"the agent answers again after {time.monotonic() - lost_at:.1f} s: "
+                              f"following experiment {info.id}")
+                lost_at = None
+                progress.wait(None)
             for k, s in enumerate(info.sessions):
                 progress.show(k, s)
             progress.refresh()
-            if info.status in ("done", "failed"):
+            if info.status in ("done", "failed", "cancelled"):
                 return info
             await asyncio.sleep(opts.poll)
 
@@ -249,10 +290,56 @@ async def run_here(opts: ExperimentOptions, out: Path, console: Console) -> None
         console.print(f"experiment {info.id}: {len(info.sessions)} runs x {opts.iterations} steps -> {out}")
         try:
             info = await follow(agent, info, opts, console)
+        except (asyncio.CancelledError, KeyboardInterrupt):  # Ctrl-C: the agent stops it too
+            await cancel_posted(agent, info.id, console)
+            raise
         finally:
-            written = await collect(agent, screen, await agent.experiment(info.id), out)
+            written = await collect_what_there_is(agent, screen, info.id, out, console)
         if info.status == "failed":
             raise runs_failed([failure(s) for s in info.sessions if s.status == "failed"], written, out)
+        if info.status == "cancelled":
+            raise ExperimentError(f"experiment {info.id} was cancelled in the agent ({written} finished run(s) "
+                                  f"written to {out})")
+
+
+async def cancel_posted(agent: AgentClient, experiment_id: str, console: Console) -> None:
+    try:
+        info = await agent.cancel_experiment(experiment_id)
+    except ServiceError as exc:
+        console.print(f"[red]experiment {experiment_id} could not be cancelled: {exc}; `trustlab cancel "
+                      f"{experiment_id}` stops it[/red]")
+        return
+    console.print(f"[yellow]experiment {experiment_id} cancelled in the agent after {info.steps_done} steps "
+                  "(kept)[/yellow]")
+
+
+async def collect_what_there_is(agent: AgentClient, screen: ScreenClient, experiment_id: str, out: Path,
+                                console: Console) -> int:
+    """:func:`collect`, unless the agent is gone (then nothing is written, and it says so)."""
+    try:
+        return await collect(agent, screen, await agent.experiment(experiment_id), out)
+    except ServiceError as exc:
+        if not exc.unreachable:
+            raise
+        console.print(f"[red]the runs' steps are not written: {exc}[/red]")
+        return 0
+
+
+async def post_detached(opts: ExperimentOptions, console: Console) -> ExperimentInfo:
+    """`--detach`: post the experiment to the running agent and return; it runs on there."""
+    if opts.transport != "http":
+        raise ExperimentError("--detach posts to running services: it is for --transport http")
+    url = configured_urls()["agent"]
+    if not await asyncio.to_thread(healthy, url):
+        raise ExperimentError(f"--detach needs a running agent, and none answers at {url} (start the services "
+                              "with `trustlab up`): services this command started would stop as it returns")
+    async with AgentClient(url, timeout=30) as agent:
+        info = await agent.create_experiment(opts.request())
+    console.print(f"experiment {info.id} posted to the agent at {url}: {len(info.sessions)} runs x "
+                  f"{opts.iterations} steps")
+    console.print(f"  follow  trustlab sessions   or   curl {url}/experiments/{info.id}")
+    console.print(f"  cancel  trustlab cancel {info.id}")
+    return info
 
 
 def runs_failed(failures: list[str], written: int, out: Path) -> ExperimentError:

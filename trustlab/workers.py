@@ -160,6 +160,8 @@ async def _work(opts: ExperimentOptions, out: Path, worker: int, workers: int, r
             await asyncio.sleep(opts.poll)
             info = await agent.experiment(info.id)
         info = await agent.experiment(info.id)
+        if info.status == "running":  # told to stop (Ctrl-C, or a run failed elsewhere)
+            info = await agent.cancel_experiment(info.id)
         written = await collect(agent, screen, info, out, scene=worker == 0)
         reports.put(Report(worker, info, written=written))
 

@@ -197,7 +197,8 @@ class SessionManager:
         return self.store.session(session_id)
 
     async def cancel(self, session_ids: list[str]) -> None:
-        """Stop the sessions, keep their steps, mark them ``cancelled``; done sessions stay done.
+        """Stop the unfinished sessions, keep their steps, mark them ``cancelled``; done and failed
+        sessions stay as they are.
 
         A session's task is cancelled where it awaits: a step is recorded in one transaction
         with no await inside, so the session stops between two steps, the one in flight dropped.
@@ -217,16 +218,16 @@ class SessionManager:
                 self.cancelling.discard(session_id)
                 self.slots.release(session_id)
                 self._publish(session_id, None)
-            row = self.store.session(session_id)  # cancelled by now, or had no task: failed, or not resumed
-            if row is not None and row["status"] not in ("done", "cancelled"):
-                self.store.set_status(session_id, "cancelled", error=row["error"])
+            row = self.store.session(session_id)  # cancelled by now, unless it had no task (not resumed)
+            if row is not None and row["status"] in UNFINISHED:
+                self.store.set_status(session_id, "cancelled")
 
     async def cancel_session(self, session_id: str) -> dict:
         row = self.store.session(session_id)
         if row is None:
             raise NotFound(f"no session {session_id!r}")
-        if row["status"] == "done":
-            raise Invalid(f"session {session_id} is done ({row['steps_done']} steps); nothing to cancel",
+        if row["status"] in ("done", "failed"):
+            raise Invalid(f"session {session_id} is {row['status']} ({row['steps_done']} steps); nothing to cancel",
                           status=409)
         await self.cancel([session_id])
         return self.store.session(session_id)

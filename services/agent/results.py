@@ -50,10 +50,10 @@ def experiment_info(store: Store, experiment_id: str, with_summary: bool = False
     positions = queue_positions or {}
     infos = [session_info(r, positions.get(r["id"])) for r in rows]
     counts = {status: sum(1 for i in infos if i.status == status) for status in STATUSES}
-    if counts["cancelled"]:
-        status = "cancelled"
-    elif counts["failed"]:
+    if counts["failed"]:
         status = "failed"
+    elif counts["cancelled"]:
+        status = "cancelled"
     elif all(i.status == "done" for i in infos):
         status = "done"
     else:
