@@ -20,7 +20,7 @@ def agent_client() -> AgentClient:
     return AgentClient(configured_urls()["agent"], timeout=60)
 
 
-def _unreachable(agent: AgentClient, exc: ServiceError) -> ControlError:
+def _unreachable(agent: AgentClient) -> ControlError:
     return ControlError(f"no agent answers at {agent.base_url}: start the services with `trustlab up`, "
                         "or point TRUSTLAB_AGENT_URL at yours")
 
@@ -31,17 +31,17 @@ async def list_sessions(status: str | None = None) -> list[SessionInfo]:
             return await agent.sessions(status)
         except ServiceError as exc:
             if exc.unreachable:
-                raise _unreachable(agent, exc) from exc
+                raise _unreachable(agent) from exc
             raise ControlError(str(exc.detail or exc)) from exc
 
 
 def session_lines(sessions: list[SessionInfo]) -> list[str]:
     """One line a session: id, status (with its place in the queue), instructor, progress, reward, experiment."""
-    lines = [f"{'id':<18} {'status':<12} {'instructor':<14} {'steps':>17} {'reward':>7}  experiment"]
+    lines = [f"{'id':<18} {'status':<12} {'instructor':<14} {'steps':>13} {'reward':>7}  experiment"]
     for s in sessions:
         status = f"queued #{s.queue_position}" if s.status == "queued" and s.queue_position else s.status
         steps = f"{s.steps_done}/{s.iterations}"
-        lines.append(f"{s.id:<18} {status:<12} {s.instructor:<14} {steps:>17} {s.cumulative_reward:>+7d}  "
+        lines.append(f"{s.id:<18} {status:<12} {s.instructor:<14} {steps:>13} {s.cumulative_reward:>+7d}  "
                      f"{s.experiment_id or '-'}")
     return lines
 
@@ -55,7 +55,7 @@ async def cancel(ids: list[str]) -> tuple[list[str], list[str]]:
                 done.append(await _cancel_one(agent, target))
             except ServiceError as exc:
                 if exc.unreachable:
-                    raise _unreachable(agent, exc) from exc
+                    raise _unreachable(agent) from exc
                 refused.append(f"{target}: {exc.detail or exc}")
     return done, refused
 

@@ -335,10 +335,10 @@ async def post_detached(opts: ExperimentOptions, console: Console) -> Experiment
                               "with `trustlab up`): services this command started would stop as it returns")
     async with AgentClient(url, timeout=30) as agent:
         info = await agent.create_experiment(opts.request())
-    console.print(f"experiment {info.id} posted to the agent at {url}: {len(info.sessions)} runs x "
-                  f"{opts.iterations} steps")
-    console.print(f"  follow  trustlab sessions   or   curl {url}/experiments/{info.id}")
-    console.print(f"  cancel  trustlab cancel {info.id}")
+    for line in (f"experiment {info.id} posted to the agent at {url}: {len(info.sessions)} runs x {opts.iterations} "
+                 "steps", f"  follow  trustlab sessions   or   curl {url}/experiments/{info.id}",
+                 f"  cancel  trustlab cancel {info.id}"):
+        console.print(line, soft_wrap=True, highlight=False)
     return info
 
 

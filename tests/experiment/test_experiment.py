@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import socket
@@ -130,5 +131,8 @@ def test_ctrl_c_stops_cleanly_and_keeps_what_is_done(tmp_path):
     assert "interrupted" in output and str(out) in output
     steps = [json.loads(line)["step"] for line in steps_file.read_text().splitlines()]
     assert steps and steps == list(range(1, len(steps) + 1))
-    assert (out / "agent.sqlite").exists()  # the sessions themselves, resumable
+    import sqlite3
+
+    with contextlib.closing(sqlite3.connect(out / "agent.sqlite")) as db:  # the sessions themselves, cancelled
+        assert [row for row in db.execute("SELECT status, steps_done FROM sessions")] == [("cancelled", len(steps))]
     assert_nothing_listens(ports)
