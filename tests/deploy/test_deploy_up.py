@@ -35,9 +35,13 @@ def free_ports() -> dict[str, int]:
     return dict(zip(ORDER, sorted(ports)))
 
 
-def environment(ports: dict[str, int]) -> dict[str, str]:
+def environment(ports: dict[str, int], data: Path | None = None) -> dict[str, str]:
+    """The services at ``ports``; ``data``: the user's data folder (XDG_DATA_HOME), where the
+    agent keeps its database by default."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("TRUSTLAB_")}
     env.update({URL_ENV[name]: f"http://127.0.0.1:{port}" for name, port in ports.items()})
+    if data is not None:
+        env["XDG_DATA_HOME"] = str(data)
     return env
 
 
@@ -95,8 +99,8 @@ def trustlab_up(tmp_path: Path, ports: dict[str, int]):
     """`trustlab up` in a subprocess; yields (process, its log path) once it is ready."""
     log_path = tmp_path / "up.log"
     with open(log_path, "w") as log:
-        proc = subprocess.Popen([*TRUSTLAB, "up"], cwd=tmp_path, env=environment(ports), stdout=log,
-                                stderr=subprocess.STDOUT)
+        proc = subprocess.Popen([*TRUSTLAB, "up"], cwd=tmp_path, env=environment(ports, tmp_path / "data"),
+                                stdout=log, stderr=subprocess.STDOUT)
     try:
         wait_for(lambda: READY in log_path.read_text() or proc.poll() is not None, "trustlab up to be ready")
         assert proc.poll() is None, log_path.read_text()
@@ -149,12 +153,34 @@ def test_up_serves_an_experiment_over_http_and_ctrl_c_leaves_nothing(tmp_path):
         sessions = httpx.get(f"http://127.0.0.1:{ports['agent']}/sessions").json()
         assert sorted((s["instructor"], s["status"], s["steps_done"]) for s in sessions) == [
             ("random", "done", 30), ("reliable", "done", 30)]
-        assert (tmp_path / "trustlab-agent.sqlite").exists()  # the agent's records, in up's folder
+        database = tmp_path / "data" / "trustlab" / "agent.sqlite"  # the agent's records, in the user's data folder
+        assert database.exists() and list(tmp_path.glob("*.sqlite")) == []
+        assert f"agent data   {database}   (no unfinished sessions to resume)" in out
 
         up.send_signal(signal.SIGINT)
         assert up.wait(timeout=60) == 0
         assert log.read_text().rstrip().endswith("stopped.")
     assert_nothing_left(ports, pids)
+
+
+def test_up_says_how_many_unfinished_sessions_it_resumes(tmp_path):
+    ports = free_ports()
+    agent = f"http://127.0.0.1:{ports['agent']}"
+    with trustlab_up(tmp_path, ports) as (up, _):
+        for seed in (1, 2):
+            httpx.post(f"{agent}/sessions", json={"iterations": 100_000, "seed": seed}).raise_for_status()
+        up.send_signal(signal.SIGINT)
+        assert up.wait(timeout=60) == 0
+    with trustlab_up(tmp_path, ports) as (up, log):
+        assert "(resuming 2 unfinished session(s): `trustlab sessions` lists them" in log.read_text()
+        for s in httpx.get(f"{agent}/sessions").json():
+            httpx.post(f"{agent}/sessions/{s['id']}/cancel").raise_for_status()
+        up.send_signal(signal.SIGINT)
+        assert up.wait(timeout=60) == 0
+    with trustlab_up(tmp_path, ports) as (up, log):
+        assert "(no unfinished sessions to resume)" in log.read_text()
+        up.send_signal(signal.SIGINT)
+        assert up.wait(timeout=60) == 0
 
 
 def test_sigterm_stops_every_service(tmp_path):
@@ -183,7 +209,7 @@ def test_a_taken_port_is_named_and_nothing_starts(tmp_path):
     with socket.socket() as squatter:
         squatter.bind(("127.0.0.1", ports["screen"]))
         squatter.listen()
-        up = subprocess.run([*TRUSTLAB, "up"], cwd=tmp_path, env=environment(ports), capture_output=True,
+        up = subprocess.run([*TRUSTLAB, "up"], cwd=tmp_path, env=environment(ports, tmp_path), capture_output=True,
                             text=True, timeout=120)
     assert up.returncode == 1
     assert f"port {ports['screen']} (screen) on 127.0.0.1: another program listens there" in up.stderr

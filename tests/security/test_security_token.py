@@ -46,6 +46,8 @@ GUARDED = [
     ("instructors", "POST", "/console/answer", {"json": {"next_state": 3}}),
     ("agent", "POST", "/sessions", {"json": {"instructor": "reliable", "iterations": 2}}),
     ("agent", "POST", "/sessions/nope/resume", {}),
+    ("agent", "POST", "/sessions/nope/cancel", {}),
+    ("agent", "POST", "/experiments/nope/cancel", {}),
     ("agent", "POST", "/experiments", {"json": {"instructors": ["reliable"], "runs": 1, "iterations": 2}}),
 ]
 OPEN = [
