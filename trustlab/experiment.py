@@ -181,8 +181,7 @@ class RunsProgress:
     def show(self, k: int, s: SessionInfo) -> None:
         """The session of the run at position k, as last seen."""
         self.progress.update(self.bars[k], completed=s.steps_done,
-                             reward=f"reward {s.cumulative_reward:+d}  asked {s.interactions}"
-                             + ("  [red]failed[/red]" if s.status == "failed" else ""))
+                             reward=f"reward {s.cumulative_reward:+d}  asked {s.interactions}" + _status_note(s))
         self.done[k] = s.steps_done
         self.progress.update(self.overall, completed=sum(self.done))
 
@@ -194,6 +193,14 @@ class RunsProgress:
 
     def refresh(self) -> None:
         self.progress.refresh()
+
+
+def _status_note(s: SessionInfo) -> str:
+    if s.status == "queued":
+        return f"  [dim]queued #{s.queue_position}[/dim]" if s.queue_position else "  [dim]queued[/dim]"
+    if s.status in ("failed", "cancelled"):
+        return f"  [red]{s.status}[/red]"
+    return ""
 
 
 def failure(s: SessionInfo) -> str:

@@ -39,14 +39,19 @@ class Slots:
         _, admitted = self.waiting.pop(session_id, (None, None))
         if admitted is not None and not admitted.done():
             admitted.cancel()
-        for waiting_id, (robot, admitted) in list(self.waiting.items()):
-            if len(self.stepping) >= self.capacity:
+        room, busy, chosen = self.capacity - len(self.stepping), set(self.stepping.values()), []
+        for waiting_id, (robot, _) in self.waiting.items():  # in order, only as far as there is room
+            if room <= 0:
                 break
-            if self._free(robot):
-                del self.waiting[waiting_id]
-                self.stepping[waiting_id] = robot
-                if not admitted.done():
-                    admitted.set_result(None)
+            if robot is None or robot not in busy:
+                chosen.append(waiting_id)
+                room -= 1
+                busy.add(robot)
+        for waiting_id in chosen:
+            robot, admitted = self.waiting.pop(waiting_id)
+            self.stepping[waiting_id] = robot
+            if not admitted.done():
+                admitted.set_result(None)
 
     def position(self, session_id: str) -> int | None:
         """1 for the session that starts next, ...; None when it is not waiting."""
