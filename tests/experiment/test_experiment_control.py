@@ -63,6 +63,29 @@ def test_ctrl_c_cancels_the_posted_experiment_and_writes_its_steps(system, tmp_p
     assert info["steps_done"] >= 20
 
 
+def test_an_experiment_cancelled_from_elsewhere_ends_the_command_with_its_steps_written(system, tmp_path):
+    urls, env = system
+    out = tmp_path / "out"
+    proc = subprocess.Popen([*TRUSTLAB, "experiment", "--runs", "1", "--iterations", "5000", "--instructors", "random",
+                             "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not (out / "experiment.json").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, "the experiment was not posted"
+            time.sleep(0.1)
+        experiment_id = json.loads((out / "experiment.json").read_text())["id"]
+        cancelled = cli(env, "cancel", experiment_id)
+        assert cancelled.returncode == 0, cancelled.stderr
+        output, _ = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1 and f"experiment {experiment_id} was cancelled in the agent" in output, output
+    steps = httpx.get(f"{urls['agent']}/sessions/{experiment_id}-0-0/steps").json()
+    lines = (out / "runs" / "random" / "run_0.steps.jsonl").read_text().splitlines()
+    assert [json.loads(line) for line in lines] == steps
+
+
 def test_detach_posts_and_returns_then_sessions_and_cancel_act_on_it(system):
     urls, env = system
     posted = cli(env, "experiment", "--detach", "--runs", "1", "--iterations", "100000",
