@@ -175,12 +175,14 @@ class SessionManager:
             return
         row = self.store.session(session_id)
         robot = row["config"]["robot"]
-        # a simulated robot has a monitor of its own; a real robot (or robot-sim) looks at the
-        # main monitor, so two of its sessions at once would see each other's frames
+        # the sessions of a real robot (or robot-sim) take turns: they all look at the main monitor
         admitted = self.slots.take(session_id, None if robot == "sim" else robot)
         status = "running" if admitted is None else "queued"
         if row["status"] != status:
-            self.store.set_status(session_id, status)
+            try:
+                self.store.set_status(session_id, status)
+            except StoreError as unrecorded:  # reported from memory; its steps cannot be written either
+                log.error("session %s: its status %s could not be recorded: %s", session_id, status, unrecorded)
         self.tasks[session_id] = asyncio.create_task(self._run(session_id, admitted), name=f"session-{session_id}")
 
     def queue_position(self, session_id: str) -> int | None:
