@@ -1,93 +1,107 @@
-"""The agent's HTTP client, side by side in one run: over loopback, httpx's own pool
-(httpcore), aiohttp's pool under httpx's API (httpx-aiohttp), services.common.client's
-DirectClient over that transport, and the DirectClient on aiohttp's pool directly (what the
-services' clients use over the network); in-process (the screen app through httpx's ASGI
-transport), httpx's AsyncClient and the DirectClient.
+"""The services' HTTP client on the full protocol over loopback HTTP, variant against variant
+in one run.
 
-Over loopback the screen service runs as its own uvicorn process (as `trustlab serve
-screen` does); one keep-alive client repeats what a session asks of it each step (POST
-/monitors/m/command, GET /monitors/m/frame.png). Rounds alternate between the clients;
-medians of the per-request latency and the client process's CPU time per request are
-printed (in-process the two are one: the app runs in the client's process).
+A variant is a tree, and with it the client its services and the command use: a git
+revision (checked out into a temporary git worktree; `.` is this tree), optionally with
+`+aiohttp`: httpx-aiohttp's transport under every ServiceClient made for the network (set by
+a sitecustomize module put on the variant's path; httpx-aiohttp must be installed, it is
+not a dependency). The defaults: this tree's plain httpx.AsyncClient (httpcore's pool); the
+hand-written DirectClient, which sent its plain requests straight to aiohttp's pool
+(eba2f8b, its last commit); and this tree's client over httpx-aiohttp's transport.
 
-    .venv/bin/python bench/bench_client.py [--requests 1000] [--rounds 5]
+Rounds run the variants in turn (A B C, A B C, ...), each a `trustlab experiment --transport
+http` in a fresh process with its services started by its launcher, as
+bench/bench_protocol.py runs them. Printed for each variant: the median protocol time (first
+session created to last step written), its spread over the rounds, the whole command's
+median, and its speed against the first variant's (above 1: faster): the ratio of the medians,
+and the median of the rounds' own ratios (the runs of a round are minutes apart, so on a busy
+machine these ratios are the steadier figure).
+
+    .venv/bin/python bench/bench_client.py [--rounds 3] [--runs 5] [--iterations 500]
+        [--variant LABEL=REV[+aiohttp] ...]
 """
 
 from __future__ import annotations
 
 import argparse
-import asyncio
 import statistics
-import time
+import subprocess
+import tempfile
+from pathlib import Path
 
-import httpx
+from bench.bench_protocol import REPO, run
+
+VARIANTS = ["httpx=.", "DirectClient=eba2f8b", "httpx+aiohttp=.+aiohttp"]
+
+#: the `+aiohttp` variants' sitecustomize: every ServiceClient made with neither a transport
+#: nor a shared client (one for the network) gets httpx-aiohttp's transport
+AIOHTTP_SITECUSTOMIZE = '''
 from httpx_aiohttp import AiohttpTransport
 
-from services.common.client import DirectClient
-from services.common.testing import free_port
-from services.screen.app import create_app as screen_app
-from trustlab.launcher import Launcher
+from services.common.client import ServiceClient
+
+_init = ServiceClient.__init__
 
 
-async def one_round(http: httpx.AsyncClient, requests: int) -> tuple[float, float]:
-    """(median latency, CPU seconds per request) of ``requests`` command + frame pairs."""
-    latencies = []
-    cpu = time.process_time()
-    for k in range(requests // 2):
-        t = time.perf_counter()
-        (await http.post("/monitors/bench/command", json={"text": f"Open {k % 20}"})).raise_for_status()
-        latencies.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        (await http.get("/monitors/bench/frame.png")).raise_for_status()
-        latencies.append(time.perf_counter() - t)
-    return statistics.median(latencies), (time.process_time() - cpu) / requests
+def _over_aiohttp(self, base_url, *, transport=None, http=None, **kwargs):
+    if transport is None and http is None:
+        transport = AiohttpTransport()
+    _init(self, base_url, transport=transport, http=http, **kwargs)
 
 
-async def compare(clients: dict[str, httpx.AsyncClient], requests: int, rounds: int) -> None:
-    results: dict[str, list[tuple[float, float]]] = {name: [] for name in clients}
-    try:
-        for http in clients.values():
-            await one_round(http, 100)  # warm the pools
-        for _ in range(rounds):
-            for name, http in clients.items():
-                results[name].append(await one_round(http, requests))
-    finally:
-        for http in clients.values():
-            await http.aclose()
-    base = None
-    for name, rows in results.items():
-        latency = statistics.median(r[0] for r in rows) * 1e3
-        cpu = statistics.median(r[1] for r in rows) * 1e3
-        base = base or (latency, cpu)
-        print(f"{name:>26}: latency p50 {latency:.3f} ms, client CPU {cpu:.3f} ms/request "
-              f"({base[0] / latency:.2f}x, {base[1] / cpu:.2f}x of the first's)")
-
-
-async def inprocess(requests: int, rounds: int) -> None:
-    app = screen_app()
-    async with app.router.lifespan_context(app):
-        await compare({
-            "AsyncClient (ASGI)": httpx.AsyncClient(base_url="http://screen", transport=httpx.ASGITransport(app=app)),
-            "DirectClient (ASGI)": DirectClient(base_url="http://screen", transport=httpx.ASGITransport(app=app)),
-        }, requests, rounds)
+ServiceClient.__init__ = _over_aiohttp
+'''
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--requests", type=int, default=1000)
-    ap.add_argument("--rounds", type=int, default=5)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--iterations", type=int, default=500)
+    ap.add_argument("--variant", action="append", metavar="LABEL=REV[+aiohttp]",
+                    help=f"repeatable; default {' '.join(VARIANTS)}")
     args = ap.parse_args()
-    with Launcher(ports={"screen": free_port()}, log=None) as launcher:
-        url = launcher.start(["screen"])["screen"]
-        print("over loopback HTTP")
-        asyncio.run(compare({
-            "httpx (httpcore)": httpx.AsyncClient(base_url=url),
-            "httpx + aiohttp": httpx.AsyncClient(base_url=url, transport=AiohttpTransport()),
-            "DirectClient + aiohttp": DirectClient(base_url=url, transport=AiohttpTransport()),
-            "DirectClient, aiohttp pool": DirectClient(base_url=url),
-        }, args.requests, args.rounds))
-    print("in-process")
-    asyncio.run(inprocess(args.requests, args.rounds))
+    variants = [v.split("=", 1) for v in args.variant or VARIANTS]
+    steps = 3 * args.runs * args.iterations
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        sitecustomize = tmp / "aiohttp-site"
+        sitecustomize.mkdir()
+        (sitecustomize / "sitecustomize.py").write_text(AIOHTTP_SITECUSTOMIZE)
+        trees: dict[str, Path] = {".": REPO}
+        setups: dict[str, tuple[Path, tuple[str, ...]]] = {}
+        try:
+            for label, spec in variants:
+                rev, _, extra = spec.partition("+")
+                if rev not in trees:
+                    trees[rev] = tmp / f"tree-{rev}"
+                    subprocess.run(["git", "worktree", "add", "--detach", str(trees[rev]), rev], cwd=REPO,
+                                   check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                if extra not in ("", "aiohttp"):
+                    raise SystemExit(f"variant {label}: unknown option +{extra} (only +aiohttp)")
+                setups[label] = trees[rev], (str(sitecustomize),) if extra else ()
+            print(f"protocol over HTTP: 3 instructors x {args.runs} runs x {args.iterations} steps = {steps} steps; "
+                  f"{args.rounds} rounds of {', '.join(f'{label} ({spec})' for label, spec in variants)}", flush=True)
+            times: dict[str, list[tuple[float, float]]] = {label: [] for label in setups}
+            for k in range(args.rounds):
+                for label, (tree, path) in setups.items():
+                    times[label].append(run(tree, "http", args, tmp / f"{label}-{k}", path=path))
+                print(f"round {k + 1}: " + ", ".join(f"{label} {times[label][-1][0]:.1f} s" for label in setups),
+                      flush=True)
+        finally:
+            for rev, tree in trees.items():
+                if rev != ".":
+                    subprocess.run(["git", "worktree", "remove", "--force", str(tree)], cwd=REPO, check=False)
+    first = next(iter(times.values()))
+    for label, rows in times.items():
+        protocol = [r[0] for r in rows]
+        median = statistics.median(protocol)
+        # each round's variants ran minutes apart: their ratio is less exposed to the machine's load
+        paired = statistics.median(f[0] / r[0] for f, r in zip(first, rows))
+        print(f"{label:>14}: protocol median {median:6.1f} s (spread {min(protocol):.1f}-{max(protocol):.1f} s, "
+              f"{steps / median:4.0f} steps/s), whole command {statistics.median(r[1] for r in rows):6.1f} s; "
+              f"speed vs the first variant: {statistics.median(f[0] for f in first) / median:.2f}x of the medians, "
+              f"{paired:.2f}x the median of the rounds' ratios")
 
 
 if __name__ == "__main__":

@@ -43,9 +43,9 @@ def protocol_seconds(out: Path) -> float:
     return max(s[1] for s in spans) - min(s[0] for s in spans)
 
 
-def run(tree: Path, transport: str, args, out: Path) -> tuple[float, float]:
-    """(protocol seconds, whole command seconds)."""
-    env = os.environ | {"PYTHONPATH": str(tree)}
+def run(tree: Path, transport: str, args, out: Path, path: tuple[str, ...] = ()) -> tuple[float, float]:
+    """(protocol seconds, whole command seconds); ``path``: folders put before the tree on PYTHONPATH."""
+    env = os.environ | {"PYTHONPATH": os.pathsep.join([*path, str(tree)])}
     env |= {f"TRUSTLAB_{n.upper()}_URL": f"http://127.0.0.1:{free_port()}"
             for n in ("memory", "instructors", "screen", "agent")}
     cmd = [sys.executable, "-m", "trustlab", "experiment", "--runs", str(args.runs), "--iterations",

@@ -6,7 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-BENCHES = ["bench_hopfield.py", "bench_recall_http.py", "bench_client.py", "bench_step.py", "bench_sessions.py",
+BENCHES = ["bench_hopfield.py", "bench_recall_http.py", "bench_step.py", "bench_sessions.py",
            "bench_load.py"]
 
 if __name__ == "__main__":
