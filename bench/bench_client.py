@@ -2,12 +2,12 @@
 in one run.
 
 A variant is a tree, and with it the client its services and the command use: a git
-revision (checked out into a temporary git worktree; `.` is this tree), optionally with
-`+aiohttp`: httpx-aiohttp's transport under every ServiceClient made for the network (set by
-a sitecustomize module put on the variant's path; httpx-aiohttp must be installed, it is
-not a dependency). The defaults: this tree's plain httpx.AsyncClient (httpcore's pool); the
-hand-written DirectClient, which sent its plain requests straight to aiohttp's pool
-(eba2f8b, its last commit); and this tree's client over httpx-aiohttp's transport.
+revision (checked out into a temporary git worktree; `.` is this tree), optionally with a
+transport under every ServiceClient made for the network: `+aiohttp` httpx-aiohttp's,
+`+httpcore` httpx's own (set by a sitecustomize module put on the variant's path). The
+defaults: this tree (httpx.AsyncClient over httpx-aiohttp's transport); the hand-written
+DirectClient, which sent its plain requests straight to aiohttp's pool (eba2f8b, its last
+commit); and this tree on httpx's own pool (httpcore).
 
 Rounds run the variants in turn (A B C, A B C, ...), each a `trustlab experiment --transport
 http` in a fresh process with its services started by its launcher, as
@@ -18,7 +18,7 @@ and the median of the rounds' own ratios (the runs of a round are minutes apart,
 machine these ratios are the steadier figure).
 
     .venv/bin/python bench/bench_client.py [--rounds 3] [--runs 5] [--iterations 500]
-        [--variant LABEL=REV[+aiohttp] ...]
+        [--variant LABEL=REV[+aiohttp|+httpcore] ...]
 """
 
 from __future__ import annotations
@@ -31,25 +31,28 @@ from pathlib import Path
 
 from bench.bench_protocol import REPO, run
 
-VARIANTS = ["httpx=.", "DirectClient=eba2f8b", "httpx+aiohttp=.+aiohttp"]
+VARIANTS = ["httpx+aiohttp=.", "DirectClient=eba2f8b", "httpx=.+httpcore"]
 
-#: the `+aiohttp` variants' sitecustomize: every ServiceClient made with neither a transport
-#: nor a shared client (one for the network) gets httpx-aiohttp's transport
-AIOHTTP_SITECUSTOMIZE = '''
-from httpx_aiohttp import AiohttpTransport
+#: a variant's network transport: (module, class)
+TRANSPORTS = {"aiohttp": ("httpx_aiohttp", "AiohttpTransport"), "httpcore": ("httpx", "AsyncHTTPTransport")}
+
+#: a variant's sitecustomize: every ServiceClient made with neither a transport nor a shared
+#: client (one for the network) gets the variant's transport
+SITECUSTOMIZE = '''
+from {module} import {cls}
 
 from services.common.client import ServiceClient
 
 _init = ServiceClient.__init__
 
 
-def _over_aiohttp(self, base_url, *, transport=None, http=None, **kwargs):
+def _over_transport(self, base_url, *, transport=None, http=None, **kwargs):
     if transport is None and http is None:
-        transport = AiohttpTransport()
+        transport = {cls}()
     _init(self, base_url, transport=transport, http=http, **kwargs)
 
 
-ServiceClient.__init__ = _over_aiohttp
+ServiceClient.__init__ = _over_transport
 '''
 
 
@@ -58,16 +61,13 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--iterations", type=int, default=500)
-    ap.add_argument("--variant", action="append", metavar="LABEL=REV[+aiohttp]",
+    ap.add_argument("--variant", action="append", metavar="LABEL=REV[+TRANSPORT]",
                     help=f"repeatable; default {' '.join(VARIANTS)}")
     args = ap.parse_args()
     variants = [v.split("=", 1) for v in args.variant or VARIANTS]
     steps = 3 * args.runs * args.iterations
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
-        sitecustomize = tmp / "aiohttp-site"
-        sitecustomize.mkdir()
-        (sitecustomize / "sitecustomize.py").write_text(AIOHTTP_SITECUSTOMIZE)
         trees: dict[str, Path] = {".": REPO}
         setups: dict[str, tuple[Path, tuple[str, ...]]] = {}
         try:
@@ -77,9 +77,14 @@ def main() -> None:
                     trees[rev] = tmp / f"tree-{rev}"
                     subprocess.run(["git", "worktree", "add", "--detach", str(trees[rev]), rev], cwd=REPO,
                                    check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-                if extra not in ("", "aiohttp"):
-                    raise SystemExit(f"variant {label}: unknown option +{extra} (only +aiohttp)")
-                setups[label] = trees[rev], (str(sitecustomize),) if extra else ()
+                if extra and extra not in TRANSPORTS:
+                    raise SystemExit(f"variant {label}: unknown transport +{extra} ({', '.join(TRANSPORTS)})")
+                site = tmp / f"site-{extra}"
+                if extra and not site.exists():
+                    module, cls = TRANSPORTS[extra]
+                    site.mkdir()
+                    (site / "sitecustomize.py").write_text(SITECUSTOMIZE.format(module=module, cls=cls))
+                setups[label] = trees[rev], (str(site),) if extra else ()
             print(f"protocol over HTTP: 3 instructors x {args.runs} runs x {args.iterations} steps = {steps} steps; "
                   f"{args.rounds} rounds of {', '.join(f'{label} ({spec})' for label, spec in variants)}", flush=True)
             times: dict[str, list[tuple[float, float]]] = {label: [] for label in setups}

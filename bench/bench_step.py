@@ -90,7 +90,6 @@ async def floor(n: int) -> dict[str, float]:
 
     from clients.pepper.camera import CameraModel
     from clients.pepper.sim import FRAMES
-    from services.common.client import DirectClient
     from services.common.scene import default_scene
     from services.memory.bank import MemoryBank
     from services.memory.preprocess import Preprocessing
@@ -107,7 +106,7 @@ async def floor(n: int) -> dict[str, float]:
     async def nothing() -> dict:
         return {}
 
-    async with DirectClient(base_url="http://empty", transport=httpx.ASGITransport(app=empty)) as http:
+    async with httpx.AsyncClient(base_url="http://empty", transport=httpx.ASGITransport(app=empty)) as http:
         async def request() -> None:
             await http.post("/nothing")
 

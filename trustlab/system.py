@@ -13,7 +13,6 @@ import httpx
 
 from services.agent.app import create_app as agent_app
 from services.agent.settings import AgentSettings
-from services.common.client import DirectClient
 from services.instructors.app import create_app as instructors_app
 from services.instructors.settings import InstructorSettings
 from services.memory.app import create_app as memory_app
@@ -44,7 +43,7 @@ async def inprocess_system(*, scene: Path | None = None, db: Path | str = ":memo
         clients = {}
         for name, transport in transports.items():
             clients[name] = await stack.enter_async_context(
-                DirectClient(transport=transport, base_url=BASE[name], timeout=30))
+                httpx.AsyncClient(transport=transport, base_url=BASE[name], timeout=30))
         yield clients
 
 
