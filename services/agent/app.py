@@ -12,7 +12,7 @@ from fastapi import Depends, FastAPI, Query, Request
 from sse_starlette.sse import EventSourceResponse
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, NotFound, install_error_handlers
+from services.common.http import BodyLimitMiddleware, NotFound, errors, install_error_handlers
 
 from .manager import SessionManager
 from .results import experiment_info, run_record, session_info
@@ -74,26 +74,27 @@ def create_app(settings: AgentSettings | None = None,
     async def list_sessions(m: Manager) -> list[SessionInfo]:
         return [session_info(row) for row in m.store.sessions()]
 
-    @app.get("/sessions/{session_id}", response_model=SessionInfo)
+    @app.get("/sessions/{session_id}", response_model=SessionInfo, responses=errors(404))
     async def get_session(row: Session) -> SessionInfo:
         return session_info(row)
 
-    @app.get("/sessions/{session_id}/steps")
+    @app.get("/sessions/{session_id}/steps", responses=errors(404))
     async def get_steps(row: Session, m: Manager,
                         offset: Annotated[int, Query(ge=0, description="steps after this one")] = 0,
                         limit: Annotated[int | None, Query(ge=1, le=1_000_000)] = None) -> list[dict]:
         return m.store.steps(row["id"], offset=offset, limit=limit)
 
-    @app.get("/sessions/{session_id}/record")
+    @app.get("/sessions/{session_id}/record", responses=errors(404))
     async def get_record(row: Session, m: Manager) -> dict:
         """The finished session as a run record: what `trustlab analyze` reads."""
         return run_record(row, m.store.steps(row["id"])).to_dict()
 
-    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=needs_token)
+    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=needs_token,
+              responses=errors(404, 409))
     async def resume(row: Session, m: Manager) -> SessionInfo:
         return session_info(await m.resume(row["id"]))
 
-    @app.get("/sessions/{session_id}/events")
+    @app.get("/sessions/{session_id}/events", response_class=EventSourceResponse, responses=errors(404))
     async def events(row: Session, m: Manager) -> EventSourceResponse:
         """Server-sent events: one ``step`` event per recorded step, then ``end``."""
         session_id = row["id"]
@@ -121,7 +122,7 @@ def create_app(settings: AgentSettings | None = None,
         experiment_id, _ = await m.create_experiment(req)
         return experiment_info(m.store, experiment_id)
 
-    @app.get("/experiments/{experiment_id}", response_model=ExperimentInfo)
+    @app.get("/experiments/{experiment_id}", response_model=ExperimentInfo, responses=errors(404))
     async def get_experiment(experiment_id: str, m: Manager) -> ExperimentInfo:
         return await asyncio.to_thread(experiment_info, m.store, experiment_id, True)
 

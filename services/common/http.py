@@ -17,6 +17,7 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException
+from starlette.routing import Match
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 log = logging.getLogger("trustlab.http")
@@ -75,13 +76,49 @@ def _validation_message(exc: RequestValidationError) -> str:
     return "; ".join(parts) or "invalid request"
 
 
+#: what each refusal means, as the OpenAPI documents say it (a route lists its own with :func:`errors`)
+ERROR_STATUSES: dict[int, str] = {
+    401: "no or a wrong bearer token: the route changes state and TRUSTLAB_TOKEN guards it",
+    404: "unknown: nothing of that name or id",
+    405: "method not allowed on this path: `Allow` lists those it answers",
+    409: "conflicts with the current state",
+    413: "request body too large",
+    415: "wrong media type",
+    422: "invalid request: `detail` names the problem, `errors` each invalid field",
+    502: "a service it needs answered wrongly",
+    503: "a service it needs is unavailable, or it is too busy to take more",
+    504: "no answer in time",
+}
+
+_ERROR_REF = {"$ref": "#/components/schemas/ErrorBody"}
+
+
+def errors(*statuses: int) -> dict[int | str, dict[str, Any]]:
+    """A route's ``responses=``: each refusal status it answers, with :class:`ErrorBody` as JSON.
+
+    ``@app.get("/things/{id}", responses=errors(404))``. The statuses every route of a kind
+    shares are added to the document by :func:`install_error_handlers`: 401 on each route the
+    token guards, 413 on each that takes a body, 422 on each with parameters or a body.
+    """
+    unknown = [s for s in statuses if s not in ERROR_STATUSES]
+    if unknown:
+        raise ValueError(f"no description for status(es) {unknown}; add them to ERROR_STATUSES")
+    return {status: _error_response(status) for status in statuses}
+
+
+def _error_response(status: int) -> dict[str, Any]:
+    # explicit content (not ``model=``): FastAPI would give a model the route's own media type,
+    # text/event-stream or image/png, while refusals are always JSON
+    return {"description": ERROR_STATUSES[status], "content": {"application/json": {"schema": dict(_ERROR_REF)}}}
+
+
 def install_error_handlers(app: FastAPI) -> None:
     """JSON bodies for every refusal, with a one-line ``detail`` a person can read.
 
-    The OpenAPI document says so too: FastAPI's own 422 schema (``detail`` a list) is
-    replaced by :class:`ErrorBody`, so clients and schema checks see what is sent.
+    The OpenAPI document says so too (see :func:`_document_errors`), and a 405 lists every
+    method of its path in ``Allow``.
     """
-    _document_error_body(app)
+    _document_errors(app)
 
     @app.exception_handler(DomainError)
     async def _domain(_: Request, exc: DomainError) -> JSONResponse:
@@ -106,25 +143,61 @@ def install_error_handlers(app: FastAPI) -> None:
             cause = exc.__cause__
             return JSONResponse({"detail": f"request body could not be read: {type(cause).__name__} {cause}"},
                                 status_code=422)
+        if exc.status_code == 405:
+            return _method_not_allowed(request)
         return await http_exception_handler(request, exc)
 
 
-def _document_error_body(app: FastAPI) -> None:
+def _method_not_allowed(request: Request) -> JSONResponse:
+    """405 with every method the path answers: the router stops at the first route of the path,
+    and FastAPI makes one route per method, so Starlette's own ``Allow`` names only that one."""
+    methods: set[str] = set()
+    for route in request.app.router.routes:
+        match, _ = route.matches(request.scope)
+        if match != Match.NONE:
+            methods |= getattr(route, "methods", None) or set()
+    allow = ", ".join(sorted(methods))
+    return JSONResponse({"detail": f"{request.method} is not allowed on {request.url.path}; it answers {allow}"},
+                        status_code=405, headers={"Allow": allow})
+
+
+def _document_errors(app: FastAPI) -> None:
+    """Declare :class:`ErrorBody` for every refusal in the app's OpenAPI document.
+
+    FastAPI's own 422 schema (``detail`` a list) is replaced by :class:`ErrorBody`, so clients
+    and schema checks see what is sent; each operation the bearer token guards answers 401,
+    each that takes a body 413 (:class:`BodyLimitMiddleware`).
+    """
     generate = app.openapi
 
     def openapi() -> dict[str, Any]:
         if app.openapi_schema is None:
             schema = generate()
             schemas = schema.setdefault("components", {}).setdefault("schemas", {})
-            if "HTTPValidationError" in schemas:
-                body = ErrorBody.model_json_schema(ref_template="#/components/schemas/{model}")
-                schemas.update(body.pop("$defs", {}))
-                schemas["HTTPValidationError"] = body
-                schemas.pop("ValidationError", None)
+            body = ErrorBody.model_json_schema(ref_template="#/components/schemas/{model}")
+            schemas.update(body.pop("$defs", {}))
+            schemas["ErrorBody"] = body
+            schemas.pop("HTTPValidationError", None)
+            schemas.pop("ValidationError", None)
+            limited = any(m.cls is BodyLimitMiddleware for m in app.user_middleware)
+            for operations in schema.get("paths", {}).values():
+                for operation in operations.values():
+                    _declare_errors(operation, limited)
             app.openapi_schema = schema
         return app.openapi_schema
 
     app.openapi = openapi
+
+
+def _declare_errors(operation: dict[str, Any], body_limited: bool) -> None:
+    responses = operation.setdefault("responses", {})
+    validation = responses.get("422", {}).get("content", {}).get("application/json", {})
+    if validation.get("schema", {}).get("$ref", "").endswith("/HTTPValidationError"):
+        responses["422"] = _error_response(422)
+    if operation.get("security"):
+        responses.setdefault("401", _error_response(401))
+    if body_limited and "requestBody" in operation:
+        responses.setdefault("413", _error_response(413))
 
 
 class BodyLimitMiddleware:

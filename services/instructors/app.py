@@ -23,7 +23,7 @@ from fastapi import Depends, FastAPI, Header, Query, Request
 from fastapi.responses import HTMLResponse
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, Invalid, NotFound, install_error_handlers
+from services.common.http import BodyLimitMiddleware, Invalid, NotFound, errors, install_error_handlers
 from services.instructors.console import HUMAN, HUMAN_DESCRIPTION, Console
 from services.instructors.console_page import console_html
 from services.instructors.scene_cache import SceneCache
@@ -139,7 +139,7 @@ def create_app(settings: InstructorSettings | None = None,
     async def instructors() -> InstructorList:
         return InstructorList(instructors=INSTRUCTORS)
 
-    @app.get("/instructors/{name}/suggest")
+    @app.get("/instructors/{name}/suggest", responses=errors(404, 409, 502, 503, 504))
     async def suggest(
         name: str,
         request: Request,
@@ -175,7 +175,7 @@ def create_app(settings: InstructorSettings | None = None,
     async def console_page() -> HTMLResponse:
         return HTMLResponse(console_html(settings.screen_url))
 
-    @app.get("/console/pending")
+    @app.get("/console/pending", responses=errors(502, 503))
     async def pending(scenes: CacheDep, console: ConsoleDep) -> ConsoleState:
         layout, _ = await scenes.get()
         return ConsoleState(
@@ -187,7 +187,7 @@ def create_app(settings: InstructorSettings | None = None,
             ],
         )
 
-    @app.post("/console/answer", dependencies=needs_token)
+    @app.post("/console/answer", dependencies=needs_token, responses=errors(404, 502, 503))
     async def answer(body: Answer, scenes: CacheDep, console: ConsoleDep) -> Answered:
         _, view = await scenes.get()
         question = console.answer(body.next_state, view.n_cells, body.request)

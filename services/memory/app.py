@@ -9,7 +9,7 @@ from fastapi import Depends, FastAPI, Query, Request
 from starlette.concurrency import run_in_threadpool
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, Invalid, WrongMediaType, install_error_handlers
+from services.common.http import BodyLimitMiddleware, Invalid, WrongMediaType, errors, install_error_handlers
 from services.common.imaging import PNM_TYPES
 from services.common.scene import default_scene, load_scene
 
@@ -94,7 +94,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
         data = decode_b64(req.image_png_b64, "image_png_b64")
         return await _recall_image(b, data, seed=req.seed, max_sweeps=req.max_sweeps)
 
-    @app.post("/recall/image", response_model=RecallResponse,
+    @app.post("/recall/image", response_model=RecallResponse, responses=errors(415),
               openapi_extra={"requestBody": {"required": True, "content": {
                   t: {"schema": {"type": "string", "format": "binary"}} for t in IMAGE_TYPES}}})
     async def recall_image(request: Request, b: Bank,

@@ -14,15 +14,16 @@ from typing import Annotated
 
 from fastapi import APIRouter, Depends, FastAPI, Header, Path, Request, Response
 from fastapi.responses import HTMLResponse
+from pydantic import StringConstraints
 from sse_starlette import EventSourceResponse
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, install_error_handlers
+from services.common.http import BodyLimitMiddleware, errors, install_error_handlers
 from services.common.scene import default_scene, load_scene
 from services.screen.command import parse_command
 from services.screen.display import Display
 from services.screen.kiosk import KIOSK_HTML
-from services.screen.monitor import MAIN, Monitor, Monitors, Shown
+from services.screen.monitor import MAIN, MONITOR_PATTERN, Monitor, Monitors, Shown
 from services.screen.schemas import FRAME_HEADER, Command, Frame, Health, SceneLayout
 from services.screen.settings import ScreenSettings
 
@@ -33,13 +34,17 @@ async def _display(request: Request) -> Display:
     return request.app.state.display
 
 
-async def _monitor(request: Request, monitor: str = MAIN) -> Monitor:
+#: a monitor's name: in the path under /monitors/{monitor}, else the query's ?monitor=
+MonitorName = Annotated[str, StringConstraints(pattern=MONITOR_PATTERN)]
+
+
+async def _monitor(request: Request, monitor: MonitorName = MAIN) -> Monitor:
     """The monitor a route acts on: ``main``, or the one named in ``/monitors/{monitor}/...``
     (also ``?monitor=`` on the plain routes)."""
     return request.app.state.monitors.get(monitor)
 
 
-async def _monitor_path(monitor: Annotated[str, Path(description="a named monitor (1-64 letters, digits, '_', '.', '-')")]) -> None:
+async def _monitor_path(monitor: Annotated[str, Path(pattern=MONITOR_PATTERN, description="a named monitor (1-64 letters, digits, '_', '.', '-')")]) -> None:
     """Declares ``{monitor}`` on every route under ``/monitors/{monitor}``, also on those that
     show the same thing on every monitor (the scene, the cells, the kiosk page)."""
 
@@ -100,7 +105,7 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
     async def scene_png(display: DisplayDep) -> Response:
         return Response(display.grid_png, media_type=PNG)
 
-    @app_routes.get("/cells/{cell}.png", response_class=Response)
+    @app_routes.get("/cells/{cell}.png", response_class=Response, responses=errors(404))
     async def cell_png(cell: int, display: DisplayDep) -> Response:
         return Response(display.png(cell), media_type=PNG)
 

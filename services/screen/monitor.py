@@ -72,7 +72,9 @@ class Monitor:
         return len(self._watchers)
 
 
-MONITOR_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+#: a monitor's name, as the OpenAPI document declares it (JSON Schema ``pattern``)
+MONITOR_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$"
+MONITOR_NAME = re.compile(MONITOR_PATTERN)
 MAIN = "main"
 
 
@@ -89,7 +91,7 @@ class Monitors:
         monitor = self._monitors.get(name)
         if monitor is not None:
             return monitor
-        if not MONITOR_NAME.match(name):
+        if not MONITOR_NAME.fullmatch(name):
             raise Invalid(f"monitor name {name!r}: use 1-64 letters, digits, '_', '.' or '-'")
         if len(self._monitors) >= self.limit:
             idle = next((k for k, m in self._monitors.items() if k != MAIN and not m.watchers), None)

@@ -30,7 +30,7 @@ def test_monitors_are_independent(http):
 
 def test_bad_monitor_names_are_refused(http):
     r = http.post("/monitors/..x/open/1")
-    assert r.status_code == 422 and "monitor name" in r.json()["detail"]
+    assert r.status_code == 422 and "monitor" in r.json()["detail"]
     r = http.get("/frame", params={"monitor": "x" * 65})
     assert r.status_code == 422
     assert http.get("/healthz").status_code == 200

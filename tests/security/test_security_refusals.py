@@ -69,7 +69,7 @@ REFUSALS = [
     ("screen", "POST", "/open/25", {}, 422, "there is no cell 25"),
     ("screen", "POST", "/open/x", {}, 422, "cell"),
     ("screen", "POST", "/command", {"json": {"text": "Open twenty"}}, 422, "Open"),
-    ("screen", "POST", "/monitors/bad name!/command", {"json": {"text": "Open 3"}}, 422, "monitor name"),
+    ("screen", "POST", "/monitors/bad name!/command", {"json": {"text": "Open 3"}}, 422, "monitor"),
     ("instructors", "GET", "/instructors/nobody/suggest?state=1", {}, 404, "unknown instructor 'nobody'"),
     ("instructors", "GET", "/instructors/reliable/suggest?state=x", {}, 422, "state must be an integer"),
     ("instructors", "GET", "/instructors/reliable/suggest?state=99", {}, 422, "state 99 is out of range"),
