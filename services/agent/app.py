@@ -16,7 +16,7 @@ from services.common.http import BodyLimitMiddleware, NotFound, errors, install_
 
 from .manager import SessionManager
 from .results import experiment_info, run_record, session_info
-from .schemas import (ExperimentCreate, ExperimentInfo, SessionCreate, SessionCreated, SessionInfo)
+from .schemas import (SAFE_INT, ExperimentCreate, ExperimentInfo, SessionCreate, SessionCreated, SessionInfo)
 from .settings import AgentSettings
 from .store import Store
 
@@ -80,7 +80,7 @@ def create_app(settings: AgentSettings | None = None,
 
     @app.get("/sessions/{session_id}/steps", responses=errors(404))
     async def get_steps(row: Session, m: Manager,
-                        offset: Annotated[int, Query(ge=0, description="steps after this one")] = 0,
+                        offset: Annotated[int, Query(ge=0, le=SAFE_INT, description="steps after this one")] = 0,
                         limit: Annotated[int | None, Query(ge=1, le=1_000_000)] = None) -> list[dict]:
         return m.store.steps(row["id"], offset=offset, limit=limit)
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import dataclasses
+import json
 import logging
 import uuid
 from collections import defaultdict
@@ -22,7 +23,7 @@ from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
 
 from .sarsa import LearnerParams
-from .schemas import ExperimentCreate, SessionCreate, shard_positions
+from .schemas import ExperimentCreate, SessionCreate, shard_positions, whole_number
 from .session import RetryPolicy, SessionConfig, SessionRunner, World
 from .settings import AgentSettings
 from .store import Store, StoreError
@@ -32,13 +33,13 @@ log = logging.getLogger("trustlab.agent")
 
 def camera_model(fields: dict) -> CameraModel:
     """The simulated camera of a session, its fields checked against the model's own types
-    (JSON lists become its (low, high) ranges)."""
+    (JSON lists become its (low, high) ranges), as the OpenAPI document declares them."""
     unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
     if unknown:
         raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
                          f"{[f.name for f in dataclasses.fields(CameraModel)]}")
-    try:
-        return _CAMERA.validate_python(fields)
+    try:  # strict as the request is, and as JSON (lists are the ranges' pairs); 5.0 is an integer there too
+        return _CAMERA.validate_json(json.dumps({k: whole_number(v) for k, v in fields.items()}), strict=True)
     except ValidationError as exc:
         raise ValueError("camera: " + "; ".join(
             f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc

@@ -2,14 +2,41 @@
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationInfo, field_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictInt, TypeAdapter, ValidationInfo,
+                      field_validator)
 
 Status = Literal["running", "paused", "done", "failed"]
 
 #: requests are read strictly: ``"gamma": false`` or ``"iterations": "5"`` is a 422, not 0 or 5
 STRICT = ConfigDict(strict=True)
+
+
+def whole_number(value: Any) -> Any:
+    # JSON Schema's integer includes 5.0: take it as 5 (strings and booleans stay refused)
+    return int(value) if type(value) is float and value.is_integer() else value
+
+
+#: the largest integer every JSON reader keeps exactly (JavaScript's, and schemathesis', read
+#: numbers as doubles): the bound of seeds and counts, so that a value is what it says
+SAFE_INT = 2**53 - 1
+
+#: an integer field of a request: 5 and 5.0, not "5" or true
+Whole = Annotated[StrictInt, BeforeValidator(whole_number)]
+
+
+
+def _camera_schema(schema: dict[str, Any]) -> None:
+    """What the OpenAPI document says ``camera`` takes: CameraModel's fields, each of its type
+    (the model's own checks across fields, e.g. a (low, high) range in order, answer 422)."""
+    from clients.pepper.camera import CameraModel  # numpy and OpenCV: only when a document is made
+
+    model = TypeAdapter(CameraModel).json_schema()
+    schema.update(properties=model["properties"], additionalProperties=False)
+
+#: a robot: the simulated one, or a NAOqi URL
+ROBOT_PATTERN = r"^(sim$|tcps?://)"
 
 
 class Learner(BaseModel):
@@ -27,15 +54,16 @@ class SessionCreate(BaseModel):
 
     instructor: str = Field("reliable", min_length=1, max_length=100,
                             examples=["reliable", "less-reliable", "random"])
-    iterations: int = Field(500, ge=1, le=1_000_000)
-    seed: int = Field(1, ge=0, lt=2**63)
-    robot: str | None = Field(None, description='"sim" or "tcp://HOST:PORT"; default: the agent\'s')
+    iterations: Whole = Field(500, ge=1, le=1_000_000)
+    seed: Whole = Field(1, ge=0, le=SAFE_INT)
+    robot: str | None = Field(None, description='"sim" or "tcp://HOST:PORT"; default: the agent\'s',
+                              json_schema_extra={"pattern": ROBOT_PATTERN})
     learner: Learner = Field(default_factory=Learner)
     instructor_params: dict[str, float | int | str] = Field(
         default_factory=dict, description='extra query parameters, e.g. {"reliability": 0.7} for mixed')
     camera: dict[str, Any] = Field(
         default_factory=dict, description='the simulated camera\'s model, e.g. {"noise_sigma": 8, '
-        '"max_yaw_deg": 6} (fields of clients.pepper.camera.CameraModel)')
+        '"max_yaw_deg": 6} (fields of clients.pepper.camera.CameraModel)', json_schema_extra=_camera_schema)
     epsilon: float | None = Field(None, ge=0, le=1, description="shortcut for learner.epsilon")
     mu: float | None = Field(None, gt=0, le=1, description="shortcut for learner.mu")
     gamma: float | None = Field(None, ge=0, le=1, description="shortcut for learner.gamma")
@@ -83,18 +111,21 @@ class ExperimentCreate(BaseModel):
     model_config = STRICT
 
     instructors: list[str] = Field(["reliable", "less-reliable", "random"], min_length=1, max_length=50)
-    runs: int = Field(5, ge=1, le=1000)
-    iterations: int = Field(500, ge=1, le=1_000_000)
-    seed: int = Field(1, ge=0, lt=2**63)
+    runs: Whole = Field(5, ge=1, le=1000)
+    iterations: Whole = Field(500, ge=1, le=1_000_000)
+    seed: Whole = Field(1, ge=0, le=SAFE_INT)
     robot: str | None = None
     learner: Learner = Field(default_factory=Learner)
     instructor_params: dict[str, float | int | str] = Field(
         default_factory=dict, description="query parameters for every instructor of the experiment")
     params_by_instructor: dict[str, dict[str, float | int | str]] = Field(
         default_factory=dict, description='per instructor, on top: {"mixed": {"reliability": 0.7}}')
-    camera: dict[str, Any] = Field(default_factory=dict, description="the simulated camera's model")
-    shard: tuple[StrictInt, StrictInt] | None = Field(  # lax for the pair: JSON has arrays, not tuples
-        None, strict=False, examples=[[0, 2]], description="[index, count]: only the runs at the positions k of the "
+    camera: dict[str, Any] = Field(default_factory=dict, description="the simulated camera's model",
+                                   json_schema_extra=_camera_schema)
+    shard: tuple[Whole, Whole] | None = Field(  # lax for the pair: JSON has arrays, not tuples
+        None, strict=False, examples=[[0, 2]], json_schema_extra={"prefixItems": [
+            {"type": "integer", "minimum": 0, "maximum": 999}, {"type": "integer", "minimum": 1, "maximum": 1000}]},
+        description="[index, count]: only the runs at the positions k of the "
         "(instructor, run) order with k % count == index, each seeded and configured as in the whole "
         "experiment (count processes, one shard each, give the whole experiment); default: every run")
 

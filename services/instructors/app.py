@@ -19,7 +19,7 @@ from typing import Annotated
 
 import httpx
 import numpy as np
-from fastapi import Depends, FastAPI, Header, Query, Request
+from fastapi import Depends, FastAPI, Request
 from fastapi.responses import HTMLResponse
 
 from services.common.auth import require_token
@@ -59,6 +59,21 @@ INSTRUCTORS = [
         for s in STRATEGIES.values()
     ),
     InstructorInfo(name=HUMAN, description=HUMAN_DESCRIPTION),
+]
+
+
+_INTEGER_TEXT = {"type": "string", "pattern": "^" + _INTEGER.pattern + "$"}
+#: the suggest route's query and header, as its document declares them: the handler reads and
+#: checks them itself, so that an unknown instructor is a 404 whatever else is wrong
+SUGGEST_PARAMETERS = [
+    {"name": "state", "in": "query", "required": True, "schema": _INTEGER_TEXT,
+     "description": "the cell the robot is at: 0 to the scene's cells - 1"},
+    {"name": "seed", "in": "query", "required": False, "schema": _INTEGER_TEXT,
+     "description": "makes the answer repeat: 0 to 2**64-1"},
+    {"name": "reliability", "in": "query", "required": False, "schema": {"type": "string"},
+     "description": "mixed only: P(reliable), a number in [0, 1]"},
+    {"name": SEED_HEADER, "in": "header", "required": False, "schema": _INTEGER_TEXT,
+     "description": "the seed, when the query gives none"},
 ]
 
 
@@ -139,18 +154,12 @@ def create_app(settings: InstructorSettings | None = None,
     async def instructors() -> InstructorList:
         return InstructorList(instructors=INSTRUCTORS)
 
-    @app.get("/instructors/{name}/suggest", responses=errors(404, 409, 502, 503, 504))
-    async def suggest(
-        name: str,
-        request: Request,
-        scenes: CacheDep,
-        console: ConsoleDep,
-        state: Annotated[str | None, Query(description="the cell the robot is at (required)")] = None,
-        seed: Annotated[str | None, Query(description="makes the answer repeat")] = None,
-        reliability: Annotated[str | None, Query(description="mixed only: P(reliable)")] = None,
-        seed_header: Annotated[str | None, Header(alias=SEED_HEADER)] = None,
-    ) -> Suggestion:
-        ask = _parse_ask(name, state, seed if seed is not None else seed_header, {"reliability": reliability})
+    @app.get("/instructors/{name}/suggest", responses=errors(404, 409, 502, 503, 504),
+             openapi_extra={"parameters": SUGGEST_PARAMETERS})
+    async def suggest(name: str, request: Request, scenes: CacheDep, console: ConsoleDep) -> Suggestion:
+        query = request.query_params
+        seed = query.get("seed", request.headers.get(SEED_HEADER))
+        ask = _parse_ask(name, query.get("state"), seed, {"reliability": query.get("reliability")})
         layout, view = await scenes.get()
         if not 0 <= ask.state < view.n_cells:
             raise Invalid(f"state {ask.state} is out of range: the scene has cells 0 to {view.n_cells - 1}")

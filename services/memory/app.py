@@ -68,7 +68,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
     async def memories(b: Bank) -> MemoriesInfo:
         return b.info
 
-    @app.put("/memories", response_model=MemoriesInfo, dependencies=needs_token)
+    @app.put("/memories", response_model=MemoriesInfo, dependencies=needs_token, responses=errors(415))
     async def put_memories(update: MemoriesUpdate, request: Request, b: Bank) -> MemoriesInfo:
         def build() -> MemoryBank:
             import numpy as np
@@ -87,14 +87,14 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
         request.app.state.bank = await run_in_threadpool(build)
         return request.app.state.bank.info
 
-    @app.post("/recall", response_model=RecallResponse)
+    @app.post("/recall", response_model=RecallResponse, responses=errors(409, 415))
     async def recall(req: RecallRequest, b: Bank) -> RecallResponse:
         if req.pattern is not None:
             return b.recall(req.pattern, seed=req.seed, max_sweeps=req.max_sweeps)
         data = decode_b64(req.image_png_b64, "image_png_b64")
         return await _recall_image(b, data, seed=req.seed, max_sweeps=req.max_sweeps)
 
-    @app.post("/recall/image", response_model=RecallResponse, responses=errors(415),
+    @app.post("/recall/image", response_model=RecallResponse, responses=errors(409, 415),
               openapi_extra={"requestBody": {"required": True, "content": {
                   t: {"schema": {"type": "string", "format": "binary"}} for t in IMAGE_TYPES}}})
     async def recall_image(request: Request, b: Bank,

@@ -60,8 +60,9 @@ class MemoryBank:
         if start.ndim != 1 or start.shape[0] != self.memory.n:
             side = int(round(self.memory.n ** 0.5))
             shape = f" ({side}x{side})" if side * side == self.memory.n else ""
+            # 409: the same pattern is right once the stored set (PUT /memories) has its length
             raise PatternError(f"pattern has {start.size} values; the memory holds patterns of "
-                               f"{self.memory.n}{shape}")
+                               f"{self.memory.n}{shape}", status=409)
         result = self.memory.recall(start, seed=seed, max_sweeps=max_sweeps or self.max_sweeps)
         relation, recalled, overlap, nearest = result.relation(self.memory.names)
         return RecallResponse(

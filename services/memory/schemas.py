@@ -4,14 +4,25 @@ from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import BaseModel, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+#: the OpenAPI document's word for "exactly one of pattern or image_png_b64" (the validators' rule)
+ONE_INPUT = ConfigDict(json_schema_extra={"oneOf": [
+    {"required": ["pattern"], "properties": {"pattern": {"type": "array"}}},
+    {"required": ["image_png_b64"], "properties": {"image_png_b64": {"type": "string"}}},
+]})
+#: a bipolar vector, as the document declares it (the memory checks the values itself)
+BIPOLAR = {"items": {"enum": [-1, 1]}, "minItems": 1}
 
 
 class RecallRequest(BaseModel):
     """A perceived pattern: a bipolar vector, or an image to preprocess first."""
 
-    pattern: list[int] | None = Field(None, description="N values of +1/-1 (N = 1024 for 32x32)")
-    image_png_b64: str | None = Field(None, description="a PNG or JPEG image, base64")
+    model_config = ONE_INPUT
+
+    pattern: list[int] | None = Field(None, description="N values of +1/-1 (N = 1024 for 32x32): as many as "
+                                      "the stored patterns have (409 otherwise)", json_schema_extra=BIPOLAR)
+    image_png_b64: str | None = Field(None, min_length=1, description="a PNG or JPEG image, base64")
     seed: int = Field(0, description="seeds the order units are visited in")
     max_sweeps: int | None = Field(None, ge=1, le=100_000)
 
@@ -51,9 +62,11 @@ class MemoriesInfo(BaseModel):
 
 
 class NamedPattern(BaseModel):
+    model_config = ONE_INPUT
+
     name: str = Field(min_length=1, max_length=200)
-    pattern: list[int] | None = None
-    image_png_b64: str | None = None
+    pattern: list[int] | None = Field(None, json_schema_extra=BIPOLAR)
+    image_png_b64: str | None = Field(None, min_length=1)
 
     @model_validator(mode="after")
     def _one_input(self):

@@ -1,114 +1,105 @@
-"""Property-based fuzzing of every service's OpenAPI document with schemathesis (in-process, ASGI).
+"""Every service's OpenAPI document, fuzzed by schemathesis' own CLI with all its checks.
 
-Each service's own document drives the generation: valid and invalid bodies, queries,
-paths and headers. Every answer must be no 5xx, of a declared content type, conform to
-the declared response schema (refusals included: ``ErrorBody``), and every 4xx must be
-JSON with a ``detail`` that says what is wrong. The services a service calls (screen,
-memory, instructors) run under uvicorn on loopback. Bounded: a fixed number of examples
-per operation, derandomised, so a CI run is short and repeats.
+``schemathesis run URL/openapi.json --checks all`` against each service on loopback (real
+uvicorn servers, the token set, so the guarded routes are fuzzed with it and without):
+every phase (examples, coverage, fuzzing, stateful), every check, and ours
+(``schemathesis_hooks.py``: a refusal says what is wrong). Any finding fails the test,
+with schemathesis' report. Bounded: a fixed seed, a few examples per operation, each event
+stream read to its first event (``schemathesis.toml``), and the agent's sessions capped to a
+few steps, in a database of the test's own.
 """
 
 from __future__ import annotations
 
 import contextlib
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
 
+import httpx
 import pytest
-import schemathesis
-from hypothesis import HealthCheck, settings
-from schemathesis.checks import not_a_server_error
-from schemathesis.specs.openapi.checks import (
-    content_type_conformance,
-    negative_data_rejection,
-    response_schema_conformance,
-)
 
 from services.agent.app import create_app as agent_app
 from services.agent.settings import AgentSettings
+from services.common.auth import TOKEN_ENV
 from services.common.testing import free_port, running_server
 from services.instructors.app import create_app as instructors_app
 from services.instructors.settings import InstructorSettings
 from services.memory.app import create_app as memory_app
 from services.screen.app import create_app as screen_app
 
-EXAMPLES = 40
-FUZZ = settings(max_examples=EXAMPLES, deadline=None, derandomize=True, database=None,
-                suppress_health_check=list(HealthCheck))
+HERE = Path(__file__).parent
+SCHEMATHESIS = Path(sys.executable).with_name("schemathesis")
+TOKEN = "fuzzing-token"
+SEED = 1
+#: test cases per operation and phase (schemathesis' --max-examples)
+EXAMPLES = 20
+SERVICES = ("memory", "screen", "instructors", "agent")
 
 
-def refusals_say_what_is_wrong(ctx, response, case) -> None:
-    """A 4xx is JSON ``{"detail": "<a readable line>", ...}`` (DESIGN: never a bare refusal)."""
-    if 400 <= response.status_code < 500:
-        body = response.json()
-        assert isinstance(body, dict) and isinstance(body.get("detail"), str) and body["detail"].strip(), (
-            f"{response.status_code} without a readable detail: {response.text[:200]}")
+@pytest.fixture(scope="module")
+def services(tmp_path_factory):
+    """The four services on loopback, guarded by a token; the agent's database a fresh file."""
+    ports = {name: free_port() for name in SERVICES}
+    urls = {name: f"http://127.0.0.1:{port}" for name, port in ports.items()}
+    db = tmp_path_factory.mktemp("agent") / "agent.sqlite"
+    with pytest.MonkeyPatch.context() as env, contextlib.ExitStack() as stack:
+        env.setenv(TOKEN_ENV, TOKEN)  # read by each app as it is made, and by its clients
+        apps = {
+            "screen": screen_app(),
+            "memory": memory_app(),
+            "instructors": instructors_app(InstructorSettings(screen_url=urls["screen"], human_timeout=10)),
+            # one session steps at a time, and a lost service fails it fast
+            "agent": agent_app(AgentSettings(db=db, memory_url=urls["memory"], screen_url=urls["screen"],
+                                             instructors_url=urls["instructors"], max_concurrent=1,
+                                             retry_for=1)),
+        }
+        for name in SERVICES:
+            stack.enter_context(running_server(apps[name], port=ports[name]))
+        stack.enter_context(person_at_the_console(urls["instructors"]))
+        yield urls
 
 
-CHECKS = [not_a_server_error, content_type_conformance, response_schema_conformance,
-          negative_data_rejection, refusals_say_what_is_wrong]
+@contextlib.contextmanager
+def person_at_the_console(url: str):
+    """Someone who answers the human instructor's questions at once (with the robot's own cell),
+    as a study's operator does: without one, each question ends in a 504 after the timeout."""
+    stop = threading.Event()
+
+    def answer() -> None:
+        with httpx.Client(base_url=url, headers={"Authorization": f"Bearer {TOKEN}"}, timeout=5) as http:
+            while not stop.wait(0.02):
+                with contextlib.suppress(httpx.HTTPError):
+                    for question in http.get("/console/pending").json()["pending"]:
+                        http.post("/console/answer", json={"request": question["request"],
+                                                           "next_state": question["state"]})
+
+    thread = threading.Thread(target=answer, daemon=True)
+    thread.start()
+    try:
+        yield
+    finally:
+        stop.set()
+        thread.join(timeout=10)
 
 
-#: the services a service under test calls, on ports fixed now (the schemas load at import)
-PORTS = {name: free_port() for name in ("screen", "memory", "instructors")}
-URLS = {name: f"http://127.0.0.1:{port}" for name, port in PORTS.items()}
+def schemathesis_run(url: str) -> subprocess.CompletedProcess:
+    command = [str(SCHEMATHESIS), "--config-file", str(HERE / "schemathesis.toml"), "run", f"{url}/openapi.json",
+               "--checks", "all", "--seed", str(SEED), "--max-examples", str(EXAMPLES),
+               "--header", f"Authorization: Bearer {TOKEN}", "--generation-database", "none",
+               "--no-color"]
+    env = os.environ | {"SCHEMATHESIS_HOOKS": str(HERE / "schemathesis_hooks.py")}
+    env.pop(TOKEN_ENV, None)
+    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=600, check=False)
 
 
-@pytest.fixture(scope="module", autouse=True)
-def backends():
-    """Real screen, memory and instructors on loopback: what the instructors and the agent call."""
-    apps = {"screen": screen_app(), "memory": memory_app(),
-            "instructors": instructors_app(InstructorSettings(screen_url=URLS["screen"], human_timeout=0.2))}
-    with contextlib.ExitStack() as stack:
-        for name, app in apps.items():
-            stack.enter_context(running_server(app, port=PORTS[name]))
-        yield URLS
-
-
-def _schema(app):
-    # server-sent event streams never end by themselves: they are tested where they are made
-    return schemathesis.openapi.from_asgi("/openapi.json", app).exclude(path_regex=r"/events$")
-
-
-memory = _schema(memory_app())
-screen = _schema(screen_app())
-instructors = _schema(instructors_app(InstructorSettings(screen_url=URLS["screen"], human_timeout=0.2)))
-# one session steps at a time, and a lost service fails it fast: the fuzzer starts many
-agent = _schema(agent_app(AgentSettings(db=":memory:", memory_url=URLS["memory"], screen_url=URLS["screen"],
-                                        instructors_url=URLS["instructors"], max_concurrent=1, retry_for=1)))
-
-
-#: body field -> (cap, the schema's maximum): a valid value above the cap is lowered to it
-BOUNDS = {"iterations": (3, 1_000_000), "runs": (1, 1000)}
-
-
-def _bounded(case) -> None:
-    """Sessions the fuzzer starts stay short; a value's validity is left as generated."""
-    if isinstance(case.body, dict):
-        for key, (cap, maximum) in BOUNDS.items():
-            value = case.body.get(key)
-            if type(value) is int and cap < value <= maximum:
-                case.body[key] = cap
-
-
-@memory.parametrize()
-@FUZZ
-def test_memory_api(case):
-    case.call_and_validate(checks=CHECKS)
-
-
-@screen.parametrize()
-@FUZZ
-def test_screen_api(case):
-    case.call_and_validate(checks=CHECKS)
-
-
-@instructors.parametrize()
-@FUZZ
-def test_instructors_api(case):
-    case.call_and_validate(checks=CHECKS)
-
-
-@agent.parametrize()
-@FUZZ
-def test_agent_api(case):
-    _bounded(case)
-    case.call_and_validate(checks=CHECKS)
+@pytest.mark.parametrize("service", SERVICES)
+def test_schemathesis_finds_nothing(services, service):
+    result = schemathesis_run(services[service])
+    lines = result.stdout.strip().splitlines()
+    summary = lines[-1].strip("= ") if lines else "(no output)"
+    print(f"{service}: {summary}")
+    # 1 on any failure or error (warnings, e.g. "mostly rejected", are advice: they are in its report)
+    assert result.returncode == 0, f"schemathesis on the {service} service: {summary}\n{result.stdout[-30000:]}"
