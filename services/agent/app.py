@@ -12,7 +12,7 @@ from fastapi import Depends, FastAPI, Query, Request
 from sse_starlette.sse import EventSourceResponse
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, NotFound, errors, install_error_handlers
+from services.common.http import BodyLimitMiddleware, NotFound, errors, event_stream, install_error_handlers
 
 from .manager import SessionManager
 from .results import experiment_info, run_record, session_info
@@ -66,7 +66,8 @@ def create_app(settings: AgentSettings | None = None,
         running = sum(1 for t in m.tasks.values() if not t.done())
         return {"status": "ok", "service": "agent", "sessions_running": running}
 
-    @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=needs_token)
+    @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=needs_token,
+              responses=errors(503))
     async def create_session(req: SessionCreate, m: Manager) -> SessionCreated:
         return SessionCreated(id=await m.create_session(req), status="running")
 
@@ -90,11 +91,12 @@ def create_app(settings: AgentSettings | None = None,
         return run_record(row, m.store.steps(row["id"])).to_dict()
 
     @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=needs_token,
-              responses=errors(404, 409))
+              responses=errors(404, 409, 503))
     async def resume(row: Session, m: Manager) -> SessionInfo:
         return session_info(await m.resume(row["id"]))
 
-    @app.get("/sessions/{session_id}/events", response_class=EventSourceResponse, responses=errors(404))
+    @app.get("/sessions/{session_id}/events", response_class=EventSourceResponse,
+             responses=event_stream("a status event, a step event per recorded step, then end") | errors(404))
     async def events(row: Session, m: Manager) -> EventSourceResponse:
         """Server-sent events: one ``step`` event per recorded step, then ``end``."""
         session_id = row["id"]
@@ -117,7 +119,8 @@ def create_app(settings: AgentSettings | None = None,
 
         return EventSourceResponse(stream())
 
-    @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=needs_token)
+    @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=needs_token,
+              responses=errors(503))
     async def create_experiment(req: ExperimentCreate, m: Manager) -> ExperimentInfo:
         experiment_id, _ = await m.create_experiment(req)
         return experiment_info(m.store, experiment_id)

@@ -17,10 +17,16 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 from starlette.exceptions import HTTPException
-from starlette.routing import Match
+from starlette.routing import compile_path
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 log = logging.getLogger("trustlab.http")
+
+try:  # FastAPI keeps an included router's routes in it: this walks them all
+    from fastapi.routing import iter_route_contexts as _all_routes
+except ImportError:  # older FastAPI copies them into the app's own list
+    def _all_routes(routes):
+        return routes
 
 
 class DomainError(Exception):
@@ -106,6 +112,11 @@ def errors(*statuses: int) -> dict[int | str, dict[str, Any]]:
     return {status: _error_response(status) for status in statuses}
 
 
+def event_stream(description: str) -> dict[int | str, dict[str, Any]]:
+    """A server-sent events route's 200, for ``responses=``: ``text/event-stream``, not JSON."""
+    return {200: {"description": description, "content": {"text/event-stream": {"schema": {"type": "string"}}}}}
+
+
 def _error_response(status: int) -> dict[str, Any]:
     # explicit content (not ``model=``): FastAPI would give a model the route's own media type,
     # text/event-stream or image/png, while refusals are always JSON
@@ -151,13 +162,13 @@ def install_error_handlers(app: FastAPI) -> None:
 def _method_not_allowed(request: Request) -> JSONResponse:
     """405 with every method the path answers: the router stops at the first route of the path,
     and FastAPI makes one route per method, so Starlette's own ``Allow`` names only that one."""
+    path = request.url.path
     methods: set[str] = set()
-    for route in request.app.router.routes:
-        match, _ = route.matches(request.scope)
-        if match != Match.NONE:
-            methods |= getattr(route, "methods", None) or set()
+    for route in _all_routes(request.app.router.routes):
+        if route.path is not None and route.methods and compile_path(route.path)[0].match(path):
+            methods |= route.methods
     allow = ", ".join(sorted(methods))
-    return JSONResponse({"detail": f"{request.method} is not allowed on {request.url.path}; it answers {allow}"},
+    return JSONResponse({"detail": f"{request.method} is not allowed on {path}; it answers {allow}"},
                         status_code=405, headers={"Allow": allow})
 
 

@@ -18,7 +18,7 @@ from pydantic import StringConstraints
 from sse_starlette import EventSourceResponse
 
 from services.common.auth import require_token
-from services.common.http import BodyLimitMiddleware, errors, install_error_handlers
+from services.common.http import BodyLimitMiddleware, errors, event_stream, install_error_handlers
 from services.common.scene import default_scene, load_scene
 from services.screen.command import parse_command
 from services.screen.display import Display
@@ -128,7 +128,8 @@ def create_app(settings: ScreenSettings | None = None) -> FastAPI:
         headers = {FRAME_HEADER: str(shown.frame), "Cache-Control": "no-store"}
         return Response(display.png(shown.cell), media_type=PNG, headers=headers)
 
-    @app_routes.get("/events", response_class=EventSourceResponse)
+    @app_routes.get("/events", response_class=EventSourceResponse,
+                    responses=event_stream("the frame shown now, then a frame event per change"))
     async def events(monitor: MonitorDep) -> EventSourceResponse:
         """Server-sent events: the current frame, then one ``frame`` event per change."""
 

@@ -72,7 +72,7 @@ async def test_one_shard_of_one_is_the_whole_experiment(agent):
     ([0, 1001], "0 <= index < count <= 1000"),
     ([6, 10], "holds no run: the experiment has 6 run(s)"),
     ([True, 2], "valid integer"),
-    ([0.0, 2], "valid integer"),
+    ([0.5, 2], "valid integer"),  # (0.0 is an integer, in JSON Schema as in the document)
     (["0", "2"], "valid integer"),
     ([0], "required"),
     ([0, 1, 2], "at most 2"),

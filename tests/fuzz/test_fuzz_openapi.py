@@ -85,19 +85,20 @@ def person_at_the_console(url: str):
         thread.join(timeout=10)
 
 
-def schemathesis_run(url: str) -> subprocess.CompletedProcess:
+def schemathesis_run(url: str, folder: Path) -> subprocess.CompletedProcess:
+    """The CLI's run, in ``folder`` (where it keeps its cache of crashes: a fresh one each run)."""
     command = [str(SCHEMATHESIS), "--config-file", str(HERE / "schemathesis.toml"), "run", f"{url}/openapi.json",
                "--checks", "all", "--seed", str(SEED), "--max-examples", str(EXAMPLES),
                "--header", f"Authorization: Bearer {TOKEN}", "--generation-database", "none",
                "--no-color"]
     env = os.environ | {"SCHEMATHESIS_HOOKS": str(HERE / "schemathesis_hooks.py")}
     env.pop(TOKEN_ENV, None)
-    return subprocess.run(command, capture_output=True, text=True, env=env, timeout=600, check=False)
+    return subprocess.run(command, capture_output=True, text=True, env=env, cwd=folder, timeout=600, check=False)
 
 
 @pytest.mark.parametrize("service", SERVICES)
-def test_schemathesis_finds_nothing(services, service):
-    result = schemathesis_run(services[service])
+def test_schemathesis_finds_nothing(services, service, tmp_path):
+    result = schemathesis_run(services[service], tmp_path)
     lines = result.stdout.strip().splitlines()
     summary = lines[-1].strip("= ") if lines else "(no output)"
     print(f"{service}: {summary}")

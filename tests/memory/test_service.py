@@ -73,7 +73,7 @@ def test_recall_image_costs_more_for_variants(http):
 
 
 @pytest.mark.parametrize("body,status,fragment", [
-    ({"pattern": [1] * 1023}, 422, "pattern has 1023 values; the memory holds patterns of 1024 (32x32)"),
+    ({"pattern": [1] * 1023}, 409, "pattern has 1023 values; the memory holds patterns of 1024 (32x32)"),
     ({"pattern": [0] * 1024}, 422, "+1 and -1"),
     ({"pattern": [1] * 1024, "image_png_b64": "aGk="}, 422, "exactly one"),
     ({}, 422, "exactly one"),
@@ -116,7 +116,7 @@ async def test_put_memories_in_process(stored):
         assert r.status_code == 422 and "same length" in r.json()["detail"]
         with pytest.raises(ServiceError) as err:
             await client.recall_pattern(vectors[0][:10])
-        assert err.value.status == 422
+        assert err.value.status == 409
 
 
 async def test_order_two_cannot_hold_correlated_patterns_and_says_so():

@@ -48,7 +48,7 @@ BOMBS = {"png": (png_declaring(60_000, 60_000), "image/png"), "jpeg": (jpeg_decl
 
 REFUSALS = [
     ("memory", "POST", "/recall", {"json": {}}, 422, "exactly one of 'pattern' or 'image_png_b64'"),
-    ("memory", "POST", "/recall", {"json": {"pattern": [1] * 10}}, 422, "pattern has 10 values"),
+    ("memory", "POST", "/recall", {"json": {"pattern": [1] * 10}}, 409, "pattern has 10 values"),
     ("memory", "POST", "/recall/image", {"content": b"abc", "headers": {"content-type": "text/plain"}}, 415,
      "send the image as one of image/png, image/jpeg, image/x-portable-graymap"),
     ("memory", "POST", "/recall/image", {"content": b"GIF89a....", "headers": {"content-type": "image/png"}}, 415,
