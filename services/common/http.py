@@ -112,9 +112,15 @@ def errors(*statuses: int) -> dict[int | str, dict[str, Any]]:
     return {status: _error_response(status) for status in statuses}
 
 
+#: one server-sent event, as OpenAPI describes a stream's items (``data`` here is JSON text)
+SERVER_SENT_EVENT = {"type": "object", "required": ["data"], "properties": {
+    "event": {"type": "string"}, "data": {"type": "string"}, "id": {"type": "string"},
+    "retry": {"type": "integer", "minimum": 0}}}
+
+
 def event_stream(description: str) -> dict[int | str, dict[str, Any]]:
     """A server-sent events route's 200, for ``responses=``: ``text/event-stream``, not JSON."""
-    return {200: {"description": description, "content": {"text/event-stream": {"schema": {"type": "string"}}}}}
+    return {200: {"description": description, "content": {"text/event-stream": {"schema": SERVER_SENT_EVENT}}}}
 
 
 def _error_response(status: int) -> dict[str, Any]:

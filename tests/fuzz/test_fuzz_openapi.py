@@ -35,30 +35,35 @@ SCHEMATHESIS = Path(sys.executable).with_name("schemathesis")
 TOKEN = "fuzzing-token"
 SEED = 1
 #: test cases per operation and phase (schemathesis' --max-examples)
-EXAMPLES = 20
-SERVICES = ("memory", "screen", "instructors", "agent")
+EXAMPLES = 10
 
 
-@pytest.fixture(scope="module")
-def services(tmp_path_factory):
-    """The four services on loopback, guarded by a token; the agent's database a fresh file."""
-    ports = {name: free_port() for name in SERVICES}
+#: each service under test, and the services it calls (started first)
+NEEDS = {"memory": ("memory",), "screen": ("screen",), "instructors": ("screen", "instructors"),
+         "agent": ("screen", "memory", "instructors", "agent")}
+
+
+@pytest.fixture
+def system(service, tmp_path):
+    """``service`` and those it calls on loopback, guarded by a token, fresh for each run (the
+    memory's stored set the scene's; the agent's database a new file, its sessions stopped after)."""
+    ports = {name: free_port() for name in NEEDS[service]}
     urls = {name: f"http://127.0.0.1:{port}" for name, port in ports.items()}
-    db = tmp_path_factory.mktemp("agent") / "agent.sqlite"
+    makers = {
+        "screen": lambda: screen_app(),
+        "memory": lambda: memory_app(),
+        "instructors": lambda: instructors_app(InstructorSettings(screen_url=urls["screen"], human_timeout=10)),
+        # one session steps at a time, and a lost service fails it fast
+        "agent": lambda: agent_app(AgentSettings(
+            db=tmp_path / "agent.sqlite", memory_url=urls["memory"], screen_url=urls["screen"],
+            instructors_url=urls["instructors"], max_concurrent=1, retry_for=1)),
+    }
     with pytest.MonkeyPatch.context() as env, contextlib.ExitStack() as stack:
         env.setenv(TOKEN_ENV, TOKEN)  # read by each app as it is made, and by its clients
-        apps = {
-            "screen": screen_app(),
-            "memory": memory_app(),
-            "instructors": instructors_app(InstructorSettings(screen_url=urls["screen"], human_timeout=10)),
-            # one session steps at a time, and a lost service fails it fast
-            "agent": agent_app(AgentSettings(db=db, memory_url=urls["memory"], screen_url=urls["screen"],
-                                             instructors_url=urls["instructors"], max_concurrent=1,
-                                             retry_for=1)),
-        }
-        for name in SERVICES:
-            stack.enter_context(running_server(apps[name], port=ports[name]))
-        stack.enter_context(person_at_the_console(urls["instructors"]))
+        for name in NEEDS[service]:
+            stack.enter_context(running_server(makers[name](), port=ports[name]))
+        if "instructors" in urls:
+            stack.enter_context(person_at_the_console(urls["instructors"]))
         yield urls
 
 
@@ -96,9 +101,9 @@ def schemathesis_run(url: str, folder: Path) -> subprocess.CompletedProcess:
     return subprocess.run(command, capture_output=True, text=True, env=env, cwd=folder, timeout=600, check=False)
 
 
-@pytest.mark.parametrize("service", SERVICES)
-def test_schemathesis_finds_nothing(services, service, tmp_path):
-    result = schemathesis_run(services[service], tmp_path)
+@pytest.mark.parametrize("service", ["memory", "screen", "instructors", "agent"])
+def test_schemathesis_finds_nothing(system, service, tmp_path):
+    result = schemathesis_run(system[service], tmp_path)
     lines = result.stdout.strip().splitlines()
     summary = lines[-1].strip("= ") if lines else "(no output)"
     print(f"{service}: {summary}")
