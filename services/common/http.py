@@ -86,7 +86,6 @@ def _validation_message(exc: RequestValidationError) -> str:
 ERROR_STATUSES: dict[int, str] = {
     401: "no or a wrong bearer token: the route changes state and TRUSTLAB_TOKEN guards it",
     404: "unknown: nothing of that name or id",
-    405: "method not allowed on this path: `Allow` lists those it answers",
     409: "conflicts with the current state",
     413: "request body too large",
     415: "wrong media type",

@@ -44,7 +44,8 @@ async def _monitor(request: Request, monitor: MonitorName = MAIN) -> Monitor:
     return request.app.state.monitors.get(monitor)
 
 
-async def _monitor_path(monitor: Annotated[str, Path(pattern=MONITOR_PATTERN, description="a named monitor (1-64 letters, digits, '_', '.', '-')")]) -> None:
+async def _monitor_path(monitor: Annotated[str, Path(
+        pattern=MONITOR_PATTERN, description="a named monitor (1-64 letters, digits, '_', '.', '-')")]) -> None:
     """Declares ``{monitor}`` on every route under ``/monitors/{monitor}``, also on those that
     show the same thing on every monitor (the scene, the cells, the kiosk page)."""
 

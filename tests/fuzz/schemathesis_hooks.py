@@ -52,7 +52,8 @@ BEYOND_THE_DOCUMENT: dict[str, tuple[frozenset[str], re.Pattern]] = {
         re.compile(r"all stored patterns must have the same length|stored pattern names must be unique")),
     "a voice command is English ('Open thirteen'): its grammar is the parser's, not a pattern's": (
         frozenset({"POST /command", "POST /monitors/{monitor}/command"}),
-        re.compile(r"empty command|is not an open command|names no cell|does not name one cell number|there is no cell")),
+        re.compile(r"empty command|is not an open command|names no cell|does not name one cell number"
+                   r"|there is no cell")),
     "cells are those of the scene the screen shows (and the instructors ask it for): not fixed in a document": (
         frozenset({"POST /open/{cell}", "POST /monitors/{monitor}/open/{cell}", "POST /console/answer",
                    "GET /instructors/{name}/suggest"}),

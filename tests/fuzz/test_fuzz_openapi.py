@@ -4,7 +4,8 @@
 uvicorn servers, the token set, so the guarded routes are fuzzed with it and without):
 every phase (examples, coverage, fuzzing, stateful), every check, and ours
 (``schemathesis_hooks.py``: a refusal says what is wrong). Any finding fails the test,
-with schemathesis' report. Bounded: a fixed seed, a few examples per operation, each event
+with schemathesis' report, but those ``schemathesis_hooks.BEYOND_THE_DOCUMENT`` lists: each
+a refusal of a rule no schema can state, on its operations, with the reason. Bounded: a fixed seed, a few examples per operation, each event
 stream read to its first event (``schemathesis.toml``), and the agent's sessions capped to a
 few steps, in a database of the test's own.
 """
@@ -104,8 +105,10 @@ def schemathesis_run(url: str, folder: Path) -> subprocess.CompletedProcess:
 @pytest.mark.parametrize("service", ["memory", "screen", "instructors", "agent"])
 def test_schemathesis_finds_nothing(system, service, tmp_path):
     result = schemathesis_run(system[service], tmp_path)
-    lines = result.stdout.strip().splitlines()
+    lines = [line.strip() for line in result.stdout.splitlines()]
     summary = lines[-1].strip("= ") if lines else "(no output)"
-    print(f"{service}: {summary}")
+    counts = [line for line in lines if line.endswith("generated") or " generated, " in line
+              or line.startswith("Filtered:")]
+    print(f"{service}: {summary} ({'; '.join(counts)})")
     # 1 on any failure or error (warnings, e.g. "mostly rejected", are advice: they are in its report)
     assert result.returncode == 0, f"schemathesis on the {service} service: {summary}\n{result.stdout[-30000:]}"
