@@ -52,6 +52,8 @@ _NOISE_PAD = 61
 # The noise bank is stored as uint8 around this bias (room for +-127, ~3 sigma of 40).
 _NOISE_BIAS = 128
 _MAX_NOISE_SIGMA = 40.0
+#: the largest image Pepper's cameras give (k4VGA): also bounds what one simulated film costs
+MAX_WIDTH, MAX_HEIGHT = 2560, 1920
 _NOISE_BANK_SEED = 20210823
 # Sub-pixel bits for drawing the bezel polygon.
 _SHIFT = 4
@@ -88,8 +90,9 @@ class CameraModel:
     color: str = "gray"
 
     def __post_init__(self) -> None:
-        if self.width < 16 or self.height < 16:
-            raise ValueError(f"camera image must be at least 16x16, got {self.width}x{self.height}")
+        if not (16 <= self.width <= MAX_WIDTH and 16 <= self.height <= MAX_HEIGHT):
+            raise ValueError(f"camera image must be at least 16x16 and at most {MAX_WIDTH}x{MAX_HEIGHT} "
+                             f"(Pepper's largest), got {self.width}x{self.height}")
         if not 0.05 <= self.screen_fraction <= 0.9:
             raise ValueError(f"screen_fraction must be in [0.05, 0.9], got {self.screen_fraction}")
         for name in ("blur_sigma", "gain", "offset"):

@@ -30,10 +30,12 @@ Whole = Annotated[StrictInt, BeforeValidator(whole_number)]
 def _camera_schema(schema: dict[str, Any]) -> None:
     """What the OpenAPI document says ``camera`` takes: CameraModel's fields, each of its type
     (the model's own checks across fields, e.g. a (low, high) range in order, answer 422)."""
-    from clients.pepper.camera import CameraModel  # numpy and OpenCV: only when a document is made
+    from clients.pepper.camera import MAX_HEIGHT, MAX_WIDTH, CameraModel  # numpy, OpenCV: only for a document
 
-    model = TypeAdapter(CameraModel).json_schema()
-    schema.update(properties=model["properties"], additionalProperties=False)
+    properties = TypeAdapter(CameraModel).json_schema()["properties"]
+    properties["width"].update(minimum=16, maximum=MAX_WIDTH)
+    properties["height"].update(minimum=16, maximum=MAX_HEIGHT)
+    schema.update(properties=properties, additionalProperties=False)
 
 #: a robot: the simulated one, or a NAOqi URL
 ROBOT_PATTERN = r"^(sim$|tcps?://)"

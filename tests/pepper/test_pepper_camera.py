@@ -170,7 +170,7 @@ def test_refuses_what_is_not_an_image(frame, message):
 
 @pytest.mark.parametrize(
     "kwargs",
-    [dict(width=8), dict(screen_fraction=0.95), dict(blur_sigma=(2.0, 1.0)), dict(gain=(0.0, 1.0)),
+    [dict(width=8), dict(width=2561), dict(height=100_000), dict(screen_fraction=0.95), dict(blur_sigma=(2.0, 1.0)), dict(gain=(0.0, 1.0)),
      dict(jpeg_quality=0), dict(noise_sigma=80.0), dict(max_scale_jitter=0.6), dict(color="rgb")],
 )
 def test_refuses_nonsense_settings(kwargs):
