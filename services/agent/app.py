@@ -13,11 +13,11 @@ from sse_starlette.sse import EventSourceResponse
 
 from services.common.auth import require_token
 from services.common.errors import NotFound
-from services.common.http import BodyLimitMiddleware, install_error_handlers
+from services.common.http import BodyLimitMiddleware, errors, event_stream, install_error_handlers
 
 from .manager import SessionManager
 from .results import experiment_info, run_record, session_info
-from .schemas import ExperimentCreate, ExperimentInfo, SessionCreate, SessionCreated, SessionInfo, Status
+from .schemas import SAFE_INT, ExperimentCreate, ExperimentInfo, SessionCreate, SessionCreated, SessionInfo, Status
 from .settings import AgentSettings
 from .store import Store
 
@@ -68,7 +68,8 @@ def create_app(settings: AgentSettings | None = None,
         return {"status": "ok", "service": "agent", "sessions_running": len(m.slots.stepping),
                 "sessions_queued": len(m.slots.waiting), "sessions_resumed": m.resumed}
 
-    @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=needs_token)
+    @app.post("/sessions", response_model=SessionCreated, status_code=201, dependencies=needs_token,
+              responses=errors(503))
     async def create_session(req: SessionCreate, m: Manager) -> SessionCreated:
         """``running`` when a slot is free, else ``queued`` (it starts once one is)."""
         session_id = await m.create_session(req)
@@ -80,31 +81,34 @@ def create_app(settings: AgentSettings | None = None,
         positions = m.slots.positions()
         return [session_info(row, positions.get(row["id"])) for row in m.store.sessions(status=status)]
 
-    @app.get("/sessions/{session_id}", response_model=SessionInfo)
+    @app.get("/sessions/{session_id}", response_model=SessionInfo, responses=errors(404))
     async def get_session(row: Session, m: Manager) -> SessionInfo:
         return session_info(row, m.queue_position(row["id"]))
 
-    @app.get("/sessions/{session_id}/steps")
+    @app.get("/sessions/{session_id}/steps", responses=errors(404))
     async def get_steps(row: Session, m: Manager,
-                        offset: Annotated[int, Query(ge=0, description="steps after this one")] = 0,
+                        offset: Annotated[int, Query(ge=0, le=SAFE_INT, description="steps after this one")] = 0,
                         limit: Annotated[int | None, Query(ge=1, le=1_000_000)] = None) -> list[dict]:
         return m.store.steps(row["id"], offset=offset, limit=limit)
 
-    @app.get("/sessions/{session_id}/record")
+    @app.get("/sessions/{session_id}/record", responses=errors(404))
     async def get_record(row: Session, m: Manager) -> dict:
         """The finished session as a run record: what `trustlab analyze` reads."""
         return run_record(row, m.store.steps(row["id"])).to_dict()
 
-    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=needs_token)
+    @app.post("/sessions/{session_id}/resume", response_model=SessionInfo, dependencies=needs_token,
+              responses=errors(404, 409, 503))
     async def resume(row: Session, m: Manager) -> SessionInfo:
         return session_info(await m.resume(row["id"]), m.queue_position(row["id"]))
 
-    @app.post("/sessions/{session_id}/cancel", response_model=SessionInfo, dependencies=needs_token)
+    @app.post("/sessions/{session_id}/cancel", response_model=SessionInfo, dependencies=needs_token,
+              responses=errors(404, 409))
     async def cancel(row: Session, m: Manager) -> SessionInfo:
         """Stop the session at a step boundary; its steps are kept, it is never resumed (409 if done)."""
         return session_info(await m.cancel_session(row["id"]))
 
-    @app.get("/sessions/{session_id}/events")
+    @app.get("/sessions/{session_id}/events", response_class=EventSourceResponse,
+             responses=event_stream("a status event, a step event per recorded step, then end") | errors(404))
     async def events(row: Session, m: Manager) -> EventSourceResponse:
         """Server-sent events: one ``step`` event per recorded step, then ``end``."""
         session_id = row["id"]
@@ -127,16 +131,18 @@ def create_app(settings: AgentSettings | None = None,
 
         return EventSourceResponse(stream())
 
-    @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=needs_token)
+    @app.post("/experiments", response_model=ExperimentInfo, status_code=201, dependencies=needs_token,
+              responses=errors(503))
     async def create_experiment(req: ExperimentCreate, m: Manager) -> ExperimentInfo:
         experiment_id, _ = await m.create_experiment(req)
         return experiment_info(m.store, experiment_id, queue_positions=m.slots.positions())
 
-    @app.get("/experiments/{experiment_id}", response_model=ExperimentInfo)
+    @app.get("/experiments/{experiment_id}", response_model=ExperimentInfo, responses=errors(404))
     async def get_experiment(experiment_id: str, m: Manager) -> ExperimentInfo:
         return await asyncio.to_thread(experiment_info, m.store, experiment_id, True, m.slots.positions())
 
-    @app.post("/experiments/{experiment_id}/cancel", response_model=ExperimentInfo, dependencies=needs_token)
+    @app.post("/experiments/{experiment_id}/cancel", response_model=ExperimentInfo, dependencies=needs_token,
+              responses=errors(404))
     async def cancel_experiment(experiment_id: str, m: Manager) -> ExperimentInfo:
         """Cancel every session of the experiment that has not finished; their steps are kept."""
         await m.cancel_experiment(experiment_id)
