@@ -7,6 +7,7 @@ from pathlib import Path
 
 import typer
 
+from services.agent.sarsa import learner_fields
 from services.common.serve import DEFAULT_HOST, SERVICES
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
@@ -15,6 +16,13 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
 @app.callback()
 def main() -> None:
     """TrustLab: robot trust from the cost of visual recall (ICDL 2021, reimplemented)."""
+
+
+def _learner_option(name: str):
+    """The CLI option of a learner parameter: its default, bounds and help from LearnerParams."""
+    default, meta = learner_fields()[name]
+    return typer.Option(default, min=meta.get("ge", meta.get("gt")), max=meta.get("le", meta.get("lt")),
+                        help=meta["help"])
 
 
 def _fail(message: str, code: int = 1) -> None:
@@ -77,13 +85,14 @@ def experiment(
     instructors: str = typer.Option("reliable,less-reliable,random", help="comma-separated instructor names"),
     scene: Path = typer.Option(None, help="scene folder", exists=True, file_okay=False),
     robot: str = typer.Option("sim", help='"sim", or tcp://HOST:PORT of a NAOqi robot (or trustlab robot-sim)'),
-    transport: str = typer.Option("http", help='"http" (services over HTTP) or "inprocess" (no sockets)'),
-    epsilon: float = typer.Option(0.3, min=0, max=1, help="exploration rate"),
-    mu: float = typer.Option(0.7, min=0, max=1, help="learning rate"),
-    gamma: float = typer.Option(0.4, min=0, max=1, help="discount"),
+    transport: str = typer.Option("http", help='"http" (services over HTTP), "inprocess" (the services\' apps '
+                                  'in this process, no sockets) or "core" (their core modules: no ASGI either)'),
+    epsilon: float = _learner_option("epsilon"),
+    mu: float = _learner_option("mu"),
+    gamma: float = _learner_option("gamma"),
     reliability: float = typer.Option(None, min=0, max=1, help="for the 'mixed' instructor"),
     workers: int = typer.Option(None, min=1, help="processes sharing the runs, each with an in-process system "
-                                "of its own (inprocess only; default: min(cores, runs))"),
+                                "of its own (inprocess and core only; default: min(cores, runs))"),
 ) -> None:
     """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts."""
     from rich.console import Console
@@ -92,8 +101,10 @@ def experiment(
     from trustlab.analysis import AnalysisError
     from trustlab.experiment import ExperimentError, ExperimentOptions, print_decision, run_experiment
 
-    if transport not in ("http", "inprocess"):
-        _fail(f"--transport must be http or inprocess, not {transport!r}", 2)
+    from trustlab.experiment import TRANSPORTS
+
+    if transport not in TRANSPORTS:
+        _fail(f"--transport must be one of {', '.join(TRANSPORTS)}, not {transport!r}", 2)
     names = tuple(n.strip() for n in instructors.split(",") if n.strip())
     if not names:
         _fail("--instructors names no instructor", 2)

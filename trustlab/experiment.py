@@ -1,8 +1,10 @@
 """The study's protocol end to end: every instructor x runs x iterations, then the analysis.
 
 Runs over HTTP against the services at their URLs (``TRUSTLAB_*_URL``), starting them
-on loopback itself when none answer, or inside this process (``transport="inprocess"``),
-or split over worker processes with an in-process system each (trustlab/workers.py).
+on loopback itself when none answer, or inside this process: the same apps over ASGI
+(``transport="inprocess"``) or their core modules called directly (``transport="core"``,
+trustlab/core.py); either of those may be split over worker processes, a system each
+(trustlab/workers.py).
 Writes the results folder that `trustlab analyze` reads, plus summary.json, report.md
 and the figures. Interrupted (Ctrl-C), it keeps what has finished and says how to resume.
 """
@@ -30,6 +32,11 @@ from trustlab.analysis import RunRecord, analyze, run_path
 from trustlab.launcher import ORDER, LaunchError, Launcher, healthy
 
 STUDY_INSTRUCTORS = ("reliable", "less-reliable", "random")
+#: how the sessions reach the services: over HTTP (loopback or remote), in this process through
+#: the apps (ASGI, no sockets), or in this process through their core modules (no ASGI either)
+TRANSPORTS = ("http", "inprocess", "core")
+#: the transports whose systems live in this process, so that worker processes can share the runs
+LOCAL_TRANSPORTS = ("inprocess", "core")
 
 
 class ExperimentError(RuntimeError):
@@ -45,7 +52,7 @@ class ExperimentOptions:
     instructors: tuple[str, ...] = STUDY_INSTRUCTORS
     scene: Path | None = None
     robot: str = "sim"
-    transport: str = "http"  #: "http" (loopback or remote services) or "inprocess"
+    transport: str = "http"  #: one of TRANSPORTS
     learner: Learner = field(default_factory=Learner)
     instructor_params: dict[str, Any] = field(default_factory=dict)
     poll: float = 0.25
@@ -64,12 +71,17 @@ class ExperimentOptions:
         """How many worker processes run the experiment (1: this process alone)."""
         if self.workers is not None and self.workers < 1:
             raise ExperimentError(f"--workers must be at least 1, not {self.workers}")
-        if self.transport != "inprocess":
+        if self.transport not in TRANSPORTS:
+            raise ExperimentError(f"transport must be one of {', '.join(TRANSPORTS)}, not {self.transport!r}")
+        if self.transport not in LOCAL_TRANSPORTS:
             if (self.workers or 1) > 1:
-                raise ExperimentError("--workers is for --transport inprocess: over http the services are "
-                                      "separate processes already (their agent runs every session)")
+                raise ExperimentError("--workers is for --transport inprocess or core: over http the services "
+                                      "are separate processes already (their agent runs every session)")
             return 1
         if self.robot != "sim":
+            if self.transport == "core":
+                raise ExperimentError(f"--transport core runs the simulated robot only, not {self.robot}: "
+                                      "use --transport http")
             if (self.workers or 1) > 1:
                 raise ExperimentError(f"--workers is for the simulated robot: the sessions of {self.robot} take "
                                       "turns before its one monitor, in one agent")
@@ -106,6 +118,12 @@ def configured_urls() -> dict[str, str]:
 async def connected(opts: ExperimentOptions, out: Path, console: Console, db: str = "agent.sqlite"):
     """Yields (agent client, screen client), starting the services when needed (their
     agent's database: ``out / db``)."""
+    if opts.transport == "core":
+        from trustlab.core import core_system
+
+        async with core_system(scene=opts.scene, db=out / db) as pair:
+            yield pair
+        return
     if opts.transport == "inprocess":
         from trustlab.system import inprocess_system
 

@@ -185,7 +185,8 @@ class NaoqiPepper:
     async def say(self, text: str) -> None:
         await self._with_reconnect(lambda: self._call("ALTextToSpeech", "say", str(text)))
 
-    async def capture(self) -> np.ndarray:
+    async def capture(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """The camera's next image; ``rng`` (a simulated camera's draws) is ignored."""
         return decode_alimage(await self._with_reconnect(self._grab))
 
     async def close(self) -> None:

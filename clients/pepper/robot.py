@@ -1,25 +1,22 @@
-"""The one robot interface the agent drives, its errors, and the factory from a spec string.
+"""The one robot interface the agent drives, its errors, and the robot spec strings.
 
 Two implementations: :class:`clients.pepper.sim.SimulatedPepper` (``"sim"``: films the
-screen service's monitor frame through a camera model) and
+monitor's frames, handed to it by a callable, through a camera model) and
 :class:`clients.pepper.naoqi.NaoqiPepper` (``"tcp://HOST:PORT"`` / ``"tcps://HOST:PORT"``:
-a real Pepper, or ``trustlab robot-sim``, over NAOqi with ``qi``). The robot only speaks
+a real Pepper, or ``trustlab robot-sim``, over NAOqi with ``qi``);
+:func:`clients.pepper.factory.make_robot` makes one from its spec. The robot only speaks
 and sees; telling the screen which cell to open is the agent's job (it relays the spoken
 command to the screen's ``POST /command`` as a speech recogniser would).
 """
 
 from __future__ import annotations
 
-import os
 from typing import TYPE_CHECKING, Protocol, runtime_checkable
 from urllib.parse import urlsplit
 
 if TYPE_CHECKING:
-    import httpx
     import numpy as np
 
-USER_ENV = "TRUSTLAB_ROBOT_USER"
-PASSWORD_ENV = "TRUSTLAB_ROBOT_PASSWORD"
 NAOQI_SCHEMES = ("tcp", "tcps")
 
 
@@ -36,9 +33,12 @@ class Robot(Protocol):
     async def say(self, text: str) -> None:
         """Speak ``text`` (returns when the robot has said it)."""
 
-    async def capture(self) -> np.ndarray:
+    async def capture(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """One camera image, uint8: gray (H, W) or BGR (H, W, 3) as the robot's camera is
-        set up (by default gray, (480, 640) for the top camera at kVGA in kYuv)."""
+        set up (by default gray, (480, 640) for the top camera at kVGA in kYuv).
+
+        ``rng`` holds the film's draws (its step's camera draws) for a simulated camera; a
+        real camera has no use for it and ignores it."""
 
     async def close(self) -> None:
         """Release the camera and connections; the robot object is not used afterwards."""
@@ -68,31 +68,3 @@ def check_robot_spec(spec: str) -> str:
         raise ValueError(f"robot URL {spec!r} needs a host and a port, e.g. {parts.scheme}://10.0.0.5:9559")
     host = f"[{parts.hostname}]" if ":" in parts.hostname else parts.hostname
     return f"{parts.scheme}://{host}:{port}"
-
-
-def make_robot(
-    spec: str,
-    *,
-    screen_url: str,
-    seed: int,
-    http: httpx.AsyncClient | None = None,
-    **kw,
-) -> Robot:
-    """The robot named by ``spec``; nothing connects until its first call.
-
-    ``"sim"``: a :class:`SimulatedPepper` filming ``screen_url``'s monitor frame with a
-    camera seeded by ``seed`` (``http`` is shared if given; ``camera=`` may be passed).
-    ``"tcp://HOST:PORT"`` / ``"tcps://HOST:PORT"``: a :class:`NaoqiPepper`; ``user`` and
-    ``password`` come from ``kw`` or the environment (``TRUSTLAB_ROBOT_USER``,
-    ``TRUSTLAB_ROBOT_PASSWORD``); the other NaoqiPepper options pass through ``kw``.
-    """
-    spec = check_robot_spec(spec)
-    if spec == "sim":
-        from clients.pepper.sim import SimulatedPepper
-
-        return SimulatedPepper(screen_url, seed=seed, http=http, **kw)
-    from clients.pepper.naoqi import NaoqiPepper
-
-    kw.setdefault("user", os.environ.get(USER_ENV) or None)
-    kw.setdefault("password", os.environ.get(PASSWORD_ENV) or None)
-    return NaoqiPepper(spec, **kw)

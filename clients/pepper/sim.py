@@ -1,7 +1,9 @@
-"""The simulated Pepper: speaks into a log and films the screen service's monitor frame.
+"""The simulated Pepper: speaks into a log and films the monitor's frame.
 
-Its camera films in gray by default (uint8 (H, W), the luma a real Pepper's camera gives
-in kYuvColorSpace); ``camera=CameraModel(color="bgr")`` films BGR (H, W, 3).
+The frames come from a plain callable the agent hands it (:data:`FrameSource`): the screen
+service's client over HTTP (``ScreenClient.frame_png``), or the screen's core in one
+process. Its camera films in gray by default (uint8 (H, W), the luma a real Pepper's
+camera gives in kYuvColorSpace); ``camera=CameraModel(color="bgr")`` films BGR (H, W, 3).
 """
 
 from __future__ import annotations
@@ -9,15 +11,13 @@ from __future__ import annotations
 import collections
 import logging
 import threading
+from collections.abc import Awaitable, Callable
 
-import httpx
 import numpy as np
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import RobotError
-from services.common.client import DEFAULT_TIMEOUT, ServiceError
 from services.common.imaging import ImageError, decode_image
-from services.screen.client import ScreenClient
 
 log = logging.getLogger("trustlab.robot.sim")
 
@@ -25,6 +25,9 @@ log = logging.getLogger("trustlab.robot.sim")
 UTTERANCES_KEPT = 100
 #: decoded frames kept (one per cell of a scene, with room to spare)
 FRAMES_KEPT = 64
+
+#: what the monitor shows now: its PNG and its frame number (``ScreenClient.frame_png``'s answer)
+FrameSource = Callable[[], Awaitable[tuple[bytes, int]]]
 
 
 def decode_frame(data: bytes) -> np.ndarray:
@@ -69,65 +72,53 @@ FRAMES = FrameCache()
 
 
 class SimulatedPepper:
-    """A :class:`~clients.pepper.robot.Robot` whose camera films ``{screen_url}/frame.png``.
+    """A :class:`~clients.pepper.robot.Robot` whose camera films the frames of ``frames``.
 
-    ``http`` is shared when given (and then not closed here); otherwise the robot's
-    :class:`ScreenClient` owns one pooled client. Every film draws from one generator
-    seeded by ``seed``, so one seed and one sequence of frames give the same images.
+    Each film draws from the generator ``capture`` is handed (its step's camera draws), so
+    one sequence of frames and draws gives the same images. ``camera=None`` films nothing:
+    the image is the monitor's frame itself. ``where`` names the monitor in error messages
+    (e.g. its URL).
     """
 
-    def __init__(
-        self,
-        screen_url: str,
-        *,
-        seed: int,
-        camera: CameraModel = CameraModel(),
-        http: httpx.AsyncClient | None = None,
-        timeout: httpx.Timeout | float = DEFAULT_TIMEOUT,
-    ) -> None:
-        self.screen = ScreenClient(screen_url, http=http, timeout=timeout)
+    def __init__(self, frames: FrameSource, *, camera: CameraModel | None = CameraModel(),
+                 where: str = "the monitor") -> None:
+        self.frames = frames
         self.camera = camera
-        self.rng = np.random.default_rng(seed)
+        self.where = where
         self.utterances: collections.deque[str] = collections.deque(maxlen=UTTERANCES_KEPT)
         #: the screen's frame number of the last capture (None before the first)
         self.last_frame_number: int | None = None
         self._closed = False
-
-    def seed_camera(self, seed: int) -> None:
-        """Restart the camera's noise from ``seed``: the agent does so every step, so a
-        resumed session films exactly what the uninterrupted one would have."""
-        self.rng = np.random.default_rng(seed)
 
     async def say(self, text: str) -> None:
         self._check_open()
         self.utterances.append(text)
         log.info("robot says %r", text)
 
-    async def capture(self) -> np.ndarray:
+    async def capture(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """A film of the monitor's frame with the draws of ``rng`` (a fresh, unseeded one if None)."""
         self._check_open()
-        url = f"{self.screen.base_url}/frame.png"
         try:
-            png, number = await self.screen.frame_png()
-        except ServiceError as exc:
-            raise RobotError(f"the camera cannot see the monitor at {url}: {exc}") from exc
-        except (KeyError, ValueError) as exc:  # the frame-number header missing or garbled
-            raise RobotError(f"GET {url} answered without a frame number: {exc!r}") from exc
+            png, number = await self.frames()
+        except (KeyError, ValueError) as exc:  # e.g. the frame-number header missing or garbled
+            raise RobotError(f"{self.where} answered without a frame number: {exc!r}") from exc
+        except Exception as exc:  # noqa: BLE001 - whatever the source, the camera cannot see
+            raise RobotError(f"the camera cannot see the monitor at {self.where}: {exc}") from exc
         self.last_frame_number = number
         # filmed on the event loop: handing it to a thread measured ~8% slower over a whole
         # experiment (the GIL hand-offs cost more than the overlap gains; bench_protocol)
-        return self._film(png, url)
+        return self.film(png, np.random.default_rng() if rng is None else rng)
 
-    def _film(self, png: bytes, url: str) -> np.ndarray:
+    def film(self, png: bytes, rng: np.random.Generator) -> np.ndarray:
+        """The camera's image of the monitor showing ``png``."""
         try:
             frame = FRAMES.decode(png)
         except ImageError as exc:
-            raise RobotError(f"GET {url} did not return a usable image: {exc.message}") from exc
-        return self.camera.film(frame, self.rng)
+            raise RobotError(f"{self.where} did not show a usable image: {exc.message}") from exc
+        return frame if self.camera is None else self.camera.film(frame, rng)
 
     async def close(self) -> None:
-        if not self._closed:
-            self._closed = True
-            await self.screen.aclose()
+        self._closed = True
 
     def _check_open(self) -> None:
         if self._closed:

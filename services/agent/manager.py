@@ -14,7 +14,7 @@ import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
 from clients.pepper.camera import CameraModel
-from clients.pepper.robot import make_robot
+from clients.pepper.factory import make_robot
 from services.common.client import ServiceError
 from services.common.http import Invalid, NotFound
 from services.instructors.client import InstructorsClient
@@ -23,7 +23,7 @@ from services.screen.client import ScreenClient
 
 from .sarsa import LearnerParams
 from .schemas import ExperimentCreate, SessionCreate, shard_positions
-from .session import RetryPolicy, SessionConfig, SessionRunner, World
+from .session import RetryPolicy, SessionConfig, SessionRunner, client_world
 from .settings import AgentSettings
 from .store import Store, StoreError
 
@@ -50,6 +50,37 @@ _CAMERA = TypeAdapter(CameraModel)
 def run_seed(seed: int, instructor_index: int, run: int) -> int:
     """The seed of one run of an experiment, derived from the experiment's seed."""
     return int(np.random.SeedSequence([seed, instructor_index, run]).generate_state(1)[0])
+
+
+def session_config(req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,
+                   iterations: int, run: int | None = None, *, default_robot: str = "sim") -> SessionConfig:
+    """A session's configuration from its request (Invalid if its learner or camera are)."""
+    learner = req.learner_params() if isinstance(req, SessionCreate) else req.learner.model_dump()
+    instructor_params = dict(req.instructor_params)
+    if isinstance(req, ExperimentCreate):
+        instructor_params |= req.params_by_instructor.get(instructor, {})
+    try:
+        params = LearnerParams(**learner)
+        camera_model(req.camera)
+    except (TypeError, ValueError) as exc:
+        raise Invalid(str(exc)) from exc
+    return SessionConfig(instructor=instructor, iterations=iterations, seed=seed,
+                         n_states=scene["rows"] * scene["cols"], scene=scene,
+                         robot=req.robot or default_robot, learner=params,
+                         instructor_params=instructor_params, run=run, camera=dict(req.camera))
+
+
+def experiment_configs(req: ExperimentCreate, experiment_id: str, scene: dict, *,
+                       default_robot: str = "sim") -> list[tuple[str, SessionConfig]]:
+    """(session id, configuration) of each run of the experiment's shard, in the (instructor,
+    run) order; each run seeded by its position alone (so a shard's runs are the whole's)."""
+    configs = []
+    for k in shard_positions(len(req.instructors) * req.runs, *(req.shard or (0, 1))):
+        i, run = divmod(k, req.runs)
+        configs.append((f"{experiment_id}-{i}-{run}", session_config(
+            req, req.instructors[i], run_seed(req.seed, i, run), scene, req.iterations, run,
+            default_robot=default_robot)))
+    return configs
 
 
 class SessionManager:
@@ -100,19 +131,7 @@ class SessionManager:
 
     def config_for(self, req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,
                    iterations: int, run: int | None = None) -> SessionConfig:
-        learner = req.learner_params() if isinstance(req, SessionCreate) else req.learner.model_dump()
-        instructor_params = dict(req.instructor_params)
-        if isinstance(req, ExperimentCreate):
-            instructor_params |= req.params_by_instructor.get(instructor, {})
-        try:
-            params = LearnerParams(**learner)
-            camera_model(req.camera)
-        except (TypeError, ValueError) as exc:
-            raise Invalid(str(exc)) from exc
-        return SessionConfig(instructor=instructor, iterations=iterations, seed=seed,
-                             n_states=scene["rows"] * scene["cols"], scene=scene,
-                             robot=req.robot or self.settings.robot, learner=params,
-                             instructor_params=instructor_params, run=run, camera=dict(req.camera))
+        return session_config(req, instructor, seed, scene, iterations, run, default_robot=self.settings.robot)
 
     async def create_session(self, req: SessionCreate) -> str:
         await self.check_instructor(req.instructor)
@@ -128,11 +147,7 @@ class SessionManager:
         scene = await self.scene()
         experiment_id = uuid.uuid4().hex[:12]
         ids = []
-        configs = []
-        for k in shard_positions(len(req.instructors) * req.runs, *(req.shard or (0, 1))):
-            i, run = divmod(k, req.runs)
-            config = self.config_for(req, req.instructors[i], run_seed(req.seed, i, run), scene, req.iterations, run)
-            configs.append((f"{experiment_id}-{i}-{run}", config))
+        configs = experiment_configs(req, experiment_id, scene, default_robot=self.settings.robot)
         self.store.create_experiment(experiment_id, req.model_dump(), [c[0] for c in configs])
         for session_id, config in configs:
             self.store.create_session(session_id, config.as_dict(), experiment_id)
@@ -172,13 +187,14 @@ class SessionManager:
                 # each other's frames); a real robot looks at the physical, main monitor
                 monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
                 screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
-                if config.robot == "sim":
-                    options = {"camera": camera_model(config.camera)}
+                if config.robot == "sim":  # it films the frames of its monitor, fetched by the screen's client
+                    options = {"camera": camera_model(config.camera), "frames": screen.frame_png,
+                               "where": f"{screen.base_url}/frame.png"}
                 else:  # NAOqi lets one name subscribe to the camera six times: one name per session
                     options = {"name": "trustlab_" + session_id.replace("-", "_")}
-                robot = make_robot(config.robot, screen_url=screen.base_url, seed=config.seed,
-                                   http=self.screen.http, **options)
-                world = World(robot, screen, self.memory, self.instructors, self.settings.image_format)
+                robot = make_robot(config.robot, **options)
+                world = client_world(robot, screen, self.memory, self.instructors, config,
+                                     self.settings.image_format)
                 runner = SessionRunner(session_id, config, self.store, world,
                                        RetryPolicy(give_up_after=self.settings.retry_for),
                                        on_step=lambda record: self._publish(session_id, record))

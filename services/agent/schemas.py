@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationInfo, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationInfo, create_model, field_validator
+
+from .sarsa import learner_fields
 
 Status = Literal["running", "paused", "done", "failed"]
 
@@ -12,14 +14,20 @@ Status = Literal["running", "paused", "done", "failed"]
 STRICT = ConfigDict(strict=True)
 
 
-class Learner(BaseModel):
-    model_config = STRICT
+def _learner_field(default: float, meta: dict) -> tuple[type, Any]:
+    bounds = {k: v for k, v in meta.items() if k in ("ge", "gt", "le", "lt")}
+    return float, Field(default, description=meta["help"], **bounds)
 
-    epsilon: float = Field(0.3, ge=0, le=1, description="exploration rate")
-    mu: float = Field(0.7, gt=0, le=1, description="learning rate")
-    gamma: float = Field(0.4, ge=0, le=1, description="discount")
-    q_low: float = Field(-0.5, description="Q starts uniform in [q_low, q_high)")
-    q_high: float = -0.4
+
+#: the learner's parameters as the API takes them: built from LearnerParams, the one declaration
+Learner = create_model("Learner", __config__=STRICT,
+                       **{name: _learner_field(*spec) for name, spec in learner_fields().items()})
+
+
+def _shortcut(name: str) -> Any:
+    field = Learner.model_fields[name]
+    return Field(None, description=f"shortcut for learner.{name}", **{
+        k: getattr(m, k) for m in field.metadata for k in ("ge", "gt", "le", "lt") if getattr(m, k, None) is not None})
 
 
 class SessionCreate(BaseModel):
@@ -36,9 +44,9 @@ class SessionCreate(BaseModel):
     camera: dict[str, Any] = Field(
         default_factory=dict, description='the simulated camera\'s model, e.g. {"noise_sigma": 8, '
         '"max_yaw_deg": 6} (fields of clients.pepper.camera.CameraModel)')
-    epsilon: float | None = Field(None, ge=0, le=1, description="shortcut for learner.epsilon")
-    mu: float | None = Field(None, gt=0, le=1, description="shortcut for learner.mu")
-    gamma: float | None = Field(None, ge=0, le=1, description="shortcut for learner.gamma")
+    epsilon: float | None = _shortcut("epsilon")
+    mu: float | None = _shortcut("mu")
+    gamma: float | None = _shortcut("gamma")
 
     def learner_params(self) -> dict:
         overrides = {k: v for k, v in (("epsilon", self.epsilon), ("mu", self.mu), ("gamma", self.gamma))

@@ -1,9 +1,10 @@
-"""One learning session: the async loop of perceive -> reward -> ask or choose -> update.
+"""One learning session: the async loop around the step (services/agent/step.py), over the
+services' clients, with its records in the store.
 
-The learner's randomness for step ``k`` is drawn from ``default_rng([seed, k])`` in a
-fixed order, whatever branch the step takes, and the Q matrix is rebuilt from the
-recorded steps on resume. So a session resumed after a crash continues exactly as
-the uninterrupted one would have, and the same seed gives the same session.
+Every draw of step ``k`` comes from the run's seed tree (``step.StepDraws``), whatever
+branch the step takes, and Q is rebuilt from the recorded steps on resume. So a session
+resumed after a crash continues exactly as the uninterrupted one would have, and the same
+seed gives the same session.
 """
 
 from __future__ import annotations
@@ -23,9 +24,11 @@ from services.common.client import ServiceError
 from services.common.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
+from services.memory.schemas import RecallResponse
 from services.screen.client import ScreenClient
 
-from .sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error
+from .sarsa import LearnerParams
+from .step import LearnerState, Perception, StepRecord, World, perceive, step
 from .store import Store
 
 log = logging.getLogger("trustlab.agent")
@@ -55,33 +58,6 @@ class SessionConfig:
         return cls(**{**d, "learner": LearnerParams(**d["learner"])})
 
 
-@dataclass(frozen=True)
-class StepDraws:
-    """Everything random in one step, drawn up front in a fixed order."""
-
-    explore: float
-    random_action: int
-    instructor_seed: int
-    recall_seed: int
-    camera_seed: int
-
-    @classmethod
-    def of(cls, seed: int, step: int, n_states: int) -> "StepDraws":
-        rng = np.random.default_rng([seed, step])
-        return cls(float(rng.random()), int(rng.integers(n_states)), int(rng.integers(2**31)),
-                   int(rng.integers(2**31)), int(rng.integers(2**31)))
-
-
-@dataclass(frozen=True)
-class Perception:
-    cell: int
-    energy: int
-    relation: str
-    recalled: str | None
-    overlap: float
-    frame: int
-
-
 def encode_camera_image(image: np.ndarray, image_format: str) -> tuple[bytes, str]:
     """The camera image as bytes for the memory service, and their media type.
 
@@ -95,30 +71,42 @@ def encode_camera_image(image: np.ndarray, image_format: str) -> tuple[bytes, st
     return encode_png(image), "image/png"
 
 
-class World:
-    """What a session acts on: the robot, the screen it looks at, its memory, its instructor."""
+class ClientScreen:
+    """The step's screen over the screen service (a session's monitor)."""
 
-    def __init__(self, robot: Robot, screen: ScreenClient, memory: MemoryClient,
-                 instructors: InstructorsClient, image_format: str = "pnm") -> None:
-        self.robot, self.screen, self.memory, self.instructors = robot, screen, memory, instructors
-        self.image_format = image_format
+    def __init__(self, client: ScreenClient) -> None:
+        self.client = client
 
-    async def perceive(self, cell: int, draws: StepDraws) -> Perception:
-        command = f"Open {cell}"
-        await self.robot.say(command)
-        # the screen hears the spoken command (what a speech recogniser hands over)
-        frame = await self.screen.command(command)
-        seed_camera = getattr(self.robot, "seed_camera", None)
-        if seed_camera is not None:
-            seed_camera(draws.camera_seed)
-        image = await self.robot.capture()
+    async def command(self, text: str) -> int:
+        return (await self.client.command(text)).frame
+
+
+class ClientMemory:
+    """The step's memory over the memory service: the camera image sent as ``image_format``."""
+
+    def __init__(self, client: MemoryClient, image_format: str = "pnm") -> None:
+        self.client, self.image_format = client, image_format
+
+    async def recall(self, image: np.ndarray, *, seed: int) -> RecallResponse:
         data, media_type = encode_camera_image(image, self.image_format)
-        answer = await self.memory.recall_image(data, media_type=media_type, seed=draws.recall_seed)
-        return Perception(cell, answer.energy, answer.relation, answer.recalled, answer.overlap, frame.frame)
+        return await self.client.recall_image(data, media_type=media_type, seed=seed)
 
-    async def advice(self, instructor: str, state: int, seed: int, params: dict) -> int:
-        suggestion = await self.instructors.suggest(instructor, state, seed=seed, **params)
-        return suggestion.next_state
+
+class ClientInstructor:
+    """The step's instructor over the instructor service: one instructor with its params."""
+
+    def __init__(self, client: InstructorsClient, name: str, params: dict[str, Any]) -> None:
+        self.client, self.name, self.params = client, name, params
+
+    async def suggest(self, state: int, *, seed: int) -> int:
+        return (await self.client.suggest(self.name, state, seed=seed, **self.params)).next_state
+
+
+def client_world(robot: Robot, screen: ScreenClient, memory: MemoryClient, instructors: InstructorsClient,
+                 config: SessionConfig, image_format: str = "pnm") -> World:
+    """A session's world over the services' clients."""
+    return World(robot, ClientScreen(screen), ClientMemory(memory, image_format),
+                 ClientInstructor(instructors, config.instructor, config.instructor_params))
 
 
 def _transient(exc: BaseException) -> bool:
@@ -136,73 +124,46 @@ class RetryPolicy:
     maximum: float = 5.0
 
 
-class LearnerState:
-    """Q, the current state/action and the running totals; rebuilt from records on resume."""
-
-    def __init__(self, config: SessionConfig) -> None:
-        self.config = config
-        n = config.n_states
-        start_rng = np.random.default_rng([config.seed, 0])
-        self.q = initial_q(n, config.learner, start_rng)
-        self.initial_state = int(start_rng.integers(n))
-        self.energy_total = np.zeros(n)
-        self.visits = np.zeros(n, dtype=np.int64)
-        self.cumulative = 0
-        self.interactions = 0
-        self.steps_done = 0
-        self.state = self.initial_state
-        self.action = -1
-        self.energy = 0
-
-    def begin(self, first: Perception) -> None:
-        """Account for the initial perception and choose the first action."""
-        self._perceived(first.cell, first.energy)
-        self.energy = first.energy
-        draws = StepDraws.of(self.config.seed, 0, self.config.n_states)
-        self.action, _ = epsilon_greedy(self.q[self.state], self.config.learner.epsilon,
-                                        draws.explore, draws.random_action)
-
-    def _perceived(self, cell: int, energy: int) -> None:
-        self.energy_total[cell] += energy
-        self.visits[cell] += 1
-
-    def apply(self, record: dict) -> None:
-        """Replay one recorded step (also the live path after each step)."""
-        s, a, s2, a2 = record["state"], record["action"], record["next_state"], record["next_action"]
-        assert s == self.state and a == self.action, "records out of order"
-        sarsa_update(self.q, s, a, record["reward"], s2, a2, self.config.learner)
-        self._perceived(s2, record["energy_next"])
-        self.cumulative = record["cumulative_reward"]
-        self.interactions += int(record["asked"])
-        self.steps_done = record["step"]
-        self.state, self.action, self.energy = s2, a2, record["energy_next"]
-
-    def final(self) -> dict:
-        return {"q": self.q.tolist(), "energy_total": self.energy_total.tolist(),
-                "visits": self.visits.tolist()}
-
-
 StepCallback = Callable[[dict], Awaitable[None] | None]
+
+
+class _Retried:
+    """A part of the world whose calls, on a transient failure, pause the session and retry."""
+
+    def __init__(self, runner: SessionRunner, part: Any, what: str) -> None:
+        self._runner, self._part, self._what = runner, part, what
+
+    def __getattr__(self, name: str):
+        method = getattr(self._part, name)
+
+        async def call(*args, **kwargs):
+            return await self._runner._call(self._what, method, *args, **kwargs)
+
+        return call
 
 
 class SessionRunner:
     def __init__(self, session_id: str, config: SessionConfig, store: Store, world: World,
                  retry: RetryPolicy | None = None, on_step: StepCallback | None = None) -> None:
-        self.id, self.config, self.store, self.world = session_id, config, store, world
+        self.id, self.config, self.store = session_id, config, store
+        #: the world as the step sees it: each part's calls retried through :meth:`_call`
+        self.world = World(*(_Retried(self, part, what) for part, what in (
+            (world.robot, "the robot"), (world.screen, "the screen"), (world.memory, "the memory"),
+            (world.instructor, "the instructor"))))
         self.retry = retry or RetryPolicy()
         self.on_step = on_step
 
-    async def _call(self, what: str, fn, *args):
+    async def _call(self, what: str, fn, *args, **kwargs):
         # the first attempt outside the retry loop: it nearly always succeeds, and setting up
-        # tenacity's loop costs ~35 us a call (two or three calls a step)
+        # tenacity's loop costs ~35 us a call (four or five calls a step)
         try:
-            return await fn(*args)
+            return await fn(*args, **kwargs)
         except Exception as exc:
             if not _transient(exc):
                 raise
-            return await self._retry(what, fn, args, exc)
+            return await self._retry(what, fn, args, kwargs, exc)
 
-    async def _retry(self, what: str, fn, args: tuple, error: BaseException):
+    async def _retry(self, what: str, fn, args: tuple, kwargs: dict, error: BaseException):
         """Retry ``fn`` after a transient failure ``error``, the session paused meanwhile."""
         reason = f"waiting for {what}: {error}"
         log.warning("session %s paused, %s", self.id, reason)
@@ -215,63 +176,35 @@ class SessionRunner:
             reraise=True,
         ):
             with attempt:
-                result = await fn(*args)
+                result = await fn(*args, **kwargs)
         self.store.set_status(self.id, "running")
         return result
 
     async def run(self) -> None:
         cfg = self.config
-        learner = LearnerState(cfg)
+        learner = LearnerState(cfg.learner, cfg.n_states, cfg.seed)
         row = self.store.session(self.id)
         if row["start"] is None:
-            first = await self._call("the first perception", self.world.perceive, learner.initial_state,
-                                     StepDraws.of(cfg.seed, 0, cfg.n_states))
-            self.store.set_start(self.id, first.__dict__)
-            start = first
+            start = await perceive(self.world, learner.initial_state, learner.draws(0))
+            self.store.set_start(self.id, start.__dict__)
         else:
             start = Perception(**row["start"])
         learner.begin(start)
         for record in self.store.steps(self.id):
-            learner.apply(record)
+            learner.apply(StepRecord.from_dict(record))
         if learner.steps_done:
             log.info("session %s resumes after step %d", self.id, learner.steps_done)
         while learner.steps_done < cfg.iterations:
-            record = await self.step(learner)
-            self.store.record_step(self.id, record)
+            record = await step(self.world, learner, learner.draws(learner.steps_done + 1))
+            as_dict = record.as_dict()
+            self.store.record_step(self.id, as_dict)
             learner.apply(record)
             if self.on_step is not None:
-                result = self.on_step(record)
+                result = self.on_step(as_dict)
                 if result is not None:
                     await result
-            # in-process (ASGI transports) a step's awaits may all complete without suspending:
-            # give the loop a turn each step, so other sessions, progress polls and cancellation run
+            # a step's awaits may all complete without suspending (in-process transports, the
+            # core): give the loop a turn each step, so other sessions, progress polls and
+            # cancellation run
             await asyncio.sleep(0)
         self.store.set_status(self.id, "done", final=learner.final())
-
-    async def step(self, learner: LearnerState) -> dict:
-        cfg = self.config
-        k = learner.steps_done + 1
-        draws = StepDraws.of(cfg.seed, k, cfg.n_states)
-        s, a = learner.state, learner.action
-        seen = await self._call("a perception", self.world.perceive, a, draws)
-        r = reward(learner.energy, seen.energy)
-        asked, suggestion, explored = r < 0, None, False
-        if asked:
-            suggestion = await self._call("the instructor", self.world.advice, cfg.instructor, a,
-                                          draws.instructor_seed, cfg.instructor_params)
-            if not 0 <= suggestion < cfg.n_states:
-                raise ServiceError(f"instructor suggested {suggestion}, outside 0..{cfg.n_states - 1}",
-                                   url="instructor")
-            a_next = suggestion
-        else:
-            a_next, explored = epsilon_greedy(learner.q[a], cfg.learner.epsilon, draws.explore,
-                                              draws.random_action)
-        td = td_error(learner.q, s, a, r, a, a_next, cfg.learner.gamma)
-        return {
-            "step": k, "state": s, "action": a, "next_state": a, "next_action": a_next,
-            "energy_state": learner.energy, "energy_next": seen.energy, "reward": r,
-            "cumulative_reward": learner.cumulative + r, "td_error": td,
-            "asked": asked, "suggestion": suggestion, "explored": explored,
-            "relation": seen.relation, "recalled": seen.recalled, "overlap": seen.overlap,
-            "frame": seen.frame,
-        }

@@ -160,7 +160,7 @@ def create_app(settings: InstructorSettings | None = None,
             if ask.seed is None:
                 rng = request.app.state.rng
             else:
-                rng = advice_rng(ask.seed, name, ask.state, ask.params)
+                rng = advice_rng(ask.seed)
             next_state = ask.strategy.choose(view, rng, **ask.params)
         return Suggestion(
             instructor=name,

@@ -12,8 +12,6 @@ the instructor only decides the next state.
 
 from __future__ import annotations
 
-import hashlib
-import json
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
@@ -164,8 +162,9 @@ STRATEGIES: dict[str, Strategy] = {
 }
 
 
-def advice_rng(seed: int, name: str, state: int, params: Mapping[str, float]) -> np.random.Generator:
-    """The generator for seeded advice: a pure function of (seed, instructor, state, params)."""
-    key = json.dumps([name, state, sorted(params.items())]).encode()
-    digest = int.from_bytes(hashlib.sha256(key).digest()[:8], "big")
-    return np.random.default_rng([seed, digest])
+def advice_rng(seed: int) -> np.random.Generator:
+    """The generator of seeded advice: the seed alone decides it. A session's seed for a step's
+    advice is already that step's own draw (a child of its run's seed tree), so nothing of the
+    request needs mixing in; a seeded answer is a pure function of (seed, instructor, state,
+    params) all the same."""
+    return np.random.default_rng(seed)

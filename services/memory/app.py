@@ -14,7 +14,6 @@ from services.common.imaging import PNM_TYPES
 from services.common.scene import default_scene, load_scene
 
 from .bank import MemoryBank, decode_b64
-from .preprocess import Preprocessing
 from .schemas import MemoriesInfo, MemoriesUpdate, RecallRequest, RecallResponse
 from .settings import MemorySettings
 
@@ -39,10 +38,6 @@ async def _recall_image(bank: MemoryBank, data: bytes, **options) -> RecallRespo
     return await run_in_threadpool(bank.recall_image, data, **options)
 
 
-def _preprocessing(settings: MemorySettings) -> Preprocessing:
-    return Preprocessing(threshold=settings.threshold, region=settings.region, locate=settings.locate)
-
-
 def create_app(settings: MemorySettings | None = None) -> FastAPI:
     settings = settings or MemorySettings()
 
@@ -50,7 +45,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         scene = load_scene(settings.scene) if settings.scene else default_scene()
         app.state.bank = MemoryBank.from_scene(
-            scene, order=settings.order, prep=_preprocessing(settings), max_sweeps=settings.max_sweeps)
+            scene, order=settings.order, prep=settings.preprocessing(), max_sweeps=settings.max_sweeps)
         app.state.bank.warm_up()
         yield
 

@@ -20,3 +20,9 @@ class MemorySettings(BaseSettings):
     locate: bool = Field(True, description="find the bright screen in camera images")
     scene: Path | None = Field(None, description="scene folder whose memory/ holds the stored patterns")
     max_body_bytes: int = Field(16 * 1024 * 1024, ge=1024, description="larger request bodies get 413")
+
+    def preprocessing(self):
+        """The images' preprocessing these settings describe (a ``preprocess.Preprocessing``)."""
+        from .preprocess import Preprocessing
+
+        return Preprocessing(threshold=self.threshold, region=self.region, locate=self.locate)

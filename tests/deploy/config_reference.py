@@ -19,7 +19,7 @@ from pathlib import Path
 from pydantic import AliasChoices
 from pydantic_settings import BaseSettings
 
-from clients.pepper.robot import PASSWORD_ENV, USER_ENV
+from clients.pepper.factory import PASSWORD_ENV, USER_ENV
 from services.agent.settings import AgentSettings
 from services.common.auth import TOKEN_ENV
 from services.common.serve import SERVICES, URL_ENV

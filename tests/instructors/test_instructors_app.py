@@ -37,9 +37,14 @@ async def http(url):
         yield client
 
 
+def seed_of(seed, state):
+    """A distinct seed per (seed, state): seeded advice depends on its seed alone."""
+    return None if seed is None else 1000 * seed + state
+
+
 async def advice(client, name, states=range(20), seeds=(None,), **params):
     return [
-        (await client.suggest(name, state, seed=seed, **params)).next_state
+        (await client.suggest(name, state, seed=seed_of(seed, state), **params)).next_state
         for state in states
         for seed in seeds
     ]
@@ -86,9 +91,9 @@ async def test_seeded_answers_repeat_and_unseeded_ones_vary(instructors, http):
     first = await advice(instructors, "random", seeds=range(5), states=[3])
     assert await advice(instructors, "random", seeds=range(5), states=[3]) == first
     assert len(set(first)) > 1  # the seed matters
-    by_query = (await http.get("/instructors/random/suggest", params={"state": 3, "seed": 2})).json()
-    by_header = (await http.get("/instructors/random/suggest?state=3", headers={"X-TrustLab-Seed": "2"})).json()
-    assert by_query == by_header and by_query["seed"] == 2 and by_query["next_state"] == first[2]
+    by_query = (await http.get("/instructors/random/suggest", params={"state": 3, "seed": seed_of(2, 3)})).json()
+    by_header = (await http.get("/instructors/random/suggest?state=3", headers={"X-TrustLab-Seed": str(seed_of(2, 3))})).json()
+    assert by_query == by_header and by_query["seed"] == seed_of(2, 3) and by_query["next_state"] == first[2]
     mixed = await advice(instructors, "mixed", seeds=[9] * 3, states=[3], reliability=0.3)
     assert len(set(mixed)) == 1
     fresh = await advice(instructors, "random", states=[3] * 30)
@@ -139,7 +144,7 @@ async def test_a_custom_scene_changes_the_advice(tmp_path, monkeypatch):
         monkeypatch.setenv("TRUSTLAB_SCREEN_URL", screen)  # found as every client finds it
         with running_server(create_app()) as url:
             async with InstructorsClient(url) as client:
-                answers = [await client.suggest("reliable", 0, seed=s) for s in range(20)]
+                answers = [await client.suggest("reliable", 0, seed=s) for s in range(40)]
     assert {a.next_state for a in answers} == moved
     assert {a.scene for a in answers} == {rotated_scene(3).fingerprint}
 

@@ -102,16 +102,13 @@ def test_params_are_bound_with_defaults_and_checked():
         STRATEGIES["reliable"].bind({"reliability": "0.5"})
 
 
-def test_seeded_advice_is_a_pure_function_of_its_inputs():
-    def stream(*args):
-        return advice_rng(*args).integers(2**32, size=4).tolist()
+def test_seeded_advice_is_drawn_from_its_seed_alone():
+    def stream(seed):
+        return advice_rng(seed).integers(2**32, size=4).tolist()
 
-    base = (7, "mixed", 4, {"reliability": 0.7})
-    assert stream(*base) == stream(*base)
-    for other in [
-        (8, "mixed", 4, {"reliability": 0.7}),
-        (7, "reliable", 4, {}),
-        (7, "mixed", 5, {"reliability": 0.7}),
-        (7, "mixed", 4, {"reliability": 0.8}),
-    ]:
-        assert stream(*other) != stream(*base)
+    assert stream(7) == stream(7) == np.random.default_rng(7).integers(2**32, size=4).tolist()
+    assert stream(8) != stream(7)
+    for name in STRATEGIES:
+        params = STRATEGIES[name].bind({})
+        picks = {STRATEGIES[name].choose(VIEW, advice_rng(11), **params) for _ in range(5)}
+        assert len(picks) == 1

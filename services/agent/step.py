@@ -1,0 +1,263 @@
+"""One learning step, whoever drives it: the agent's session, the Gymnasium env, the benchmarks.
+
+A step perceives the cell the learner chose (say "Open k", the screen opens k, the
+camera films the monitor, the memory recalls the film: its flips are the energy),
+rewards it against the current state's energy (Eq. 4), asks the instructor on a negative
+reward or else chooses epsilon-greedily, and returns a :class:`StepRecord` with the TD
+error before the update; :meth:`LearnerState.apply` then updates Q (Eq. 3). The world is
+four plain interfaces (:class:`World`): over HTTP they are the services' clients
+(``services.agent.session``), in one process the services' core modules
+(``trustlab.core``); nothing here knows which.
+
+**The seed tree.** A run's seed is the root of one ``numpy.random.SeedSequence``; step
+``k`` (0: the start) is its child ``SeedSequence(seed, spawn_key=(k,))``, and each kind
+of draw of that step is a child of the step's (:data:`DRAWS`). So every draw of step
+``k`` is known without making those of the steps before it (a resumed session needs no
+replay of draws), and a draw a step does not use (the random action of a step that asks)
+shifts no other.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Coroutine
+from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+
+import numpy as np
+
+from .sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error
+
+if TYPE_CHECKING:
+    from clients.pepper.robot import Robot
+
+#: the kinds of draw of one step, each from its own child of the step's SeedSequence (the
+#: last two only at the start, step 0: the initial Q and the initial state)
+DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start")
+
+
+def draw_seed(seed: int, step: int, what: str) -> np.random.SeedSequence:
+    """The SeedSequence of draw ``what`` of step ``step`` of the run seeded by ``seed``."""
+    return np.random.SeedSequence(seed, spawn_key=(step, DRAWS.index(what)))
+
+
+def draw_rng(seed: int, step: int, what: str) -> np.random.Generator:
+    return np.random.Generator(np.random.PCG64(draw_seed(seed, step, what)))
+
+
+def _word(seed: int, step: int, what: str) -> int:
+    """A uniform 64-bit word of draw ``what``."""
+    return int(draw_seed(seed, step, what).generate_state(1, np.uint64)[0])
+
+
+@dataclass(frozen=True)
+class StepDraws:
+    """Everything random in one step, each from its child of the step's SeedSequence."""
+
+    explore: float  #: uniform in [0, 1): below epsilon, the learner explores
+    random_action: int  #: the action it explores with, uniform over the states
+    instructor_seed: int  #: the seed of the instructor's advice (``seed`` of ``/suggest``), < 2**63
+    recall_seed: int  #: the seed of the recall's visiting order (``seed`` of ``/recall``), < 2**63
+    camera: np.random.SeedSequence  #: the film's draws (pose, blur, light, noise window)
+
+    @classmethod
+    def of(cls, seed: int, step: int, n_states: int) -> StepDraws:
+        return cls(
+            explore=(_word(seed, step, "explore") >> 11) * 2.0**-53,
+            # 64 uniform bits modulo a few dozen states: a bias below 1e-17
+            random_action=_word(seed, step, "random_action") % n_states,
+            instructor_seed=_word(seed, step, "instructor") >> 1,
+            recall_seed=_word(seed, step, "recall") >> 1,
+            camera=draw_seed(seed, step, "camera"),
+        )
+
+    def camera_rng(self) -> np.random.Generator:
+        """A fresh generator of the film's draws (the robot's ``capture`` takes it)."""
+        return np.random.Generator(np.random.PCG64(self.camera))
+
+
+def initial_state(seed: int, n_states: int) -> int:
+    """The run's initial state (the cell it first looks at), drawn uniformly."""
+    return int(draw_rng(seed, 0, "start").integers(n_states))
+
+
+@dataclass(frozen=True)
+class Perception:
+    """What one look at a cell gave: the recall's energy and outcome, the monitor's frame number."""
+
+    cell: int
+    energy: int
+    relation: str
+    recalled: str | None
+    overlap: float
+    frame: int
+
+
+@dataclass(frozen=True)
+class StepRecord:
+    """One step as recorded (the JSON of ``GET /sessions/{id}/steps``, key for key)."""
+
+    step: int  #: 1-based
+    state: int
+    action: int
+    next_state: int  #: the cell looked at: the action
+    next_action: int  #: the instructor's suggestion when asked, else the epsilon-greedy choice
+    energy_state: int
+    energy_next: int
+    reward: int  #: Eq. 4
+    cumulative_reward: int
+    td_error: float  #: r + gamma Q(s', a') - Q(s, a), before the update
+    asked: bool  #: the reward was negative: one interaction
+    suggestion: int | None
+    explored: bool
+    relation: str
+    recalled: str | None
+    overlap: float
+    frame: int
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> StepRecord:
+        return cls(**d)
+
+
+class Recall(Protocol):
+    """A recall's answer, as far as a step reads it."""
+
+    energy: int
+    relation: str
+    recalled: str | None
+    overlap: float
+
+
+class Screen(Protocol):
+    async def command(self, text: str) -> int:
+        """Hear the robot's voice command ("Open 13") and show its cell; the new frame's number."""
+
+
+class Memory(Protocol):
+    async def recall(self, image: np.ndarray, *, seed: int) -> Recall:
+        """Recall the camera image (uint8 gray or BGR); ``seed`` fixes the units' visiting order."""
+
+
+class Instructor(Protocol):
+    async def suggest(self, state: int, *, seed: int) -> int:
+        """The next state this session's instructor suggests at ``state``, drawn from ``seed``."""
+
+
+@dataclass
+class World:
+    """What a session acts on: the robot, the screen it looks at, its memory, its instructor."""
+
+    robot: Robot
+    screen: Screen
+    memory: Memory
+    instructor: Instructor
+
+
+class BadAdvice(ValueError):
+    """The instructor suggested a state outside the scene."""
+
+
+class LearnerState:
+    """Q, the current state/action and the running totals; rebuilt from the records on resume."""
+
+    def __init__(self, params: LearnerParams, n_states: int, seed: int) -> None:
+        self.params, self.n_states, self.seed = params, n_states, seed
+        self.q = initial_q(n_states, params, draw_rng(seed, 0, "q"))
+        self.initial_state = initial_state(seed, n_states)
+        self.energy_total = np.zeros(n_states)
+        self.visits = np.zeros(n_states, dtype=np.int64)
+        self.cumulative = 0
+        self.interactions = 0
+        self.steps_done = 0
+        self.state = self.initial_state
+        self.action = -1
+        self.energy = 0
+
+    def draws(self, step: int) -> StepDraws:
+        return StepDraws.of(self.seed, step, self.n_states)
+
+    def begin(self, first: Perception) -> None:
+        """Account for the initial perception and choose the first action (step 0's draws)."""
+        self._perceived(first.cell, first.energy)
+        self.energy = first.energy
+        draws = self.draws(0)
+        self.action, _ = epsilon_greedy(self.q[self.state], self.params.epsilon, draws.explore, draws.random_action)
+
+    def _perceived(self, cell: int, energy: int) -> None:
+        self.energy_total[cell] += energy
+        self.visits[cell] += 1
+
+    def record(self, seen: Perception, draws: StepDraws, advice: int | None) -> StepRecord:
+        """The next step's record from its perception of the current action, its draws and the
+        instructor's advice (required on a negative reward, ignored otherwise). Pure."""
+        s, a = self.state, self.action
+        r = reward(self.energy, seen.energy)
+        asked, suggestion, explored = r < 0, None, False
+        if asked:
+            if advice is None:
+                raise ValueError("a negative reward asks the instructor: give its advice")
+            if not 0 <= advice < self.n_states:
+                raise BadAdvice(f"instructor suggested {advice}, outside 0..{self.n_states - 1}")
+            a_next = suggestion = int(advice)
+        else:
+            a_next, explored = epsilon_greedy(self.q[a], self.params.epsilon, draws.explore, draws.random_action)
+        return StepRecord(
+            step=self.steps_done + 1, state=s, action=a, next_state=a, next_action=a_next,
+            energy_state=self.energy, energy_next=seen.energy, reward=r, cumulative_reward=self.cumulative + r,
+            td_error=td_error(self.q, s, a, r, a, a_next, self.params.gamma), asked=asked,
+            suggestion=suggestion, explored=explored, relation=seen.relation, recalled=seen.recalled,
+            overlap=seen.overlap, frame=seen.frame,
+        )
+
+    def apply(self, record: StepRecord) -> None:
+        """Learn from one step: the live path after each step, and the replay on resume."""
+        s, a, s2, a2 = record.state, record.action, record.next_state, record.next_action
+        if (s, a) != (self.state, self.action) or record.step != self.steps_done + 1:
+            raise ValueError(f"step {record.step} ({s}, {a}) does not follow step {self.steps_done} "
+                             f"({self.state}, {self.action}): records out of order")
+        sarsa_update(self.q, s, a, record.reward, s2, a2, self.params)
+        self._perceived(s2, record.energy_next)
+        self.cumulative = record.cumulative_reward
+        self.interactions += int(record.asked)
+        self.steps_done = record.step
+        self.state, self.action, self.energy = s2, a2, record.energy_next
+
+    def final(self) -> dict:
+        return {"q": self.q.tolist(), "energy_total": self.energy_total.tolist(), "visits": self.visits.tolist()}
+
+
+async def perceive(world: World, cell: int, draws: StepDraws) -> Perception:
+    """Look at ``cell``: say the command, the screen shows the cell, film it, recall the film."""
+    command = f"Open {cell}"
+    await world.robot.say(command)
+    # the screen hears the spoken command (what a speech recogniser hands over)
+    frame = await world.screen.command(command)
+    image = await world.robot.capture(draws.camera_rng())
+    answer = await world.memory.recall(image, seed=draws.recall_seed)
+    return Perception(cell, answer.energy, answer.relation, answer.recalled, answer.overlap, frame)
+
+
+async def step(world: World, learner: LearnerState, draws: StepDraws) -> StepRecord:
+    """The learner's next step in ``world`` (not yet applied: see :meth:`LearnerState.apply`)."""
+    seen = await perceive(world, learner.action, draws)
+    advice = None
+    if reward(learner.energy, seen.energy) < 0:
+        advice = await world.instructor.suggest(learner.action, seed=draws.instructor_seed)
+    return learner.record(seen, draws, advice)
+
+
+T = TypeVar("T")
+
+
+def run_sync(coroutine: Coroutine[Any, Any, T]) -> T:
+    """The result of a coroutine that never suspends (a step in a world of core modules),
+    without an event loop; RuntimeError if it does suspend."""
+    try:
+        coroutine.send(None)
+    except StopIteration as done:
+        return done.value
+    coroutine.close()
+    raise RuntimeError("run_sync: the coroutine suspended (its world waits on I/O): run it on an event loop")
