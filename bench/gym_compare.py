@@ -4,10 +4,12 @@ Every learner follows the study's protocol on the same env: epsilon-greedy (0.3)
 itself, the instructor's advice (``info["advice"]``) whenever its last reward was
 negative (one interaction), 5 runs x 500 steps per instructor; the instructor with the
 highest mean final cumulative reward is the one it trusts. Run ``k`` of every learner
-sees the same env seed, so the learners differ only in how they learn.
+has the seed of run ``k`` of ``trustlab experiment --seed S`` (so the sarsa rows are that
+experiment's sessions) and draws from its seed tree, so the learners differ only in how
+they learn.
 
-- ``sarsa``: the study's learner, ``services.agent.sarsa`` (mu 0.7, gamma 0.4, Q in
-  [-0.5, -0.4)), on-policy target ``Q(s', a')``;
+- ``sarsa``: the study's learner, the agent's own step (``services.agent.step``; mu 0.7,
+  gamma 0.4, Q in [-0.5, -0.4)), on-policy target ``Q(s', a')``;
 - ``q-learning``: the same with the off-policy target ``max_a Q(s', a)``;
 - ``bandit``: no state at all, a sample-average value per next cell.
 
@@ -25,24 +27,36 @@ import gymnasium as gym
 import numpy as np
 
 import trustlab.envs  # noqa: F401  (registers the env)
-from services.agent.sarsa import LearnerParams, epsilon_greedy, initial_q, sarsa_update
+from services.agent.manager import run_seed
+from services.agent.sarsa import LearnerParams, epsilon_greedy, initial_q
+from services.agent.step import StepDraws, draw_rng
+from trustlab.envs.visual_recall import study_learner
 
 INSTRUCTORS = ("reliable", "less-reliable", "random")
 LEARNERS = ("sarsa", "q-learning", "bandit")
 
 
-def run(env: gym.Env, learner: str, env_seed: int, rng: np.random.Generator, params: LearnerParams) -> dict:
-    """One run; returns the final cumulative reward, the interactions and the mean energy."""
+def run(env: gym.Env, learner: str, seed: int, params: LearnerParams) -> dict:
+    """One run seeded ``seed``; returns the final cumulative reward, the interactions and the mean energy.
+
+    ``sarsa`` is the agent's own step (``study_learner``); the others draw their choices from the
+    same seed tree (step k's explore and random-action draws), so only their updates differ.
+    """
+    if learner == "sarsa":
+        records = study_learner(env, seed, params)
+        return {"final": records[-1].cumulative_reward, "interactions": sum(r.asked for r in records),
+                "energy": float(np.mean([r.energy_next for r in records]))}
     n = env.action_space.n
-    q = initial_q(n, params, rng)
+    q = initial_q(n, params, draw_rng(seed, 0, "q"))
     values, counts = np.zeros(n), np.zeros(n)  # the bandit's
-    s, info = env.reset(seed=env_seed)
+    s, info = env.reset(seed=seed)
 
-    def choose(state: int) -> int:
+    def choose(state: int, step: int) -> int:
+        draws = StepDraws.of(seed, step, n)
         row = values if learner == "bandit" else q[state]
-        return epsilon_greedy(row, params.epsilon, rng.random(), int(rng.integers(n)))[0]
+        return epsilon_greedy(row, params.epsilon, draws.explore, draws.random_action)[0]
 
-    a = choose(s)
+    a = choose(s, 0)
     total = interactions = 0
     energies = []
     truncated = False
@@ -53,10 +67,8 @@ def run(env: gym.Env, learner: str, env_seed: int, rng: np.random.Generator, par
         if r < 0:
             a2, interactions = info["advice"], interactions + 1
         else:
-            a2 = choose(s2)
-        if learner == "sarsa":
-            sarsa_update(q, s, a, r, s2, a2, params)
-        elif learner == "q-learning":
+            a2 = choose(s2, info["step"])
+        if learner == "q-learning":
             q[s, a] += params.mu * (r + params.gamma * q[s2].max() - q[s, a])
         else:
             counts[a] += 1
@@ -74,14 +86,12 @@ def main() -> None:
     params = LearnerParams()
     started = time.perf_counter()
     results: dict[str, dict[str, list[dict]]] = {}
-    for instructor in INSTRUCTORS:
+    for i, instructor in enumerate(INSTRUCTORS):
         env = gym.make("trustlab/VisualRecall-v0", instructor=instructor, max_steps=args.steps)
         for learner in LEARNERS:
+            # run k has the seed of run k of an experiment seeded --seed: sarsa's rows are its sessions'
             results.setdefault(learner, {})[instructor] = [
-                run(env, learner, env_seed=int(np.random.SeedSequence([args.seed, k]).generate_state(1)[0]),
-                    rng=np.random.default_rng([args.seed, k, LEARNERS.index(learner)]), params=params)
-                for k in range(args.runs)
-            ]
+                run(env, learner, run_seed(args.seed, i, k), params) for k in range(args.runs)]
         env.close()
     print(f"{args.runs} runs x {args.steps} steps per learner and instructor, seed {args.seed}\n")
     print("| learner | instructor | mean final reward (std) | interactions per run | mean energy per step |")

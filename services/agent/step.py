@@ -64,7 +64,7 @@ class StepDraws:
         return cls(
             explore=(_word(seed, step, "explore") >> 11) * 2.0**-53,
             # 64 uniform bits modulo a few dozen states: a bias below 1e-17
-            random_action=_word(seed, step, "random_action") % n_states,
+            random_action=_word(seed, step, "random_action") % int(n_states),
             instructor_seed=_word(seed, step, "instructor") >> 1,
             recall_seed=_word(seed, step, "recall") >> 1,
             camera=draw_seed(seed, step, "camera"),
@@ -164,7 +164,7 @@ class LearnerState:
     """Q, the current state/action and the running totals; rebuilt from the records on resume."""
 
     def __init__(self, params: LearnerParams, n_states: int, seed: int) -> None:
-        self.params, self.n_states, self.seed = params, n_states, seed
+        self.params, self.n_states, self.seed = params, int(n_states), int(seed)
         self.q = initial_q(n_states, params, draw_rng(seed, 0, "q"))
         self.initial_state = initial_state(seed, n_states)
         self.energy_total = np.zeros(n_states)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import warnings
 
 import gymnasium as gym
@@ -123,3 +124,27 @@ def test_renders_the_last_camera_image():
     env.step(3)
     image = env.render()
     assert image.shape == (480, 640, 3) and image.dtype == np.uint8
+
+
+async def test_the_study_learner_on_the_env_is_the_agents_session_of_that_seed():
+    """One step for both: the agent's session (its real app, in-process) and the agent's learner
+    on the env give the very same records for one seed, frame numbers included."""
+    from services.agent.step import StepRecord
+    from trustlab.envs.visual_recall import study_learner
+    from trustlab.system import inprocess_system
+
+    seed, iterations = 21, 60
+    async with inprocess_system() as clients:
+        agent = clients["agent"]
+        body = {"instructor": "less-reliable", "iterations": iterations, "seed": seed}
+        session_id = (await agent.post("/sessions", json=body)).json()["id"]
+        for _ in range(600):
+            if (await agent.get(f"/sessions/{session_id}")).json()["status"] in ("done", "failed"):
+                break
+            await asyncio.sleep(0.05)
+        steps = (await agent.get(f"/sessions/{session_id}/steps")).json()
+    env = gym.make(ENV_ID, instructor="less-reliable", max_steps=iterations)
+    records = [r.as_dict() for r in study_learner(env, seed)]
+    assert len(steps) == iterations and any(s["asked"] for s in steps) and any(s["explored"] for s in steps)
+    assert records == steps
+    assert [StepRecord.from_dict(s).as_dict() for s in steps] == steps  # the record type is the JSON's

@@ -3,7 +3,8 @@
 import pytest
 
 from clients.pepper.naoqi import NaoqiPepper
-from clients.pepper.robot import Robot, check_robot_spec, make_robot
+from clients.pepper.factory import make_robot
+from clients.pepper.robot import Robot, check_robot_spec
 from clients.pepper.sim import SimulatedPepper
 
 
@@ -29,25 +30,31 @@ def test_invalid_specs_say_what_to_write(spec, message):
 
 
 async def test_make_robot_sim():
-    robot = make_robot("sim", screen_url="http://127.0.0.1:1", seed=3)
+    async def frames() -> tuple[bytes, int]:
+        raise AssertionError("nothing is filmed yet")
+
+    robot = make_robot("sim", frames=frames)
     try:
         assert isinstance(robot, SimulatedPepper) and isinstance(robot, Robot)
+        assert robot.frames is frames
     finally:
         await robot.close()
+    with pytest.raises(ValueError, match="frames="):
+        make_robot("sim")
 
 
 async def test_make_robot_naoqi_takes_credentials_from_kwargs_or_env(monkeypatch):
     monkeypatch.setenv("TRUSTLAB_ROBOT_USER", "nao")
     monkeypatch.setenv("TRUSTLAB_ROBOT_PASSWORD", "secret")
-    robot = make_robot("tcps://127.0.0.1:9503", screen_url="unused", seed=0, name="lab")
+    robot = make_robot("tcps://127.0.0.1:9503", name="lab")
     assert isinstance(robot, NaoqiPepper) and isinstance(robot, Robot)
     assert robot.url == "tcps://127.0.0.1:9503"
     assert robot._auth.newAuthenticator().initialAuthData() == {"user": "nao", "token": "secret"}
-    other = make_robot("tcp://127.0.0.1:9559", screen_url="unused", seed=0, user="u", password="p")
+    other = make_robot("tcp://127.0.0.1:9559", user="u", password="p")
     assert other._auth.newAuthenticator().initialAuthData() == {"user": "u", "token": "p"}
     monkeypatch.delenv("TRUSTLAB_ROBOT_USER")
     monkeypatch.delenv("TRUSTLAB_ROBOT_PASSWORD")
-    assert make_robot("tcp://127.0.0.1:9559", screen_url="unused", seed=0)._auth is None
+    assert make_robot("tcp://127.0.0.1:9559")._auth is None
 
 
 def test_naoqi_options_are_checked():

@@ -1,13 +1,10 @@
 """The study's visual-recall task as a Gymnasium environment: look at a cell, pay its recall.
 
-Built from the pieces the services use, called in-process (no HTTP, no event loop):
-the screen's :class:`~services.screen.display.Display` gives each cell's monitor frame,
-the simulated Pepper's :class:`~clients.pepper.camera.CameraModel` films it, the agent's
-JPEG q95 hand-over is applied, and the memory's :class:`~services.memory.bank.MemoryBank`
-preprocesses the image and runs the Hopfield recall whose flips are the energy. The
-instructors' pure strategies give the advice. So a step does the work of one agent step
-without its round trips: about 6 ms on this 2-core machine (3 ms with ``jpeg_quality=None``,
-under 1 ms with ``camera=None``).
+A step of the env is the first half of the agent's step (services/agent/step.py
+``perceive``), on the core's world (trustlab/core.py: the screen's display and a monitor,
+the simulated Pepper's camera, the memory's bank, the instructors' strategies, no HTTP),
+with the draws of the run's seed tree. So :func:`study_learner`, the agent's own learner
+on this env, gives for seed ``s`` the very records of an agent's session of seed ``s``.
 """
 
 from __future__ import annotations
@@ -21,18 +18,27 @@ import numpy as np
 from gymnasium import spaces
 
 from clients.pepper.camera import CameraModel
-from clients.pepper.sim import decode_frame
-from services.agent.sarsa import reward
-from services.common.imaging import encode_jpeg
+from services.agent.sarsa import LearnerParams, reward
+from services.agent.step import LearnerState, Perception, StepDraws, StepRecord, initial_state, perceive, run_sync
 from services.common.scene import Scene, default_scene, load_scene
-from services.instructors.strategies import STRATEGIES, SceneView
-from services.memory.bank import MemoryBank
+from services.instructors.strategies import STRATEGIES
 from services.memory.hopfield import DEFAULT_MAX_SWEEPS
-from services.memory.preprocess import Preprocessing, to_bipolar
-from services.screen.display import Display
+from services.memory.settings import MemorySettings
+from trustlab.core import CoreSystem
 
-#: what the agent sends the memory service (session.World.perceive)
-AGENT_JPEG_QUALITY = 95
+
+class _Filming:
+    """The robot of the env's world, keeping its last camera image for ``render``."""
+
+    def __init__(self, robot) -> None:
+        self.robot, self.image = robot, None
+
+    async def say(self, text: str) -> None:
+        await self.robot.say(text)
+
+    async def capture(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        self.image = await self.robot.capture(rng)
+        return self.image
 
 
 class VisualRecallEnv(gym.Env):
@@ -49,27 +55,30 @@ class VisualRecallEnv(gym.Env):
     occluded ones. Each look films the cell anew (head pose, lighting, sensor noise), so
     one cell's energy varies a little from look to look.
 
-    **info** (at reset and every step): ``energy`` (this perception), ``previous_energy``
-    (the one the reward compared against; at reset equal to ``energy``), ``kind``
-    (``stored``/``noisy``/``occluded``), ``relation`` and ``recalled`` (what the memory
-    settled on), ``converged``, and ``advice``: the configured instructor's suggestion
-    for the next cell, drawn every step whether the learner uses it or not (the study's
-    learner follows it when its reward was negative, counting an interaction).
+    **info** (at reset and every step): ``step`` (0 at reset), ``energy`` (this
+    perception), ``previous_energy`` (the one the reward compared against; at reset equal
+    to ``energy``), ``kind`` (``stored``/``noisy``/``occluded``), ``relation``,
+    ``recalled`` and ``overlap`` (what the memory settled on), ``frame`` (the monitor's
+    frame number), and ``advice``: the configured instructor's suggestion for the next
+    cell, drawn every step whether the learner uses it or not (the study's learner follows
+    it when its reward was negative, counting an interaction).
 
     **Episode** never terminates; it is truncated after ``max_steps`` steps (500, a run
-    of the study). ``reset(options={"start": k})`` starts at cell ``k``; otherwise the
-    start is drawn uniformly.
+    of the study). ``reset(options={"start": k})`` starts at cell ``k``; otherwise at the
+    run's drawn initial state.
 
-    **Randomness**: the start, every film, every recall's unit order and every advice
-    come from ``self.np_random``, so ``reset(seed=s)`` and one action sequence give one
+    **Randomness**: ``reset(seed=s)`` makes ``s`` the run's seed: the start and every
+    film, recall and advice of step ``k`` come from ``SeedSequence(s, spawn_key=(k,))``'s
+    children, as in an agent's session of seed ``s`` (``self.run_seed``; without a seed,
+    one is drawn from ``self.np_random``). One seed and one action sequence give one
     trajectory.
 
     Arguments: ``instructor`` one of ``reliable``, ``less-reliable``, ``random``,
     ``mixed``, ``adversarial`` with its ``instructor_params`` (e.g. ``{"reliability":
     0.7}`` for mixed); ``scene`` a :class:`Scene` or a scene folder (default: the
-    built-in scene); ``camera`` the camera model, or None to recall the cell image itself
-    (no camera, no codec); ``jpeg_quality`` of the hand-over to the memory (None: the raw
-    camera image); ``order`` and ``max_sweeps`` of the memory.
+    built-in scene); ``camera`` the camera model, or None to recall the cell image itself;
+    ``image_format`` of the hand-over to the memory (``pnm``: the raw pixels, as the agent
+    sends them; ``jpeg``: quality 95); ``order`` and ``max_sweeps`` of the memory.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -82,7 +91,7 @@ class VisualRecallEnv(gym.Env):
         max_steps: int = 500,
         scene: Scene | str | Path | None = None,
         camera: CameraModel | None = CameraModel(),
-        jpeg_quality: int | None = AGENT_JPEG_QUALITY,
+        image_format: str = "pnm",
         order: int = 3,
         max_sweeps: int = DEFAULT_MAX_SWEEPS,
         render_mode: str | None = None,
@@ -91,41 +100,42 @@ class VisualRecallEnv(gym.Env):
             raise ValueError(f"unknown instructor {instructor!r}; choose one of {', '.join(STRATEGIES)}")
         if max_steps < 1:
             raise ValueError(f"max_steps must be at least 1, got {max_steps}")
-        if jpeg_quality is not None and not 1 <= jpeg_quality <= 100:
-            raise ValueError(f"jpeg_quality must be 1-100 or None, got {jpeg_quality}")
+        if image_format not in ("pnm", "jpeg", "png"):
+            raise ValueError(f"image_format must be pnm, jpeg or png, got {image_format!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if scene is None:
             scene = default_scene()
         elif not isinstance(scene, Scene):
             scene = load_scene(scene)
-        strategy = STRATEGIES[instructor]
+        self.system = CoreSystem.of(scene, MemorySettings(order=order, max_sweeps=max_sweeps))
         self.instructor = instructor
-        self.instructor_params = strategy.bind({k: str(v) for k, v in (instructor_params or {}).items()})
-        self._choose = strategy.choose
-        display = Display.of(scene)
-        self._view = SceneView.of(display.layout)
+        self.instructor_params = dict(instructor_params or {})
+        STRATEGIES[instructor].bind({k: str(v) for k, v in self.instructor_params.items()})  # refused here
         self.kinds = tuple(c.kind for c in scene.cells)
-        # the frames exactly as the screen serves them to the simulated robot
-        self._frames = tuple(decode_frame(display.png(c)) for c in range(scene.n_cells))
-        self._bank = MemoryBank.from_scene(scene, order=order, prep=Preprocessing(), max_sweeps=max_sweeps)
-        self.camera, self.jpeg_quality = camera, jpeg_quality
+        self.camera, self.image_format = camera, image_format
         self.max_steps, self.render_mode = max_steps, render_mode
         self.n_cells = scene.n_cells
         self.observation_space = spaces.Discrete(self.n_cells)
         self.action_space = spaces.Discrete(self.n_cells)
+        self.run_seed: int | None = None
+        self._world = None
+        self._robot: _Filming | None = None
         self._cell: int | None = None
         self._energy = 0
         self._steps = 0
-        self._image: np.ndarray | None = None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        self.run_seed = int(seed) if seed is not None else int(self.np_random.integers(2**63))
         start = (options or {}).get("start")
         if start is None:
-            start = int(self.np_random.integers(self.n_cells))
+            start = initial_state(self.run_seed, self.n_cells)
         elif not self.observation_space.contains(start):
             raise ValueError(f"options['start'] must be a cell 0..{self.n_cells - 1}, got {start!r}")
+        self._world = self.system.world(self.instructor, self.instructor_params, camera=self.camera,
+                                        image_format=self.image_format)
+        self._robot = self._world.robot = _Filming(self._world.robot)
         self._cell, self._steps = int(start), 0
         info = self._perceive(self._cell)
         info["previous_energy"] = info["energy"]
@@ -138,32 +148,48 @@ class VisualRecallEnv(gym.Env):
         if not self.action_space.contains(action):
             raise ValueError(f"action must be a cell 0..{self.n_cells - 1}, got {action!r}")
         cell = int(action)
+        self._steps += 1
         info = self._perceive(cell)
         info["previous_energy"] = self._energy
         r = reward(self._energy, info["energy"])
         self._cell, self._energy = cell, info["energy"]
-        self._steps += 1
         return cell, float(r), False, self._steps >= self.max_steps, info
 
     def render(self):
-        if self.render_mode != "rgb_array" or self._image is None:
+        if self.render_mode != "rgb_array" or self._robot is None or self._robot.image is None:
             return None
-        image = self._image
+        image = self._robot.image
         return np.repeat(image[:, :, None], 3, axis=2) if image.ndim == 2 else image[:, :, ::-1].copy()
 
     def _perceive(self, cell: int) -> dict[str, Any]:
-        """Film ``cell``, recall it, and draw the advice for the next move (in this order)."""
-        frame = self._frames[cell]
-        image = frame if self.camera is None else self.camera.film(frame, self.np_random)
-        seed = int(self.np_random.integers(2**31))
-        if self.camera is not None and self.jpeg_quality is not None:
-            answer = self._bank.recall_image(encode_jpeg(image, quality=self.jpeg_quality), seed=seed)
-        else:
-            answer = self._bank.recall(to_bipolar(image, self._bank.prep), seed=seed)
-        self._image = image
-        advice = self._choose(self._view, self.np_random, **self.instructor_params)
+        """Look at ``cell`` with this step's draws, and ask for the advice at it."""
+        draws = StepDraws.of(self.run_seed, self._steps, self.n_cells)
+        seen = run_sync(perceive(self._world, cell, draws))
+        advice = run_sync(self._world.instructor.suggest(cell, seed=draws.instructor_seed))
         return {
-            "energy": answer.energy, "kind": self.kinds[cell], "relation": answer.relation,
-            "recalled": answer.recalled, "converged": answer.converged,
+            "step": self._steps, "energy": seen.energy, "kind": self.kinds[cell], "relation": seen.relation,
+            "recalled": seen.recalled, "overlap": seen.overlap, "frame": seen.frame,
             "advice": int(advice), "instructor": self.instructor,
         }
+
+
+def perception(cell: int, info: dict[str, Any]) -> Perception:
+    """The step's perception of ``cell`` in an env's ``info``."""
+    return Perception(cell, info["energy"], info["relation"], info["recalled"], info["overlap"], info["frame"])
+
+
+def study_learner(env: gym.Env, seed: int, params: LearnerParams = LearnerParams()) -> list[StepRecord]:
+    """The agent's learner (services/agent/step.py) for one run on ``env``, seeded ``seed``:
+    epsilon-greedy by itself, the advice after a negative reward, SARSA. Its records are those
+    of an agent's session with this seed, instructor and scene."""
+    cell, info = env.reset(seed=seed)
+    n = env.action_space.n
+    learner = LearnerState(params, n, seed)
+    learner.begin(perception(cell, info))
+    records, truncated = [], False
+    while not truncated:
+        cell, _, _, truncated, info = env.step(learner.action)
+        record = learner.record(perception(cell, info), learner.draws(info["step"]), info["advice"])
+        learner.apply(record)
+        records.append(record)
+    return records
