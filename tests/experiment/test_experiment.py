@@ -71,11 +71,22 @@ def test_cli_starts_the_services_and_stops_them(tmp_path):
                         "--transport", "inprocess"], capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
 
-    def records(folder):
-        steps = (folder / "runs" / "random" / "run_0.steps.jsonl").read_text().splitlines()
-        return [{k: v for k, v in json.loads(line).items() if k != "frame"} for line in steps]
+    # and on the services' core modules (no ASGI, no sockets), over two worker processes
+    core = tmp_path / "core"
+    r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "40",
+                        "--instructors", "reliable,random", "--seed", "5", "--out", str(core),
+                        "--transport", "core", "--workers", "2"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
 
-    assert records(out) == records(inproc)
+    def records(folder, name="random"):
+        steps = (folder / "runs" / name / "run_0.steps.jsonl").read_text().splitlines()
+        return [json.loads(line) for line in steps]
+
+    for name in ("reliable", "random"):
+        assert len(records(out, name)) == 40
+        # each session looks at a fresh monitor of its own, so even the frame numbers agree
+        assert records(out, name) == records(inproc, name) == records(core, name)
+    assert json.loads((core / "summary.json").read_text())["instructors"] == summary["instructors"]
 
 
 def test_cli_refuses_bad_options(tmp_path):

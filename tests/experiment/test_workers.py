@@ -116,6 +116,12 @@ def test_workers_are_for_the_inprocess_transport_only(tmp_path):
     assert ExperimentOptions(workers=None).processes() == 1
     assert ExperimentOptions(transport="inprocess", workers=None).processes() == min(os.cpu_count(), 15)
     assert ExperimentOptions(transport="inprocess", workers=8, runs=1, instructors=("reliable",)).processes() == 1
+    # the core runs in this process too, with the simulated robot only
+    assert ExperimentOptions(transport="core", workers=None).processes() == min(os.cpu_count(), 15)
+    with pytest.raises(ExperimentError, match="core runs the simulated robot only"):
+        ExperimentOptions(transport="core", robot="tcp://127.0.0.1:9559").processes()
+    with pytest.raises(ExperimentError, match="transport must be one of http, inprocess, core"):
+        ExperimentOptions(transport="carrier-pigeon").processes()
 
 
 def test_ctrl_c_stops_every_worker_and_keeps_their_steps(tmp_path):
