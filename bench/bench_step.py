@@ -1,11 +1,14 @@
-"""Where one learning step's time goes, in-process and over loopback HTTP, side by side.
+"""Where one learning step's time goes, in-process, over loopback HTTP and on the core, side by side.
 
-Replays what a session does each step (services/agent/session.py `World.perceive` and
-`World.advice`) with one session, timing each part: the voice command to the screen, the camera's GET of
-the monitor frame, the simulated film, the image's encoding, the recall (decode, screen
-search, 32x32, Hopfield) and the instructor's suggestion (asked on a negative reward,
-about a third of the steps). Cells cycle over the whole grid. Medians over the steps.
-Over HTTP the services run as their own processes, as `trustlab up` starts them.
+Replays what a session does each step (services/agent/step.py: `perceive`, and the
+instructor on a negative reward) with one session, timing each part of the step's world:
+the voice command to the screen, the robot fetching the monitor's frame, the simulated
+film, the recall (over HTTP: the image's encoding, the request, the screen search, 32x32,
+Hopfield) and the instructor's suggestion (asked on a negative reward, about a third of
+the steps); then whole steps, as the session runs them (`step.step`, the learner's update
+included). Cells cycle over the whole grid. Medians over the steps. Over HTTP the services
+run as their own processes, as `trustlab up` starts them; in-process they are the same apps
+over ASGI; the core calls their core modules (trustlab/core.py, `--transport core`).
 Last, the least a step can cost in-process: the film, the recall's own work and an empty
 FastAPI request, each repeated alone with warm caches, and what that means for 7500
 steps on two cores.
@@ -17,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
 import statistics
 import time
 from collections import defaultdict
@@ -25,53 +29,69 @@ import httpx
 import numpy as np
 
 from clients.pepper.sim import SimulatedPepper
-from services.agent.session import encode_camera_image
+from services.agent.sarsa import LearnerParams
+from services.agent.session import SessionConfig, client_world, encode_camera_image
+from services.agent.step import LearnerState, StepDraws, World, perceive, step
+from services.common.testing import free_port
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
-from services.common.testing import free_port
+from trustlab.core import CoreSystem
 from trustlab.launcher import Launcher
 from trustlab.system import BASE, inprocess_system
 
-PARTS = ("command", "frame", "film", "encode", "recall", "suggest")
+PARTS = ("command", "frame", "film", "recall", "suggest", "whole step")
+CONFIG = SessionConfig(instructor="reliable", iterations=1, seed=1, n_states=20)
 
 
-async def steps(urls: dict[str, str], http: dict[str, httpx.AsyncClient], n: int) -> dict[str, float]:
-    """Median seconds of each part over ``n`` steps."""
-    screen = ScreenClient(urls["screen"] + "/monitors/bench", http=http.get("screen"))
-    memory = MemoryClient(urls["memory"], http=http.get("memory"))
-    instructors = InstructorsClient(urls["instructors"], http=http.get("instructors"))
-    robot = SimulatedPepper(screen.base_url, seed=1, http=http.get("screen"))
+async def timed(world: World, n: int) -> dict[str, float]:
+    """Median seconds of each part over ``n`` steps, and of a whole step."""
+    robot: SimulatedPepper = world.robot
     times: dict[str, list[float]] = defaultdict(list)
-    try:
-        for k in range(n + 50):
-            cell = k % 20
-            t = [time.perf_counter()]
-            await screen.command(f"Open {cell}")
-            t.append(time.perf_counter())
-            png, _ = await robot.screen.frame_png()
-            t.append(time.perf_counter())
-            image = robot._film(png, screen.base_url)
-            t.append(time.perf_counter())
-            data, media_type = encode_camera_image(image, "pnm")
-            t.append(time.perf_counter())
-            await memory.recall_image(data, media_type=media_type, seed=k)
-            t.append(time.perf_counter())
-            await instructors.suggest("reliable", cell, seed=k)
-            t.append(time.perf_counter())
-            if k >= 50:  # warm
-                for part, t0, t1 in zip(PARTS, t, t[1:]):
-                    times[part].append(t1 - t0)
-    finally:
-        for client in (screen, memory, instructors):
-            await client.aclose()
-        await robot.close()
+    for k in range(n + 50):
+        cell, draws = k % 20, StepDraws.of(CONFIG.seed, k, CONFIG.n_states)
+        t = [time.perf_counter()]
+        await world.screen.command(f"Open {cell}")
+        t.append(time.perf_counter())
+        png, _ = await robot.frames()
+        t.append(time.perf_counter())
+        image = robot.film(png, draws.camera_rng())
+        t.append(time.perf_counter())
+        await world.memory.recall(image, seed=draws.recall_seed)
+        t.append(time.perf_counter())
+        await world.instructor.suggest(cell, seed=draws.instructor_seed)
+        t.append(time.perf_counter())
+        if k >= 50:  # warm
+            for part, t0, t1 in zip(PARTS, t, t[1:]):
+                times[part].append(t1 - t0)
+    learner = LearnerState(CONFIG.learner, CONFIG.n_states, CONFIG.seed)
+    learner.begin(await perceive(world, learner.initial_state, learner.draws(0)))
+    for k in range(n + 50):
+        t0 = time.perf_counter()
+        record = await step(world, learner, learner.draws(k + 1))
+        learner.apply(record)
+        if k >= 50:
+            times["whole step"].append(time.perf_counter() - t0)
     return {part: statistics.median(times[part]) for part in PARTS}
 
 
+@contextlib.asynccontextmanager
+async def client_session(urls: dict[str, str], http: dict[str, httpx.AsyncClient]):
+    """A session's world over the services' clients (one monitor of its own)."""
+    screen = ScreenClient(urls["screen"] + "/monitors/bench", http=http.get("screen"))
+    memory = MemoryClient(urls["memory"], http=http.get("memory"))
+    instructors = InstructorsClient(urls["instructors"], http=http.get("instructors"))
+    robot = SimulatedPepper(screen.frame_png)
+    try:
+        yield client_world(robot, screen, memory, instructors, CONFIG)
+    finally:
+        for client in (screen, memory, instructors):
+            await client.aclose()
+
+
 async def inprocess(n: int) -> dict[str, float]:
-    async with inprocess_system() as clients:
-        return await steps(BASE, clients, n)
+    async with inprocess_system() as clients, client_session(BASE, clients) as world:
+        return await timed(world, n)
 
 
 def loopback(n: int) -> dict[str, float]:
@@ -79,7 +99,16 @@ def loopback(n: int) -> dict[str, float]:
     names = ["memory", "screen", "instructors"]
     with Launcher(ports={name: free_port() for name in names}, log=None) as launcher:
         urls = launcher.start(names)
-        return asyncio.run(steps(urls, {}, n))
+
+        async def go() -> dict[str, float]:
+            async with client_session(urls, {}) as world:
+                return await timed(world, n)
+
+        return asyncio.run(go())
+
+
+async def core(n: int) -> dict[str, float]:
+    return await timed(CoreSystem.of().world(CONFIG.instructor, CONFIG.instructor_params), n)
 
 
 async def floor(n: int) -> dict[str, float]:
@@ -132,14 +161,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=600)
     args = ap.parse_args()
-    results = {"in-process": asyncio.run(inprocess(args.steps)), "loopback HTTP": loopback(args.steps)}
-    print(f"{'part of a step':>16} " + " ".join(f"{name:>14}" for name in results))
+    results = {"in-process": asyncio.run(inprocess(args.steps)), "loopback HTTP": loopback(args.steps),
+               "core": asyncio.run(core(args.steps))}
+    print(f"{'part of a step':>18} " + " ".join(f"{name:>14}" for name in results))
     for part in PARTS:
-        print(f"{part:>16} " + " ".join(f"{r[part] * 1e3:11.3f} ms" for r in results.values()))
+        print(f"{part:>18} " + " ".join(f"{r[part] * 1e3:11.3f} ms" for r in results.values()))
     # a suggestion is asked on about a third of the steps
-    totals = {name: sum(r.values()) - 2 / 3 * r["suggest"] for name, r in results.items()}
-    print(f"{'a step (~1/3 ask)':>16} " + " ".join(f"{v * 1e3:11.3f} ms" for v in totals.values()))
-    print(f"7500 steps on one core would take {', '.join(f'{n} {v * 7500:.1f} s' for n, v in totals.items())}")
+    totals = {name: sum(r[p] for p in PARTS[:-1]) - 2 / 3 * r["suggest"] for name, r in results.items()}
+    print(f"{'parts (~1/3 ask)':>18} " + " ".join(f"{v * 1e3:11.3f} ms" for v in totals.values()))
+    whole = ", ".join(f"{name} {r['whole step'] * 7500:.1f} s" for name, r in results.items())
+    print(f"7500 whole steps on one core would take {whole}")
     least = asyncio.run(floor(args.steps))
     requests = 3 + 1 / 3  # command, frame, recall, and a suggestion a third of the time
     per_step = least["film"] + least["recall (no HTTP)"] + requests * least["empty request"]

@@ -127,35 +127,16 @@ class RetryPolicy:
 StepCallback = Callable[[dict], Awaitable[None] | None]
 
 
-class _Retried:
-    """A part of the world whose calls, on a transient failure, pause the session and retry."""
-
-    def __init__(self, runner: SessionRunner, part: Any, what: str) -> None:
-        self._runner, self._part, self._what = runner, part, what
-
-    def __getattr__(self, name: str):
-        method = getattr(self._part, name)
-
-        async def call(*args, **kwargs):
-            return await self._runner._call(self._what, method, *args, **kwargs)
-
-        return call
-
-
 class SessionRunner:
     def __init__(self, session_id: str, config: SessionConfig, store: Store, world: World,
                  retry: RetryPolicy | None = None, on_step: StepCallback | None = None) -> None:
-        self.id, self.config, self.store = session_id, config, store
-        #: the world as the step sees it: each part's calls retried through :meth:`_call`
-        self.world = World(*(_Retried(self, part, what) for part, what in (
-            (world.robot, "the robot"), (world.screen, "the screen"), (world.memory, "the memory"),
-            (world.instructor, "the instructor"))))
+        self.id, self.config, self.store, self.world = session_id, config, store, world
         self.retry = retry or RetryPolicy()
         self.on_step = on_step
 
     async def _call(self, what: str, fn, *args, **kwargs):
         # the first attempt outside the retry loop: it nearly always succeeds, and setting up
-        # tenacity's loop costs ~35 us a call (four or five calls a step)
+        # tenacity's loop costs ~35 us a call (one or two calls a step)
         try:
             return await fn(*args, **kwargs)
         except Exception as exc:
@@ -185,7 +166,8 @@ class SessionRunner:
         learner = LearnerState(cfg.learner, cfg.n_states, cfg.seed)
         row = self.store.session(self.id)
         if row["start"] is None:
-            start = await perceive(self.world, learner.initial_state, learner.draws(0))
+            start = await self._call("the first perception", perceive, self.world, learner.initial_state,
+                                     learner.draws(0))
             self.store.set_start(self.id, start.__dict__)
         else:
             start = Perception(**row["start"])
@@ -195,7 +177,7 @@ class SessionRunner:
         if learner.steps_done:
             log.info("session %s resumes after step %d", self.id, learner.steps_done)
         while learner.steps_done < cfg.iterations:
-            record = await step(self.world, learner, learner.draws(learner.steps_done + 1))
+            record = await step(self.world, learner, learner.draws(learner.steps_done + 1), self._call)
             as_dict = record.as_dict()
             self.store.record_step(self.id, as_dict)
             learner.apply(record)

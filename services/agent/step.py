@@ -19,8 +19,8 @@ shifts no other.
 
 from __future__ import annotations
 
-from collections.abc import Coroutine
-from dataclasses import asdict, dataclass
+from collections.abc import Awaitable, Callable, Coroutine
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
@@ -29,6 +29,8 @@ from .sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_updat
 
 if TYPE_CHECKING:
     from clients.pepper.robot import Robot
+
+T = TypeVar("T")
 
 #: the kinds of draw of one step, each from its own child of the step's SeedSequence (the
 #: last two only at the start, step 0: the initial Q and the initial state)
@@ -115,7 +117,8 @@ class StepRecord:
     frame: int
 
     def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
+        # the fields in their order (dataclasses.asdict's deep copy costs ~0.5 ms a step)
+        return dict(self.__dict__)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> StepRecord:
@@ -240,16 +243,24 @@ async def perceive(world: World, cell: int, draws: StepDraws) -> Perception:
     return Perception(cell, answer.energy, answer.relation, answer.recalled, answer.overlap, frame)
 
 
-async def step(world: World, learner: LearnerState, draws: StepDraws) -> StepRecord:
+async def direct(what: str, fn: Callable[..., Awaitable[T]], *args: Any, **kwargs: Any) -> T:
+    """Call ``fn`` once (the :data:`Calls` of a world with nothing to wait for)."""
+    return await fn(*args, **kwargs)
+
+
+#: how a step makes its two calls into the world, ``calls(what, fn, *args, **kwargs)``: the
+#: perception (as one: on a retry the screen is told again what to show) and the instructor's
+#: advice; the agent's session pauses and retries them when a service or the robot went away
+Calls = Callable[..., Awaitable[Any]]
+
+
+async def step(world: World, learner: LearnerState, draws: StepDraws, calls: Calls = direct) -> StepRecord:
     """The learner's next step in ``world`` (not yet applied: see :meth:`LearnerState.apply`)."""
-    seen = await perceive(world, learner.action, draws)
+    seen = await calls("a perception", perceive, world, learner.action, draws)
     advice = None
     if reward(learner.energy, seen.energy) < 0:
-        advice = await world.instructor.suggest(learner.action, seed=draws.instructor_seed)
+        advice = await calls("the instructor", world.instructor.suggest, learner.action, seed=draws.instructor_seed)
     return learner.record(seen, draws, advice)
-
-
-T = TypeVar("T")
 
 
 def run_sync(coroutine: Coroutine[Any, Any, T]) -> T:
