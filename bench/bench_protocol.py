@@ -1,5 +1,6 @@
-"""The study's full protocol (3 instructors x 5 runs x 500 steps), timed over loopback HTTP
-and in-process, for this tree and for the first measured baseline, side by side in one run.
+"""The study's full protocol (3 instructors x 5 runs x 500 steps), timed over loopback HTTP,
+in-process and on the core, for this tree and for the first measured baseline, side by side
+in one run (the baseline has no core transport: the core row has no baseline figure).
 
 The baseline is the first commit at which both transports ran the protocol (394f2d6,
 where the first full in-process protocol was timed); it is checked out into a temporary
@@ -31,7 +32,9 @@ from services.common.testing import free_port
 
 REPO = Path(__file__).resolve().parents[1]
 BASELINE = "394f2d6"
-TARGETS = {"http": 30.0, "inprocess": 5.0}
+TARGETS = {"http": 30.0, "inprocess": 5.0, "core": 5.0}
+#: the transports the baseline tree has
+BASELINE_TRANSPORTS = ("http", "inprocess")
 
 
 def protocol_seconds(out: Path) -> float:
@@ -60,6 +63,7 @@ def main() -> None:
     ap.add_argument("--iterations", type=int, default=500)
     ap.add_argument("--runs", type=int, default=5)
     ap.add_argument("--baseline", default=BASELINE)
+    ap.add_argument("--transports", default="http,inprocess,core", help="comma-separated, of http, inprocess, core")
     args = ap.parse_args()
     steps = 3 * args.runs * args.iterations
     with tempfile.TemporaryDirectory() as tmp:
@@ -68,14 +72,20 @@ def main() -> None:
                        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         try:
             print(f"protocol: 3 instructors x {args.runs} runs x {args.iterations} steps = {steps} steps")
-            for transport in ("http", "inprocess"):
-                before = run(base, transport, args, Path(tmp) / f"base-{transport}")
+            for transport in args.transports.split(","):
+                before = None
+                if transport in BASELINE_TRANSPORTS:
+                    before = run(base, transport, args, Path(tmp) / f"base-{transport}")
                 now = run(REPO, transport, args, Path(tmp) / f"now-{transport}")
                 target = TARGETS[transport] if steps == 7500 else TARGETS[transport] * steps / 7500
-                print(f"{transport:>9}: protocol {now[0]:6.1f} s now ({steps / now[0]:5.0f} steps/s; target < "
-                      f"{target:.1f} s: {'met' if now[0] < target else 'NOT met'}), baseline {args.baseline} "
-                      f"{before[0]:6.1f} s: {before[0] / now[0]:5.2f}x | whole command {now[1]:6.1f} s now, "
-                      f"baseline {before[1]:6.1f} s: {before[1] / now[1]:5.2f}x", flush=True)
+                line = (f"{transport:>9}: protocol {now[0]:6.1f} s now ({steps / now[0]:5.0f} steps/s; target < "
+                        f"{target:.1f} s: {'met' if now[0] < target else 'NOT met'})")
+                if before is not None:
+                    line += (f", baseline {args.baseline} {before[0]:6.1f} s: {before[0] / now[0]:5.2f}x | whole "
+                             f"command {now[1]:6.1f} s now, baseline {before[1]:6.1f} s: {before[1] / now[1]:5.2f}x")
+                else:
+                    line += f" | whole command {now[1]:6.1f} s now"
+                print(line, flush=True)
         finally:
             subprocess.run(["git", "worktree", "remove", "--force", str(base)], cwd=REPO, check=False)
 

@@ -359,6 +359,9 @@ def _noise_bank(width: int, height: int, sigma: float, channels: int) -> np.ndar
 
     Drawing fresh normal noise for 921,600 values costs ~10 ms; a randomly shifted
     window of one fixed bank gives a different noise image per film for no extra pass.
+    The bank is a constant of the model (the sensor's noise texture, like the room's
+    picture), not a draw of any run: a film's randomness, its window's offset included,
+    is all in the ``rng`` handed to :meth:`CameraModel.film`.
     """
     rng = np.random.default_rng(_NOISE_BANK_SEED)
     shape = (channels, height + _NOISE_PAD, width + _NOISE_PAD)
