@@ -1,0 +1,82 @@
+"""The one step's pieces on their own: the seed tree, the record, the learner's bookkeeping."""
+
+from __future__ import annotations
+
+import asyncio
+
+import numpy as np
+import pytest
+
+from services.agent.sarsa import LearnerParams
+from services.agent.step import (
+    DRAWS,
+    LearnerState,
+    Perception,
+    StepDraws,
+    StepRecord,
+    draw_seed,
+    run_sync,
+)
+
+
+def test_a_steps_draws_are_the_children_of_its_node_of_the_runs_tree():
+    seed, k = 123456789, 57
+    step_node = np.random.SeedSequence(seed).spawn(k + 1)[k]  # the k-th child, made the long way
+    children = dict(zip(DRAWS, step_node.spawn(len(DRAWS))))
+    for what, child in children.items():
+        assert np.array_equal(draw_seed(seed, k, what).generate_state(4), child.generate_state(4))
+    draws = StepDraws.of(seed, k, 20)
+    word = int(children["explore"].generate_state(1, np.uint64)[0])
+    assert draws.explore == (word >> 11) * 2.0**-53
+    assert draws.random_action == int(children["random_action"].generate_state(1, np.uint64)[0]) % 20
+    assert draws.recall_seed == int(children["recall"].generate_state(1, np.uint64)[0]) >> 1 < 2**63
+    assert np.array_equal(draws.camera_rng().random(12),
+                          np.random.Generator(np.random.PCG64(children["camera"])).random(12))
+
+
+def test_draws_differ_between_steps_seeds_and_kinds_and_repeat_for_the_same():
+    assert StepDraws.of(5, 3, 20).explore == StepDraws.of(5, 3, 20).explore
+    many = [StepDraws.of(seed, k, 20) for seed in (5, 6) for k in range(50)]
+    assert len({d.explore for d in many}) == len({d.recall_seed for d in many}) == len(many)
+    assert {d.random_action for d in many} == set(range(20))
+    assert abs(np.mean([d.explore < 0.3 for d in many]) - 0.3) < 0.15
+    d = StepDraws.of(5, 3, 20)
+    assert len({d.instructor_seed, d.recall_seed}) == 2
+
+
+def perception(cell: int, energy: int, frame: int) -> Perception:
+    return Perception(cell, energy, "mixture", None, 0.25, frame)
+
+
+def test_a_record_is_the_step_json_and_the_learner_replays_it():
+    learner = LearnerState(LearnerParams(), 20, 9)
+    learner.begin(perception(learner.initial_state, 30, 1))
+    worse = perception(learner.action, 50, 2)
+    with pytest.raises(ValueError, match="give its advice"):
+        learner.record(worse, learner.draws(1), None)
+    record = learner.record(worse, learner.draws(1), 4)
+    assert (record.step, record.reward, record.asked, record.suggestion, record.next_action) == (1, -1, True, 4, 4)
+    as_json = record.as_dict()
+    assert list(as_json) == ["step", "state", "action", "next_state", "next_action", "energy_state", "energy_next",
+                             "reward", "cumulative_reward", "td_error", "asked", "suggestion", "explored",
+                             "relation", "recalled", "overlap", "frame"]
+    assert StepRecord.from_dict(as_json) == record
+    replayed = LearnerState(LearnerParams(), 20, 9)
+    replayed.begin(perception(learner.initial_state, 30, 1))
+    learner.apply(record)
+    replayed.apply(StepRecord.from_dict(as_json))
+    assert np.array_equal(learner.q, replayed.q) and learner.state == replayed.state == record.next_state
+    with pytest.raises(ValueError, match="out of order"):
+        learner.apply(record)  # the same step twice
+
+
+def test_run_sync_runs_what_never_waits_and_refuses_what_does():
+    async def ready() -> int:
+        return 7
+
+    async def waits() -> None:
+        await asyncio.sleep(0)  # a bare yield to the loop
+
+    assert run_sync(ready()) == 7
+    with pytest.raises(RuntimeError, match="suspended"):
+        run_sync(waits())
