@@ -29,7 +29,6 @@ import httpx
 import numpy as np
 
 from clients.pepper.sim import SimulatedPepper
-from services.agent.sarsa import LearnerParams
 from services.agent.session import SessionConfig, client_world, encode_camera_image
 from services.agent.step import LearnerState, StepDraws, World, perceive, step
 from services.common.testing import free_port
