@@ -80,3 +80,31 @@ def test_run_sync_runs_what_never_waits_and_refuses_what_does():
     assert run_sync(ready()) == 7
     with pytest.raises(RuntimeError, match="suspended"):
         run_sync(waits())
+
+
+async def test_a_session_cancelled_and_resumed_is_the_uninterrupted_one():
+    """Resuming draws step k's randomness from its node of the tree: nothing is replayed but Q."""
+    from services.agent.session import SessionConfig, SessionRunner
+    from services.agent.store import Store
+    from trustlab.core import CoreSystem
+
+    system = CoreSystem.of()
+    config = SessionConfig(instructor="random", iterations=80, seed=17, n_states=20)
+    store = Store(":memory:")
+    for session_id in ("whole", "cut"):
+        store.create_session(session_id, config.as_dict())
+    await SessionRunner("whole", config, store, system.session_world(config)).run()
+    task = asyncio.create_task(SessionRunner("cut", config, store, system.session_world(config)).run())
+    while store.session("cut")["steps_done"] < 30:
+        await asyncio.sleep(0)
+    task.cancel()
+    with pytest.raises(asyncio.CancelledError):
+        await task
+    cut_at = store.session("cut")["steps_done"]
+    assert 30 <= cut_at < 80
+    # resumed by a runner of its own, with a world of its own (a fresh monitor: frames restart)
+    await SessionRunner("cut", config, store, system.session_world(config)).run()
+    strip = lambda steps: [{k: v for k, v in s.items() if k != "frame"} for s in steps]  # noqa: E731
+    assert store.session("cut")["status"] == "done"
+    assert strip(store.steps("cut")) == strip(store.steps("whole"))
+    assert store.session("cut")["final"] == store.session("whole")["final"]
