@@ -1,7 +1,8 @@
 """The whole system in one process: the four FastAPI apps wired by httpx ASGI transports.
 
-No sockets: what `trustlab experiment --transport inprocess`, the Gymnasium env and
-fast sweeps use. The apps, routes and schemas are exactly those served over HTTP.
+No sockets: what `trustlab experiment --transport inprocess` and the sweeps use. The apps,
+routes and schemas are exactly those served over HTTP (trustlab/core.py has the services'
+core modules without them: `--transport core`, the Gymnasium env).
 """
 
 from __future__ import annotations
