@@ -15,13 +15,7 @@ PACKAGES = ("services", "clients", "trustlab")
 LOWER = ("services", "clients")  #: may never import trustlab
 
 #: imports known to break the rules, each until the change that removes it; keep it empty
-ALLOWED: dict[tuple[str, str], str] = {
-    # the robot factory builds the simulated and the real Pepper, which take its errors
-    ("clients.pepper.robot", "clients.pepper.sim"): "robot <-> sim circle",
-    ("clients.pepper.robot", "clients.pepper.naoqi"): "robot <-> naoqi circle",
-    # the simulated Pepper fetches its frames with the screen service's client
-    ("clients.pepper.sim", "services.screen.client"): "the robot importing a service's client",
-}
+ALLOWED: dict[tuple[str, str], str] = {}
 
 
 def module_name(path: Path) -> str:

@@ -5,7 +5,9 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictInt, TypeAdapter, ValidationInfo,
-                      field_validator)
+                      create_model, field_validator)
+
+from .sarsa import learner_fields
 
 #: queued: waiting for a slot; running: stepping; paused: waiting for a lost service;
 #: done, failed, cancelled: ended (cancelled sessions are never resumed)
@@ -29,7 +31,6 @@ SAFE_INT = 2**53 - 1
 Whole = Annotated[StrictInt, BeforeValidator(whole_number)]
 
 
-
 def _camera_schema(schema: dict[str, Any]) -> None:
     """What the OpenAPI document says ``camera`` takes: CameraModel's fields, each of its type
     (the model's own checks across fields, e.g. a (low, high) range in order, answer 422)."""
@@ -40,18 +41,25 @@ def _camera_schema(schema: dict[str, Any]) -> None:
     properties["height"].update(minimum=16, maximum=MAX_HEIGHT)
     schema.update(properties=properties, additionalProperties=False)
 
+
 #: a robot: the simulated one, or a NAOqi URL
 ROBOT_PATTERN = r"^(sim$|tcps?://)"
 
 
-class Learner(BaseModel):
-    model_config = STRICT
+def _learner_field(default: float, meta: dict) -> tuple[type, Any]:
+    bounds = {k: v for k, v in meta.items() if k in ("ge", "gt", "le", "lt")}
+    return float, Field(default, description=meta["help"], **bounds)
 
-    epsilon: float = Field(0.3, ge=0, le=1, description="exploration rate")
-    mu: float = Field(0.7, gt=0, le=1, description="learning rate")
-    gamma: float = Field(0.4, ge=0, le=1, description="discount")
-    q_low: float = Field(-0.5, description="Q starts uniform in [q_low, q_high)")
-    q_high: float = -0.4
+
+#: the learner's parameters as the API takes them: built from LearnerParams, the one declaration
+Learner = create_model("Learner", __config__=STRICT,
+                       **{name: _learner_field(*spec) for name, spec in learner_fields().items()})
+
+
+def _shortcut(name: str) -> Any:
+    field = Learner.model_fields[name]
+    return Field(None, description=f"shortcut for learner.{name}", **{
+        k: getattr(m, k) for m in field.metadata for k in ("ge", "gt", "le", "lt") if getattr(m, k, None) is not None})
 
 
 class SessionCreate(BaseModel):
@@ -69,9 +77,9 @@ class SessionCreate(BaseModel):
     camera: dict[str, Any] = Field(
         default_factory=dict, description='the simulated camera\'s model, e.g. {"noise_sigma": 8, '
         '"max_yaw_deg": 6} (fields of clients.pepper.camera.CameraModel)', json_schema_extra=_camera_schema)
-    epsilon: float | None = Field(None, ge=0, le=1, description="shortcut for learner.epsilon")
-    mu: float | None = Field(None, gt=0, le=1, description="shortcut for learner.mu")
-    gamma: float | None = Field(None, ge=0, le=1, description="shortcut for learner.gamma")
+    epsilon: float | None = _shortcut("epsilon")
+    mu: float | None = _shortcut("mu")
+    gamma: float | None = _shortcut("gamma")
 
     def learner_params(self) -> dict:
         overrides = {k: v for k, v in (("epsilon", self.epsilon), ("mu", self.mu), ("gamma", self.gamma))

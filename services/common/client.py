@@ -9,6 +9,7 @@ transport failures and error answers into :class:`ServiceError`.
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import httpx
@@ -17,6 +18,13 @@ from httpx_aiohttp import AiohttpTransport
 from services.common.auth import auth_headers
 
 DEFAULT_TIMEOUT = httpx.Timeout(10.0, connect=3.0)
+
+
+def transport_failure(exc: httpx.TransportError) -> str:
+    """What went wrong on the way, in a line: the error's kind and message, without the TLS
+    context object aiohttp puts in its connect errors (``ssl:<ssl.SSLContext object at 0x...>``)."""
+    reason = re.sub(r" ssl:(<[^>]*>|\S+)", "", str(exc)).strip()
+    return f"{type(exc).__name__}: {reason}" if reason else type(exc).__name__
 
 
 class ServiceError(Exception):
@@ -63,7 +71,7 @@ class ServiceClient:
         try:
             response = await self.http.request(method, url, **kwargs)
         except httpx.TransportError as exc:
-            raise ServiceError(f"{self.service} at {self.base_url} unreachable: {exc!r}",
+            raise ServiceError(f"{self.service} at {self.base_url} unreachable: {transport_failure(exc)}",
                                url=url) from exc
         if response.status_code >= 400:
             try:

@@ -24,6 +24,7 @@ CORE = [
     "services.memory.bank",
     "services.memory.permutation",
     "services.agent.sarsa",
+    "services.agent.step",
     "services.agent.records",
     "services.agent.metrics",
     "services.agent.stats",
@@ -31,6 +32,8 @@ CORE = [
     "services.screen.display",
     "services.screen.command",
     "clients.pepper.camera",
+    "clients.pepper.robot",
+    "clients.pepper.sim",
 ]
 
 ROOT = Path(__file__).resolve().parents[2]

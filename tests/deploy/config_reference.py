@@ -19,7 +19,7 @@ from pathlib import Path
 from pydantic import AliasChoices
 from pydantic_settings import BaseSettings
 
-from clients.pepper.robot import PASSWORD_ENV, USER_ENV
+from clients.pepper.factory import PASSWORD_ENV, USER_ENV
 from services.agent.settings import AgentSettings
 from services.common.auth import TOKEN_ENV
 from services.common.serve import SERVICES, URL_ENV
@@ -73,6 +73,7 @@ EXAMPLES: dict[str, str] = {
     "TRUSTLAB_MEMORY_ENERGY": "study",
     "TRUSTLAB_MEMORY_REGION": "[238, 232, 226, 220]",
     "TRUSTLAB_MEMORY_SCENE": "scenes/study",
+    "TRUSTLAB_AGENT_DB": "/var/lib/trustlab/agent.sqlite",
     "TRUSTLAB_INSTRUCTORS_SEED": "7",
     "TRUSTLAB_SCREEN_SCENE": "scenes/study",
     TOKEN_ENV: "s3cret",
