@@ -30,7 +30,7 @@ def test_trial_ids_are_stable_and_ignore_spelling():
     assert build_sweep({"fixed": {"runs": 2, "mu": 1}, "sweep": {"gamma": [0.5]}}).trials[0].id != a.id
 
 
-def test_random_search_is_seeded_bounded_and_rounded():
+def test_random_search_is_seeded_and_bounded():
     data = {"search": "random", "trials": 8, "sampler_seed": 3,
             "sweep": {"epsilon": {"uniform": [0.05, 0.5]}, "mu": {"loguniform": [0.01, 1.0]},
                       "seed": {"randint": [0, 1000]},
@@ -41,7 +41,6 @@ def test_random_search_is_seeded_bounded_and_rounded():
     for t in one.trials:
         p = t.params
         assert 0.05 <= p["epsilon"] <= 0.5 and 0.01 <= p["mu"] <= 1.0 and 0 <= p["seed"] < 1000
-        assert p["epsilon"] == float(f"{p['epsilon']:.6g}")
         assert p["instructors"] in (["reliable", "random"], ["reliable", "less-reliable"])
     other = build_sweep({**data, "sampler_seed": 4})
     assert [t.params for t in other.trials] != [t.params for t in one.trials]

@@ -1,11 +1,15 @@
-"""A small sweep on a local Ray instance: the table, the plot, resuming, failures, exit codes."""
+"""Small sweeps on a local Ray instance: the table, the plot, resuming, failures, exit codes."""
 
 from __future__ import annotations
 
 import csv
 import io
 import json
+import os
+import signal
 import socket
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -63,33 +67,61 @@ def test_every_trial_lands_in_one_table(swept):
     assert pq.read_table(result.out / "results.parquet").num_rows == 4
 
 
-def test_the_plot_and_the_trial_files(swept):
+def test_the_plot_and_the_trials_records(swept):
     _, result = swept
     assert result.plot == result.out / "margin.png"
     assert result.plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    files = sorted((result.out / "trials").glob("*.json"))
-    assert [f.stem for f in files] == sorted(r["trial"] for r in result.rows)
-    saved = json.loads(files[0].read_text())
-    assert saved["summary"]["instructors"]["reliable"]["steps"] == [20]
+    (experiment,) = (result.out / "tune").iterdir()
+    assert experiment.name.startswith("small-")
+    saved = [json.loads(line) for f in experiment.glob("*/result.json") for line in f.read_text().splitlines()]
+    assert sorted(s["trial"] for s in saved) == sorted(r["trial"] for r in result.rows)
+    assert saved[0]["summary"]["instructors"]["reliable"]["steps"] == [20]
+    assert set(result.summaries) == {r["trial"] for r in result.rows}
 
 
 def test_a_rerun_runs_nothing_and_gives_the_same_table(swept):
     config, result = swept
-    before = {f: f.stat().st_mtime_ns for f in (result.out / "trials").iterdir()}
+    state = result.out / "tune"
+    before = {f: f.stat().st_mtime_ns for f in state.rglob("*")}
     again = run_sweep(load_sweep(config), result.out, console=quiet())
-    assert again.ran == 0 and again.rows == result.rows
-    assert {f: f.stat().st_mtime_ns for f in (result.out / "trials").iterdir()} == before
+    assert again.ran == 0 and again.rows == result.rows and not again.interrupted
+    assert {f: f.stat().st_mtime_ns for f in state.rglob("*")} == before  # read, not rerun
 
 
-def test_an_interrupted_sweep_runs_only_what_is_missing_and_the_same(swept):
+def without_times(rows):
+    return [{k: v for k, v in r.items() if k != "elapsed_s"} for r in rows]
+
+
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "killed"])
+def test_a_sweep_stopped_midway_resumes_to_the_same_table(swept, tmp_path, stop):
+    """`trustlab sweep` in its own process, stopped once its first trial has finished (Ctrl-C, or
+    the process and its Ray killed), then the same command again: only the rest runs, and the
+    table is the uninterrupted sweep's (same seeds, same experiments)."""
     config, result = swept
-    lost = result.rows[2]["trial"]
-    (result.out / "trials" / f"{lost}.json").unlink()
-    (result.out / "trials" / f"{result.rows[3]['trial']}.json").write_text('{"trunc')  # killed mid-write
-    again = run_sweep(load_sweep(config), result.out, console=quiet())
-    assert again.ran == 2
-    strip = [{k: v for k, v in r.items() if k != "elapsed_s"} for r in again.rows]
-    assert strip == [{k: v for k, v in r.items() if k != "elapsed_s"} for r in result.rows]  # same seeds, same runs
+    out = tmp_path / "out"
+    command = [sys.executable, "-c", "from trustlab.cli import app; app()", "sweep", str(config), "--out", str(out),
+               "--cpus", "2"]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2]), "COLUMNS": "200"}
+    driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
+                              start_new_session=True)
+    lines = []
+    for line in driver.stdout:
+        lines.append(line)
+        if "trusts" in line:  # a trial's line: it finished
+            break
+    else:
+        raise AssertionError("the sweep ended before a trial finished:\n" + "".join(lines))
+    os.killpg(driver.pid, stop) if stop == signal.SIGKILL else driver.send_signal(stop)
+    rest, _ = driver.communicate(timeout=120)
+    if stop == signal.SIGINT:
+        assert driver.returncode == 130, "".join(lines) + rest
+        assert "interrupted: the finished trials are kept" in rest
+    assert not (out / "results.csv").exists() or len(read_csv(out / "results.csv")) < 4
+    again = run_sweep(load_sweep(config), out, console=quiet())
+    assert not again.interrupted and again.failed == {}
+    assert 1 <= again.ran <= 3  # the first trial (at least) was kept
+    assert without_times(again.rows) == without_times(result.rows)
+    assert without_times(read_csv(out / "results.csv")) == without_times(read_csv(result.out / "results.csv"))
 
 
 CAMERA_SWEEP = """
@@ -120,8 +152,7 @@ def test_camera_and_reliability_reach_the_experiment(tmp_path, local_ray):
         assert row["reference"] == "mixed" and row["runner_up"] in ("reliable", "random")
         assert row["margin"] == row["reward_mixed"] - row[f"reward_{row['runner_up']}"]
         assert row["trusted"] in INSTRUCTORS + ("mixed",)
-    summaries = [json.loads((result.out / "trials" / f"{row['trial']}.json").read_text())["summary"]
-                 for row in result.rows]
+    summaries = [result.summaries[row["trial"]] for row in result.rows]
     for name in ("reliable", "mixed", "random"):
         # each state's mean energy in the one run; compared on the states both runs perceived
         near_e, far_e = (np.array(s["instructors"][name]["avg_energy"][0], dtype=float) for s in summaries)
@@ -137,10 +168,63 @@ def test_a_failed_trial_is_reported_and_retried_on_rerun(tmp_path, local_ray):
     config.write_text('[fixed]\nruns = 1\niterations = 5\nscene = "broken-scene"\n')
     code = main(config, out=tmp_path / "out", console=quiet())
     assert code == 1
-    result = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())
+    shown = io.StringIO()
+    result = run_sweep(load_sweep(config), tmp_path / "out", console=Console(file=shown, width=200))
     (error,) = result.failed.values()
-    assert "layout.json" in error
-    assert result.rows == [] and not list((tmp_path / "out" / "trials").glob("*.json"))
+    assert "layout.json" in error and "layout.json" in shown.getvalue()  # the rerun ran it again
+    assert result.rows == [] and not result.interrupted
+    assert not (tmp_path / "out" / "results.csv").exists()
+
+
+RANDOM_SWEEP = """
+search = "random"
+trials = 3
+sampler_seed = 5
+[fixed]
+runs = 1
+iterations = 10
+[sweep]
+epsilon = {uniform = [0.05, 0.5]}
+seed = {randint = [0, 1000]}
+"""
+
+
+def test_a_random_search_runs_the_points_the_file_names(tmp_path, local_ray):
+    """Tune draws the points when it runs; they are the ones checked before Ray started."""
+    config = tmp_path / "random.toml"
+    config.write_text(RANDOM_SWEEP)
+    sweep = load_sweep(config)
+    result = run_sweep(sweep, tmp_path / "out", console=quiet())
+    assert result.failed == {} and result.ran == 3
+    assert [r["trial"] for r in result.rows] == [t.id for t in sweep.trials]
+    assert [r["epsilon"] for r in result.rows] == [t.params["epsilon"] for t in sweep.trials]
+
+
+OPTUNA_SWEEP = """
+search = "optuna"
+trials = 3
+sampler_seed = 0
+[fixed]
+runs = 1
+iterations = 10
+instructors = "reliable,random"
+[sweep]
+epsilon = {uniform = [0.05, 0.5]}
+gamma = [0.2, 0.8]
+"""
+
+
+def test_an_optuna_search_maximizes_the_margin_and_resumes(tmp_path, local_ray):
+    config = tmp_path / "optuna.toml"
+    config.write_text(OPTUNA_SWEEP)
+    result = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())
+    assert result.failed == {} and result.ran == 3 and len(result.rows) == 3
+    for row in result.rows:
+        assert 0.05 <= row["epsilon"] <= 0.5 and row["gamma"] in (0.2, 0.8)
+        assert row["margin"] == row["reward_reliable"] - row["reward_random"]
+    assert len({r["epsilon"] for r in result.rows}) == 3  # optuna's seeded sampler drew three points
+    again = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())
+    assert again.ran == 0 and again.rows == result.rows
 
 
 @pytest.mark.parametrize(("text", "message"), [

@@ -1,11 +1,11 @@
-"""Parameter sweeps on Ray: many experiments from one sweep file, one table and one plot.
+"""Parameter sweeps on Ray Tune: many experiments from one sweep file, one table and one plot.
 
 ``trustlab sweep CONFIG [--address A] [--out DIR]``: :func:`main`. The sweep file
-(TOML or YAML, see :mod:`trustlab.sweep.config` and docs/sweeps.md) names a grid or a
-random search over the learner's parameters, the instructors and their parameters, the
-simulated camera, seeds and the protocol's size; each trial is one experiment of the
-study's protocol on the in-process system, run as a Ray task. Ray is imported only when
-trials are to run (the ``sweep`` extra).
+(TOML or YAML, see :mod:`trustlab.sweep.config` and docs/sweeps.md) names a grid, a
+random search or an optuna search over the learner's parameters, the instructors and their
+parameters, the simulated camera, seeds and the protocol's size; Tune draws the points and
+runs each trial, one experiment of the study's protocol on the in-process system, as a
+trainable. Ray is imported when a sweep file is read (the ``sweep`` extra).
 """
 
 from __future__ import annotations
@@ -14,13 +14,13 @@ from pathlib import Path
 
 from rich.console import Console
 
-from .config import Sweep, SweepConfigError, Trial, build_sweep, load_sweep, trial_id
+from .config import Sweep, SweepConfigError, Trial, build_sweep, load_sweep, resolve, trial_id
 from .runner import SweepError, SweepResult, run_sweep
 from .trial import run_trial, trust_margin
 
 __all__ = [
     "Sweep", "SweepConfigError", "SweepError", "SweepResult", "Trial", "build_sweep", "load_sweep", "main",
-    "run_sweep", "run_trial", "trial_id", "trust_margin",
+    "resolve", "run_sweep", "run_trial", "trial_id", "trust_margin",
 ]
 
 
@@ -42,7 +42,9 @@ def main(config: Path, address: str | None = None, out: Path | None = None, *, p
         console.print(f"[red]error: {exc}[/red]")
         return 2
     except KeyboardInterrupt:
-        console.print(f"[yellow]interrupted: the finished trials are kept in {out / 'trials'}; run the same "
+        result = None
+    if result is None or result.interrupted:
+        console.print(f"[yellow]interrupted: the finished trials are kept in {out / 'tune'}; run the same "
                       "command again to run only the others[/yellow]")
         return 130
     console.print(f"{result.ran} trial(s) run, {len(result.rows)} in the table, {len(result.failed)} failed, "

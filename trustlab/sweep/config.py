@@ -1,29 +1,29 @@
-"""A sweep file (TOML or YAML) -> the list of trials, each one experiment's parameters.
+"""A sweep file (TOML or YAML) -> Ray Tune's search space, and the trials it holds.
 
-    search = "grid"            # or "random" (then: trials = N, sampler_seed = S)
-    reference = "reliable"     # whose trust margin the table and plot show
+    search = "grid"            # or "random" / "optuna" (then: trials = N, sampler_seed = S)
+    reference = "reliable"     # whose trust margin the table and plot show (and optuna maximizes)
 
     [fixed]                    # the same in every trial
     runs = 2
     iterations = 60
 
-    [sweep]                    # grid: a list of values each; random: a list (a choice)
+    [sweep]                    # grid: a list of values each; random, optuna: a list (a choice)
     epsilon = [0.1, 0.3, 0.5]  # or {uniform = [a, b]}, {loguniform = [a, b]}, {randint = [a, b]}
     gamma = [0.2, 0.4, 0.8]
     camera.noise_sigma = [2, 8, 16]   # a field of the simulated camera (CameraModel)
 
-A trial's parameters are the experiment's and the learner's names with their values
-(defaults filled in), plus the instructors' parameters and ``camera.<field>`` settings
-given (only those: a trial without them keeps the id it had before they existed), so its
-id, a hash of them, changes whenever anything that shapes its experiment does.
+[sweep] becomes Tune's search space (``tune.grid_search``, ``tune.choice``, ``tune.uniform``,
+``tune.loguniform``, ``tune.randint``) beside the [fixed] values; Tune draws the points. A
+point's trial holds the experiment's and the learner's names with their values (defaults
+filled in), plus the instructors' parameters and ``camera.<field>`` settings given (only
+those: a trial without them keeps the id it had before they existed), so its id, a hash of
+them, changes whenever anything that shapes its experiment does.
 """
 
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
-import math
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -52,7 +52,7 @@ INSTRUCTOR_KEYS = tuple(dict.fromkeys(p for s in STRATEGIES.values() for p in s.
 #: ``camera.<field>``: a field of the simulated robot's CameraModel, sent as ExperimentCreate.camera
 CAMERA = "camera."
 KNOWN = (*EXPERIMENT_KEYS, *LEARNER_KEYS, *INSTRUCTOR_KEYS, "scene", CAMERA + "<field>")
-SEARCHES = ("grid", "random")
+SEARCHES = ("grid", "random", "optuna")
 DISTRIBUTIONS = ("uniform", "loguniform", "randint")
 #: the camera's fields in the types of their annotations (a float width, a bool sigma: refused)
 CAMERA_TYPES = TypeAdapter(CameraModel)
@@ -99,7 +99,14 @@ class Sweep:
     search: str
     reference: str
     swept: tuple[str, ...]  #: the names varied, in the file's order
-    trials: tuple[Trial, ...]  #: distinct trials in the order they were generated
+    space: dict[str, Any]  #: Ray Tune's param_space: the [fixed] values and [sweep]'s search space
+    samples: int  #: Tune's num_samples: 1 for a grid (every point), else the points drawn
+    count: int  #: the trials Tune runs (a random draw that repeats a point runs again)
+    sampler_seed: int
+    #: grid and random: the distinct trials Tune draws, in the table's order (a grid's in the
+    #: file's order); optuna: none, its points depend on the results
+    trials: tuple[Trial, ...]
+    key: str  #: what the sweep's Tune experiment is named after: another file, another experiment
     source: dict[str, Any] = field(default_factory=dict)  #: the file as read
 
 
@@ -107,6 +114,12 @@ def trial_id(params: Mapping[str, Any]) -> str:
     """A stable hash of a trial's parameters (key order and float spelling do not matter)."""
     canonical = json.dumps(params, sort_keys=True, separators=(",", ":"), allow_nan=False)
     return hashlib.sha256(canonical.encode()).hexdigest()[:16]
+
+
+def resolve(point: Mapping[str, Any]) -> Trial:
+    """The trial at a point of the sweep's space: defaults filled in, checked as the agent
+    checks an experiment (SweepConfigError naming the key otherwise)."""
+    return _validated(_resolve(point))
 
 
 def read_file(path: Path) -> dict[str, Any]:
@@ -147,7 +160,7 @@ def build_sweep(data: Mapping[str, Any], *, name: str = "sweep", base: Path = Pa
                                "sampler_seed, name, [fixed] and [sweep]")
     search = data.get("search", "grid")
     if search not in SEARCHES:
-        raise SweepConfigError(f"search must be 'grid' or 'random', got {search!r}")
+        raise SweepConfigError(f"search must be 'grid', 'random' or 'optuna', got {search!r}")
     fixed = _table(data, "fixed")
     sweep = _table(data, "sweep")
     for key in (*fixed, *sweep):
@@ -155,22 +168,44 @@ def build_sweep(data: Mapping[str, Any], *, name: str = "sweep", base: Path = Pa
     both = sorted(set(fixed) & set(sweep))
     if both:
         raise SweepConfigError(f"{both[0]!r} is both in [fixed] and in [sweep]; keep one")
+    if "scene" in fixed:
+        fixed["scene"] = _scene(fixed["scene"], base)
+    if isinstance(sweep.get("scene"), list):
+        sweep["scene"] = [_scene(v, base) for v in sweep["scene"]]
+    samples, seed = 1, data.get("sampler_seed", 0)
     if search == "grid":
         if "trials" in data or "sampler_seed" in data:
-            raise SweepConfigError("trials and sampler_seed are for search = 'random'; a grid runs every combination")
-        points = _grid(sweep)
+            raise SweepConfigError("trials and sampler_seed are for search = 'random' or 'optuna'; a grid runs "
+                                   "every combination")
     else:
-        points = _random(sweep, data.get("trials"), data.get("sampler_seed", 0))
-    trials: dict[str, Trial] = {}
-    for point in points:
-        trial = _validated(_resolve({**fixed, **point}, base))
-        trials.setdefault(trial.id, trial)
+        samples = data.get("trials")
+        if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
+            raise SweepConfigError(f"search = {search!r} needs trials = N (a positive integer), got {samples!r}")
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise SweepConfigError(f"sampler_seed must be a non-negative integer, got {seed!r}")
+    space = {**fixed, **_space(search, sweep)}
     reference = data.get("reference", "reliable")
-    if not any(reference in t.params["instructors"] for t in trials.values()):
+    trials: dict[str, Trial] = {}
+    count = samples
+    if search == "optuna":
+        checked = [resolve(point) for point in _probes(space)]
+    else:
+        points = _points(space, samples, seed)
+        count = len(points)
+        if search == "grid":  # Tune's grid order -> the file's: the first name varies slowest
+            points.sort(key=lambda p: [_distinct(sweep[k]).index(p[k]) for k in sweep])
+        for point in points:
+            trial = resolve(point)
+            trials.setdefault(trial.id, trial)
+        checked = list(trials.values())
+    if not any(reference in t.params["instructors"] for t in checked):
         raise SweepConfigError(f"reference instructor {reference!r} is in no trial's instructors: set reference "
                                "to one of them (the margin is its mean final reward minus the best other's)")
+    key = trial_id({"search": search, "fixed": fixed, "sweep": sweep, "trials": samples, "sampler_seed": seed,
+                    **({"reference": reference} if search == "optuna" else {})})  # optuna maximizes its margin
     return Sweep(name=str(data.get("name", name)), search=search, reference=reference, swept=tuple(sweep),
-                 trials=tuple(trials.values()), source=dict(data))
+                 space=space, samples=samples, count=count, sampler_seed=seed, trials=tuple(trials.values()), key=key,
+                 source=dict(data))
 
 
 def _table(data: Mapping[str, Any], key: str) -> dict[str, Any]:
@@ -202,26 +237,36 @@ def _check_key(key: str) -> None:
         raise SweepConfigError(f"unknown parameter {key!r}; a sweep varies: {', '.join(KNOWN)}")
 
 
-def _grid(sweep: Mapping[str, Any]) -> list[dict[str, Any]]:
-    for key, values in sweep.items():
-        if not isinstance(values, list) or not values:
-            raise SweepConfigError(f"[sweep] {key}: a grid needs a non-empty list of values, got {values!r}")
-    return [dict(zip(sweep, combo)) for combo in itertools.product(*sweep.values())]
+def _tune():
+    try:
+        from ray import tune
+    except ImportError as exc:
+        raise SweepConfigError("sweeps run on Ray Tune: pip install 'trustlab[sweep]'") from exc
+    return tune
 
 
-def _random(sweep: Mapping[str, Any], count: Any, seed: Any) -> list[dict[str, Any]]:
-    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
-        raise SweepConfigError(f"search = 'random' needs trials = N (a positive integer), got {count!r}")
-    if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise SweepConfigError(f"sampler_seed must be a non-negative integer, got {seed!r}")
-    draws = {key: _sampler(key, spec) for key, spec in sweep.items()}
-    rng = np.random.default_rng(seed)
-    return [{key: draw(rng) for key, draw in draws.items()} for _ in range(count)]
+def _space(search: str, sweep: Mapping[str, Any]) -> dict[str, Any]:
+    """[sweep] as Tune's search space: a grid of each list, or a distribution for each name."""
+    tune = _tune()
+    if search == "grid":
+        for key, values in sweep.items():
+            if not isinstance(values, list) or not values:
+                raise SweepConfigError(f"[sweep] {key}: a grid needs a non-empty list of values, got {values!r}")
+        return {key: tune.grid_search(_distinct(values)) for key, values in sweep.items()}
+    return {key: _domain(tune, search, key, spec) for key, spec in sweep.items()}
 
 
-def _sampler(key: str, spec: Any):
+def _distinct(values: list[Any]) -> list[Any]:
+    """The values without repeats (1 and 1.0 are one), so a grid runs each point once."""
+    return [v for i, v in enumerate(values) if v not in values[:i]]
+
+
+def _domain(tune, search: str, key: str, spec: Any):
     if isinstance(spec, list) and spec:
-        return lambda rng: spec[int(rng.integers(len(spec)))]
+        if search == "optuna" and not all(isinstance(v, (str, int, float)) for v in spec):
+            raise SweepConfigError(f"[sweep] {key}: optuna chooses among numbers or strings, got {spec!r} "
+                                   "(write instructors as 'a,b,c')")
+        return tune.choice(spec)
     if not (isinstance(spec, dict) and len(spec) == 1 and next(iter(spec)) in DISTRIBUTIONS):
         raise SweepConfigError(f"[sweep] {key}: give a list of choices or one of "
                                f"{{uniform | loguniform | randint = [low, high]}}, got {spec!r}")
@@ -234,20 +279,47 @@ def _sampler(key: str, spec: Any):
     if kind == "randint":
         if not all(isinstance(b, int) for b in bounds):
             raise SweepConfigError(f"[sweep] {key}: randint bounds must be integers, got {bounds!r}")
-        return lambda rng: int(rng.integers(low, high))  # high excluded, as numpy and Ray Tune
-    if kind == "loguniform":
-        if low <= 0:
-            raise SweepConfigError(f"[sweep] {key}: loguniform needs low > 0, got {low!r}")
-        return lambda rng: _round(math.exp(rng.uniform(math.log(low), math.log(high))))
-    return lambda rng: _round(rng.uniform(low, high))
+        return tune.randint(low, high)  # high excluded
+    if kind == "loguniform" and low <= 0:
+        raise SweepConfigError(f"[sweep] {key}: loguniform needs low > 0, got {low!r}")
+    return tune.loguniform(low, high) if kind == "loguniform" else tune.uniform(low, high)
 
 
-def _round(x: float) -> float:
-    """6 significant digits: readable in the table, and the same hash on every platform."""
-    return float(f"{x:.6g}")
+def _points(space: Mapping[str, Any], samples: int, seed: int) -> list[dict[str, Any]]:
+    """The points Tune's BasicVariantGenerator draws from ``space`` with this seed, in its order."""
+    from ray.tune.search.variant_generator import generate_variants
+
+    rng = np.random.default_rng(seed)
+    return [point for _ in range(samples) for _, point in generate_variants(dict(space), random_state=rng)]
 
 
-def _resolve(values: Mapping[str, Any], base: Path) -> dict[str, Any]:
+def _probes(space: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Points that reach each end of each range and each choice (the others at their first
+    value): what can be checked of an adaptive search before it runs."""
+    from ray.tune.search.sample import Categorical, Domain, Integer
+
+    def ends(value):
+        if not isinstance(value, Domain):
+            return [value]
+        if isinstance(value, Categorical):
+            return list(value.categories)
+        return [value.lower, value.upper - 1] if isinstance(value, Integer) else [value.lower, value.upper]
+
+    first = {key: ends(value)[0] for key, value in space.items()}
+    return [{**first, key: end} for key, value in space.items() for end in ends(value)]
+
+
+def _scene(value: Any, base: Path) -> str | None:
+    """A scene folder as an absolute path (relative ones from the sweep file's folder)."""
+    if value is None:
+        return None
+    scene = Path(value) if Path(value).is_absolute() else base / value
+    if not scene.is_dir():
+        raise SweepConfigError(f"scene {value!r}: no such folder ({scene.resolve()})")
+    return str(scene.resolve())
+
+
+def _resolve(values: Mapping[str, Any]) -> dict[str, Any]:
     """Every parameter of the trial, defaults filled in from the agent's experiment request."""
     defaults = ExperimentCreate()
     params: dict[str, Any] = {
@@ -255,14 +327,7 @@ def _resolve(values: Mapping[str, Any], base: Path) -> dict[str, Any]:
         "instructors": list(defaults.instructors), **defaults.learner.model_dump(), "scene": None,
     }
     for key, value in values.items():
-        if key == "instructors":
-            value = _instructors(value)
-        elif key == "scene" and value is not None:
-            scene = Path(value) if Path(value).is_absolute() else base / value
-            if not scene.is_dir():
-                raise SweepConfigError(f"scene {value!r}: no such folder ({scene.resolve()})")
-            value = str(scene.resolve())
-        params[key] = value
+        params[key] = _instructors(value) if key == "instructors" else value
     return params
 
 

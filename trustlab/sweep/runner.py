@@ -1,11 +1,12 @@
-"""Run a sweep's trials as Ray tasks, keep each finished one, gather the table and the plot.
+"""Run a sweep with Ray Tune, resume it with Tune's restore, gather the table and the plot.
 
-Every finished trial is written at once to ``OUT/trials/<trial id>.json`` (its
-parameters, the experiment's summary, its time), by the driver, so a sweep stopped
-for any reason resumes where it was: rerun the same command and only the trials
-without a file run. Ray runs the trials locally by default (``ray.init()`` with this
+The sweep is one Tune experiment in ``OUT/tune/<name>-<key>`` (the key a hash of the sweep
+file's search, so another file is another experiment). Tune keeps the experiment's state
+there as trials finish; a sweep stopped for any reason (Ctrl-C, a crash, a killed process)
+resumes where it was: rerun the same command and ``Tuner.restore`` runs only the trials that
+had not finished, failed ones again. Ray runs locally by default (``ray.init()`` with this
 machine's CPUs, no dashboard) or on an existing cluster (``address``: ``auto``,
-``HOST:6379`` or ``ray://HOST:10001``), one CPU each.
+``HOST:6379`` or ``ray://HOST:10001``), one CPU a trial.
 """
 
 from __future__ import annotations
@@ -14,22 +15,22 @@ import json
 import os
 import socket
 import time
-from collections.abc import Iterator
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .config import Sweep, Trial
+from .config import Sweep, SweepConfigError, resolve
 from .table import plot_margin, write_tables
-from .trial import cell, run_trial, trial_row
+from .trial import DEFAULT_TRANSPORT, cell, run_trial, trial_row
 
 #: the local instance's object store: trials pass only small dicts back
 OBJECT_STORE_BYTES = 200 * 1024 * 1024
 REACH_TIMEOUT = 3.0
+#: Tune's console reporter off (the sweep prints its own progress), its per-trial logs JSON only
+TUNE_ENV = {"RAY_AIR_NEW_OUTPUT": "0", "TUNE_DISABLE_AUTO_CALLBACK_LOGGERS": "1"}
 
 
 class SweepError(RuntimeError):
@@ -42,38 +43,23 @@ class SweepResult:
     rows: list[dict[str, Any]]
     ran: int  #: trials run by this call (the others were found finished)
     failed: dict[str, str] = field(default_factory=dict)  #: trial id -> why
+    summaries: dict[str, dict[str, Any]] = field(default_factory=dict)  #: trial id -> the agent's summary
+    interrupted: bool = False  #: stopped before every trial ran: rerun to go on
     tables: list[Path] = field(default_factory=list)
     plot: Path | None = None
     seconds: float = 0.0
 
 
-def trial_file(out: Path, trial: Trial) -> Path:
-    return out / "trials" / f"{trial.id}.json"
+def experiment_path(sweep: Sweep, out: Path) -> Path:
+    return (out / "tune" / f"{sweep.name}-{sweep.key}").resolve()
 
 
-def finished(out: Path, trial: Trial) -> dict[str, Any] | None:
-    """The trial's saved result, if it finished before (same parameters, readable file)."""
+def _tune():
     try:
-        saved = json.loads(trial_file(out, trial).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return None
-    return saved if saved.get("params") == trial.params and "summary" in saved else None
-
-
-def _save(out: Path, trial: Trial, result: dict[str, Any]) -> None:
-    path = trial_file(out, trial)
-    doc = {"id": trial.id, "params": trial.params, "finished": datetime.now(timezone.utc).isoformat(), **result}
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(doc, indent=1), encoding="utf-8")
-    tmp.replace(path)
-
-
-def _ray():
-    try:
-        import ray
+        from ray import tune
     except ImportError as exc:
-        raise SweepError("sweeps run on Ray: pip install 'trustlab[sweep]'") from exc
-    return ray
+        raise SweepError("sweeps run on Ray Tune: pip install 'trustlab[sweep]'") from exc
+    return tune
 
 
 def _check_reachable(address: str) -> None:
@@ -96,9 +82,9 @@ def _connect(ray, address: str | None, cpus: int | None) -> bool:
         return False
     try:
         if address:
-            ray.init(address=address, log_to_driver=False)
+            ray.init(address=address, log_to_driver=False, logging_level="warning")
         else:
-            ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False,
+            ray.init(num_cpus=cpus or os.cpu_count(), include_dashboard=False, logging_level="warning",
                      object_store_memory=OBJECT_STORE_BYTES, log_to_driver=False)
     except (ConnectionError, RuntimeError, ValueError) as exc:
         where = f"the Ray cluster at {address}" if address else "a local Ray instance"
@@ -106,77 +92,154 @@ def _connect(ray, address: str | None, cpus: int | None) -> bool:
     return True
 
 
-def _describe(trial: Trial, keys: tuple[str, ...]) -> str:
-    shown = {k: trial.params[k] for k in keys} or {"seed": trial.params["seed"]}
-    return " ".join(f"{k}={cell(v)}" for k, v in shown.items())
+def _error(exc: BaseException) -> str:
+    cause = getattr(exc, "cause", None) or exc
+    return f"{type(cause).__name__}: {str(cause).strip().splitlines()[-1]}"
 
 
-def _results(ray, task, todo: list[Trial], parallel: int) -> Iterator[tuple[Trial, dict | None, str | None]]:
-    """(trial, result, error) as trials finish, at most ``parallel`` submitted at a time."""
-    pending = list(reversed(todo))
-    running: dict[Any, Trial] = {}
+def _name(config: dict[str, Any] | None, swept: tuple[str, ...]) -> tuple[str, str]:
+    """(trial id, the swept values) of a point, for the progress lines and the failures."""
+    config = config or {}
     try:
-        while pending or running:
-            while pending and len(running) < parallel:
-                trial = pending.pop()
-                running[task.remote(trial.params)] = trial
-            ready, _ = ray.wait(list(running), num_returns=1)
-            trial = running.pop(ready[0])
-            try:
-                yield trial, ray.get(ready[0]), None
-            except ray.exceptions.RayError as exc:
-                cause = getattr(exc, "cause", None) or exc
-                yield trial, None, f"{type(cause).__name__}: {str(cause).strip().splitlines()[-1]}"
-    finally:
-        for ref in running:  # interrupted: stop what is still running
-            ray.cancel(ref, force=True)
+        trial_id, params = (trial := resolve(config)).id, trial.params
+    except SweepConfigError:  # an optuna point the agent would refuse
+        trial_id, params = "invalid", config
+    shown = {k: params.get(k) for k in swept} or {"seed": params.get("seed")}
+    return trial_id, " ".join(f"{k}={cell(v)}" for k, v in shown.items())
+
+
+class _Display:
+    """The progress bar the running sweep prints to. Tune pickles its callbacks with the
+    experiment, so the callback finds the display here rather than holding it."""
+
+    current: _Display | None = None
+
+    def __init__(self, progress: Progress, bar, sweep: Sweep):
+        self.progress, self.bar, self.sweep = progress, bar, sweep
+        self.ran = 0
+
+    def finished(self, config, metrics: dict[str, Any]) -> None:
+        self.ran += 1
+        trial_id, what = _name(config, self.sweep.swept)
+        row = trial_row(resolve(config), metrics, self.sweep.reference, self.sweep.swept)
+        margin = "-" if row["margin"] is None else f"{row['margin']:+.1f}"
+        self.progress.console.print(f"  {trial_id[:8]} {what}: trusts {row['trusted']}, margin {margin} "
+                                    f"({metrics['elapsed']:.1f} s)")
+        self.progress.advance(self.bar)
+
+    def failed(self, config, error: BaseException | None) -> None:
+        trial_id, what = _name(config, self.sweep.swept)
+        self.progress.console.print(f"  [red]{trial_id[:8]} {what}: failed: {_error(error) if error else '?'}[/red]")
+        self.progress.advance(self.bar)
+
+
+def _callback(tune):
+    class ProgressLines(tune.Callback):
+        """Each trial's line on the sweep's progress display as Tune finishes it."""
+
+        def on_trial_complete(self, iteration, trials, trial, **info):
+            if _Display.current and "trial" in (trial.last_result or {}):
+                _Display.current.finished(trial.config, trial.last_result)
+
+        def on_trial_error(self, iteration, trials, trial, **info):
+            if _Display.current:
+                _Display.current.failed(trial.config, trial.get_error())
+
+    return ProgressLines()
+
+
+def _complete(results, sweep: Sweep) -> bool:
+    return (results is not None and len(results) == sweep.count and not results.errors
+            and all("trial" in r.metrics for r in results))
+
+
+def _fit(tune, sweep: Sweep, path: Path, restore: bool, parallel: int | None, transport: str,
+         done: int, console: Console):
+    trainable = tune.with_parameters(run_trial, reference=sweep.reference, transport=transport)
+    if restore:
+        tuner = tune.Tuner.restore(str(path), trainable, restart_errored=True)
+    else:
+        if sweep.search == "optuna":
+            from ray.tune.search.optuna import OptunaSearch
+
+            search = OptunaSearch(metric="margin", mode="max", seed=sweep.sampler_seed)
+        else:
+            from ray.tune.search import BasicVariantGenerator
+
+            search = BasicVariantGenerator(random_state=sweep.sampler_seed)
+        from ray.tune.logger import JsonLoggerCallback
+
+        tuner = tune.Tuner(
+            trainable, param_space=sweep.space,
+            tune_config=tune.TuneConfig(search_alg=search, num_samples=sweep.samples, reuse_actors=True,
+                                        max_concurrent_trials=parallel),
+            run_config=tune.RunConfig(name=path.name, storage_path=str(path.parent), verbose=0,
+                                      callbacks=[_callback(tune), JsonLoggerCallback()]))
+    columns = (TextColumn("[bold]trials"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+               TimeRemainingColumn())
+    with Progress(*columns, console=console) as progress:
+        _Display.current = _Display(progress, progress.add_task("trials", total=sweep.count, completed=done), sweep)
+        try:
+            return tuner.fit(), _Display.current.ran
+        finally:
+            _Display.current = None
+
+
+def _rows(results, sweep: Sweep) -> list[dict[str, Any]]:
+    """One row per distinct finished trial: a grid's and a random search's in the sweep's
+    order, optuna's in the order Tune made them."""
+    order = {t.id: k for k, t in enumerate(sweep.trials)}
+    finished = sorted((r for r in results if r.error is None and "trial" in r.metrics),
+                      key=lambda r: (order.get(r.metrics["trial"], len(order)), r.metrics["trial_id"]))
+    rows: dict[str, dict[str, Any]] = {}
+    for r in finished:
+        trial = resolve(r.config)
+        rows.setdefault(trial.id, trial_row(trial, r.metrics, sweep.reference, sweep.swept))
+    return list(rows.values())
 
 
 def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, parallel: int | None = None,
-              cpus: int | None = None, console: Console | None = None) -> SweepResult:
+              cpus: int | None = None, console: Console | None = None,
+              transport: str = DEFAULT_TRANSPORT) -> SweepResult:
     console = console or Console()
     started = time.perf_counter()
     try:
-        (out / "trials").mkdir(parents=True, exist_ok=True)
+        out.mkdir(parents=True, exist_ok=True)
         (out / "sweep.json").write_text(json.dumps(
             {"name": sweep.name, "search": sweep.search, "reference": sweep.reference, "swept": sweep.swept,
              "config": sweep.source, "trials": [{"id": t.id, "params": t.params} for t in sweep.trials]},
             indent=1), encoding="utf-8")
     except OSError as exc:
         raise SweepError(f"cannot write the sweep's results to {out}: {exc}") from exc
-    results = {t.id: saved for t in sweep.trials if (saved := finished(out, t)) is not None}
-    todo = [t for t in sweep.trials if t.id not in results]
-    console.print(f"sweep {sweep.name}: {len(sweep.trials)} trials ({sweep.search}), {len(results)} already "
-                  f"finished, {len(todo)} to run -> {out}")
-    failed: dict[str, str] = {}
-    if todo:
-        ray = _ray()
+    for name, value in TUNE_ENV.items():
+        os.environ.setdefault(name, value)
+    tune = _tune()
+    path = experiment_path(sweep, out)
+    # a finished experiment's results read without starting Ray
+    previous = tune.Tuner.restore(str(path), run_trial).get_results() if tune.Tuner.can_restore(path) else None
+    done = 0 if previous is None else sum(r.error is None and "trial" in r.metrics for r in previous)
+    console.print(f"sweep {sweep.name}: {sweep.count} trials ({sweep.search}), {done} already finished, "
+                  f"{sweep.count - done} to run -> {out}")
+    results, ran = previous, 0
+    if not _complete(previous, sweep):
+        import ray
+
         started_ray = _connect(ray, address, cpus)
         try:
-            slots = parallel or max(1, int(ray.cluster_resources().get("CPU", 1)))
-            task = ray.remote(num_cpus=1, max_retries=0)(run_trial)
-            columns = (TextColumn("[bold]trials"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                       TimeRemainingColumn())
-            with Progress(*columns, console=console) as progress:
-                bar = progress.add_task("trials", total=len(sweep.trials), completed=len(results))
-                for trial, result, error in _results(ray, task, todo, slots):
-                    what = _describe(trial, sweep.swept)
-                    if error is None:
-                        _save(out, trial, result)
-                        results[trial.id] = result
-                        row = trial_row(trial, result, sweep.reference, sweep.swept)
-                        margin = "-" if row["margin"] is None else f"{row['margin']:+.1f}"
-                        progress.console.print(f"  {trial.id[:8]} {what}: trusts {row['trusted']}, margin {margin} "
-                                               f"({result['elapsed']:.1f} s)")
-                    else:
-                        failed[trial.id] = error
-                        progress.console.print(f"  [red]{trial.id[:8]} {what}: failed: {error}[/red]")
-                    progress.advance(bar)
+            results, ran = _fit(tune, sweep, path, previous is not None, parallel, transport, done, console)
         finally:
             if started_ray:
                 ray.shutdown()
-    rows = [trial_row(t, results[t.id], sweep.reference, sweep.swept) for t in sweep.trials if t.id in results]
-    result = SweepResult(out=out, rows=rows, ran=len(todo) - len(failed), failed=failed)
+    failed = {}
+    for r in results:
+        if r.error is not None:
+            trial_id, _ = _name(r.config, ())
+            failed[trial_id] = _error(r.error)
+    rows = _rows(results, sweep)
+    finished = [r.metrics for r in results if r.error is None and "trial" in r.metrics]
+    result = SweepResult(out=out, rows=rows, ran=ran, failed=failed,
+                         summaries={m["trial"]: m["summary"] for m in finished},
+                         interrupted=len(finished) + len(results.errors) < sweep.count)
     if rows:
         result.tables = write_tables(rows, out)
         result.plot = plot_margin(rows, sweep.swept, sweep.reference, out / "margin.png")

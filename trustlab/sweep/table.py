@@ -1,8 +1,7 @@
-"""The sweep's outputs: one table of the trials (CSV, and Parquet with pyarrow) and the margin plot."""
+"""The sweep's outputs: one table of the trials (CSV and Parquet, through pandas) and the margin plot."""
 
 from __future__ import annotations
 
-import csv
 import math
 from collections import defaultdict
 from collections.abc import Sequence
@@ -16,30 +15,21 @@ MAX_CELLS = 15
 DPI = 110
 
 
-def columns(rows: Sequence[dict[str, Any]]) -> list[str]:
-    """Every row's keys in first-seen order, ``elapsed_s`` last (trials may have other instructors)."""
-    names = list(dict.fromkeys(k for row in rows for k in row if k != "elapsed_s"))
-    return [*names, "elapsed_s"] if any("elapsed_s" in row for row in rows) else names
-
-
 def write_tables(rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
-    """``out/results.csv`` and, when pyarrow is installed, ``out/results.parquet``."""
-    names = columns(rows)
-    written = [out / "results.csv"]
-    tmp = written[0].with_suffix(".csv.tmp")
-    with tmp.open("w", newline="", encoding="utf-8") as f:
-        writer = csv.DictWriter(f, fieldnames=names, restval="")
-        writer.writeheader()
-        writer.writerows({k: "" if v is None else v for k, v in row.items()} for row in rows)
-    tmp.replace(written[0])
-    try:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
-    except ImportError:
-        return written
-    table = pa.Table.from_pylist([{k: row.get(k) for k in names} for row in rows])
-    pq.write_table(table, out / "results.parquet")
-    written.append(out / "results.parquet")
+    """``out/results.csv`` and ``out/results.parquet``: one line a trial, ``elapsed_s`` last.
+
+    The cells keep their Python types (an instructor's interactions stay integers where
+    another trial lacks that instructor; an empty cell is empty, not NaN).
+    """
+    import pandas as pd
+
+    table = pd.DataFrame(list(rows), dtype=object)
+    if "elapsed_s" in table:
+        table = table[[c for c in table.columns if c != "elapsed_s"] + ["elapsed_s"]]
+    table = table.astype(object).where(table.notna(), None)
+    written = [out / "results.csv", out / "results.parquet"]
+    table.to_csv(written[0], index=False)
+    table.to_parquet(written[1], index=False)
     return written
 
 

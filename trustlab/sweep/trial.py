@@ -1,9 +1,10 @@
 """One trial: one experiment on the in-process system (its own SQLite file), and its table row.
 
-:func:`run_trial` is what a Ray worker runs: it starts the four services inside the
-worker (``trustlab.system.inprocess_system``), posts the experiment to the agent, waits
-for it and returns the agent's summary (the ``summary.json`` statistics and trust
-decision, without the figures a full ``trustlab experiment`` draws).
+:func:`run_trial` is Ray Tune's trainable: in its Ray worker it resolves the point Tune
+drew into the trial's parameters, starts the four services inside the worker
+(``trustlab.system.inprocess_system``), posts the experiment to the agent, waits for it
+and reports the agent's summary (the ``summary.json`` statistics and trust decision,
+without the figures a full ``trustlab experiment`` draws) and the trust margin.
 """
 
 from __future__ import annotations
@@ -19,16 +20,21 @@ from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentInfo
 from trustlab.system import BASE, inprocess_system
 
-from .config import Trial
+from .config import Trial, resolve
 
 POLL = 0.05
+#: how a trial reaches the services: "inprocess" (the FastAPI apps over httpx's ASGI transport)
+TRANSPORTS = ("inprocess",)
+DEFAULT_TRANSPORT = "inprocess"
 
 
 class TrialFailed(RuntimeError):
     """An experiment whose sessions failed; the message lists them."""
 
 
-async def run_experiment_inprocess(trial: Trial, db: Path) -> dict[str, Any]:
+async def run_experiment(trial: Trial, db: Path, transport: str = DEFAULT_TRANSPORT) -> dict[str, Any]:
+    if transport not in TRANSPORTS:
+        raise ValueError(f"transport must be one of {', '.join(TRANSPORTS)}, not {transport!r}")
     async with inprocess_system(scene=trial.scene, db=db) as clients:
         agent = AgentClient(BASE["agent"], http=clients["agent"])
         info: ExperimentInfo = await agent.create_experiment(trial.request())
@@ -42,15 +48,20 @@ async def run_experiment_inprocess(trial: Trial, db: Path) -> dict[str, Any]:
     return info.summary
 
 
-def run_trial(params: dict[str, Any]) -> dict[str, Any]:
-    """Run the trial with these parameters; {"summary": ..., "elapsed": seconds}."""
+def run_trial(config: dict[str, Any], reference: str, transport: str = DEFAULT_TRANSPORT) -> None:
+    """Tune's trainable: run the trial at ``config`` and report its id, the agent's summary,
+    its seconds and the reference's trust margin (what optuna maximizes; NaN when undefined)."""
     import cv2
+    from ray import tune
 
-    cv2.setNumThreads(1)  # one trial, one core: Ray runs as many trials as there are CPUs
+    cv2.setNumThreads(1)  # one trial, one core: Tune runs as many trials as there are CPUs
+    trial = resolve(config)
     started = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="trustlab-trial-") as tmp:
-        summary = asyncio.run(run_experiment_inprocess(Trial(params), Path(tmp) / "agent.sqlite"))
-    return {"summary": summary, "elapsed": time.perf_counter() - started}
+        summary = asyncio.run(run_experiment(trial, Path(tmp) / "agent.sqlite", transport))
+    margin, _ = trust_margin(summary, reference)
+    tune.report({"trial": trial.id, "params": trial.params, "summary": summary,
+                 "elapsed": time.perf_counter() - started, "margin": math.nan if margin is None else margin})
 
 
 def trust_margin(summary: dict[str, Any], reference: str) -> tuple[float | None, str | None]:
