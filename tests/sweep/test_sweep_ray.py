@@ -10,6 +10,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,7 @@ epsilon = [0.1, 0.5]
 seed = [1, 2]
 """
 INSTRUCTORS = ("reliable", "less-reliable", "random")
+STATE_PERIOD = 1  #: seconds between Tune's saves of its state in the sweeps stopped below
 
 
 def quiet() -> Console:
@@ -100,8 +102,9 @@ def test_a_sweep_stopped_midway_resumes_to_the_same_table(swept, tmp_path, stop)
     config, result = swept
     out = tmp_path / "out"
     command = [sys.executable, "-c", "from trustlab.cli import app; app()", "sweep", str(config), "--out", str(out),
-               "--cpus", "2"]
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2]), "COLUMNS": "200"}
+               "--cpus", "2", "--parallel", "1"]  # one trial at a time: it is stopped with trials still to run
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2]), "COLUMNS": "200",
+           "TUNE_GLOBAL_CHECKPOINT_S": str(STATE_PERIOD)}
     driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
                               start_new_session=True)
     lines = []
@@ -111,7 +114,11 @@ def test_a_sweep_stopped_midway_resumes_to_the_same_table(swept, tmp_path, stop)
             break
     else:
         raise AssertionError("the sweep ended before a trial finished:\n" + "".join(lines))
-    os.killpg(driver.pid, stop) if stop == signal.SIGKILL else driver.send_signal(stop)
+    if stop == signal.SIGKILL:
+        time.sleep(STATE_PERIOD + 1.5)  # Tune has saved its state since: the finished trial is in it
+        os.killpg(driver.pid, stop)
+    else:
+        driver.send_signal(stop)
     rest, _ = driver.communicate(timeout=120)
     if stop == signal.SIGINT:
         assert driver.returncode == 130, "".join(lines) + rest

@@ -29,8 +29,12 @@ from .trial import DEFAULT_TRANSPORT, cell, run_trial, trial_row
 #: the local instance's object store: trials pass only small dicts back
 OBJECT_STORE_BYTES = 200 * 1024 * 1024
 REACH_TIMEOUT = 3.0
+#: seconds between Tune's saves of the experiment's state (its default: 10 or more): what a
+#: killed sweep may lose of its finished trials (Ctrl-C saves it at once)
+STATE_PERIOD_S = 5
 #: Tune's console reporter off (the sweep prints its own progress), its per-trial logs JSON only
-TUNE_ENV = {"RAY_AIR_NEW_OUTPUT": "0", "TUNE_DISABLE_AUTO_CALLBACK_LOGGERS": "1"}
+TUNE_ENV = {"RAY_AIR_NEW_OUTPUT": "0", "TUNE_DISABLE_AUTO_CALLBACK_LOGGERS": "1",
+            "TUNE_GLOBAL_CHECKPOINT_S": str(STATE_PERIOD_S)}
 
 
 class SweepError(RuntimeError):
