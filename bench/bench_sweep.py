@@ -1,4 +1,4 @@
-"""Wall time of a sweep on local Ray, from a fresh folder (nothing to resume).
+"""Wall time of a sweep on Ray Tune (a local Ray instance), from a fresh folder (nothing to resume).
 
 Prints the number of trials, the wall time (Ray's start included), the mean time of one
 trial inside its worker, and trials per minute.

@@ -46,9 +46,26 @@ def test_random_search_is_seeded_and_bounded():
     assert [t.params for t in other.trials] != [t.params for t in one.trials]
 
 
-def test_duplicate_trials_run_once():
+def test_an_optuna_search_is_a_space_without_trials_up_front():
+    from ray import tune
+
+    sweep = build_sweep({"search": "optuna", "trials": 5, "sampler_seed": 2, "fixed": {"runs": 1},
+                         "sweep": {"epsilon": {"uniform": [0.1, 0.5]}, "instructors": ["reliable,random"]}})
+    assert sweep.trials == () and sweep.count == sweep.samples == 5 and sweep.sampler_seed == 2
+    assert isinstance(sweep.space["epsilon"], tune.search.sample.Float) and sweep.space["runs"] == 1
+    again = build_sweep({"search": "optuna", "trials": 5, "sampler_seed": 2, "fixed": {"runs": 1},
+                         "sweep": {"epsilon": {"uniform": [0.1, 0.5]}, "instructors": ["reliable,random"]}})
+    other = build_sweep({"search": "optuna", "trials": 6, "sampler_seed": 2, "fixed": {"runs": 1},
+                         "sweep": {"epsilon": {"uniform": [0.1, 0.5]}, "instructors": ["reliable,random"]}})
+    assert sweep.key == again.key != other.key  # another search, another Tune experiment
+
+
+def test_repeated_points_are_one_trial():
+    """Tune runs each of the 20 draws; the sweep's trials (the table's rows) are the two points."""
     sweep = build_sweep({"search": "random", "trials": 20, "sweep": {"seed": [1, 2]}})
-    assert sorted(t.params["seed"] for t in sweep.trials) == [1, 2]
+    assert sorted(t.params["seed"] for t in sweep.trials) == [1, 2] and sweep.count == 20
+    grid = build_sweep({"sweep": {"mu": [1, 1.0, 0.5]}})
+    assert [t.params["mu"] for t in grid.trials] == [1.0, 0.5] and grid.count == 2  # a repeated value runs once
 
 
 def test_toml_and_yaml_files_give_the_same_trials(tmp_path):
@@ -93,6 +110,12 @@ def test_a_scene_folder_is_found_beside_the_sweep_file(tmp_path):
     ({"search": "random", "trials": 2, "sweep": {"seed": {"randint": [0, 1.5]}}}, "randint bounds must be integers"),
     ({"trials": 3, "sweep": {"epsilon": [0.1]}}, "are for search = 'random'"),
     ({"serach": "grid"}, "unknown top-level key 'serach'"),
+    ({"search": "optuna", "sweep": {"epsilon": {"uniform": [0.1, 0.5]}}}, "search = 'optuna' needs trials = N"),
+    ({"search": "optuna", "trials": 2, "sweep": {"instructors": [["reliable", "random"], ["reliable"]]}},
+     "optuna chooses among numbers or strings"),
+    # the ends of an optuna range are checked before it runs
+    ({"search": "optuna", "trials": 2, "sweep": {"epsilon": {"uniform": [0.1, 1.5]}}}, "not a valid experiment.*epsilon"),
+    ({"search": "optuna", "trials": 2, "sweep": {"seed": {"randint": [-5, 3]}}}, "not a valid experiment.*seed"),
 ])
 def test_refusals_name_the_problem(data, message):
     with pytest.raises(SweepConfigError, match=message):

@@ -12,14 +12,17 @@ machine's CPUs, no dashboard) or on an existing cluster (``address``: ``auto``,
 from __future__ import annotations
 
 import json
+import logging
 import os
 import socket
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from .config import Sweep, SweepConfigError, resolve
@@ -131,9 +134,9 @@ class _Display:
                                     f"({metrics['elapsed']:.1f} s)")
         self.progress.advance(self.bar)
 
-    def failed(self, config, error: BaseException | None) -> None:
+    def failed(self, config, why: str) -> None:
         trial_id, what = _name(config, self.sweep.swept)
-        self.progress.console.print(f"  [red]{trial_id[:8]} {what}: failed: {_error(error) if error else '?'}[/red]")
+        self.progress.console.print(f"  [red]{trial_id[:8]} {what}: failed: {escape(why)}[/red]")
         self.progress.advance(self.bar)
 
 
@@ -146,10 +149,25 @@ def _callback(tune):
                 _Display.current.finished(trial.config, trial.last_result)
 
         def on_trial_error(self, iteration, trials, trial, **info):
-            if _Display.current:
-                _Display.current.failed(trial.config, trial.get_error())
+            if _Display.current:  # the traceback's last line, from the trial's error file
+                error = Path(trial.error_file) if trial.error_file else None
+                lines = error.read_text(encoding="utf-8").strip().splitlines() if error and error.exists() else []
+                _Display.current.failed(trial.config, lines[-1] if lines else "see the trial's error.txt")
 
     return ProgressLines()
+
+
+@contextmanager
+def _quiet_tune():
+    """Tune's own log lines off: the progress display says which trials failed and why (the
+    tracebacks are in each trial's error.txt), and the sweep's summary what is left to run."""
+    logger = logging.getLogger("ray.tune")
+    level = logger.level
+    logger.setLevel(logging.CRITICAL)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
 
 
 def _complete(results, sweep: Sweep) -> bool:
@@ -219,8 +237,10 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, parallel: 
         os.environ.setdefault(name, value)
     tune = _tune()
     path = experiment_path(sweep, out)
-    # a finished experiment's results read without starting Ray
-    previous = tune.Tuner.restore(str(path), run_trial).get_results() if tune.Tuner.can_restore(path) else None
+    previous = None
+    if tune.Tuner.can_restore(path):  # its results so far, read without starting Ray
+        with _quiet_tune():
+            previous = tune.Tuner.restore(str(path), run_trial).get_results()
     done = 0 if previous is None else sum(r.error is None and "trial" in r.metrics for r in previous)
     console.print(f"sweep {sweep.name}: {sweep.count} trials ({sweep.search}), {done} already finished, "
                   f"{sweep.count - done} to run -> {out}")
@@ -230,7 +250,8 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, parallel: 
 
         started_ray = _connect(ray, address, cpus)
         try:
-            results, ran = _fit(tune, sweep, path, previous is not None, parallel, transport, done, console)
+            with _quiet_tune():
+                results, ran = _fit(tune, sweep, path, previous is not None, parallel, transport, done, console)
         finally:
             if started_ray:
                 ray.shutdown()
