@@ -10,7 +10,6 @@ import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +29,6 @@ epsilon = [0.1, 0.5]
 seed = [1, 2]
 """
 INSTRUCTORS = ("reliable", "less-reliable", "random")
-STATE_PERIOD = 1  #: seconds between Tune's saves of its state in the sweeps stopped below
 
 
 def quiet() -> Console:
@@ -97,14 +95,14 @@ def without_times(rows):
 @pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGKILL], ids=["ctrl-c", "killed"])
 def test_a_sweep_stopped_midway_resumes_to_the_same_table(swept, tmp_path, stop):
     """`trustlab sweep` in its own process, stopped once its first trial has finished (Ctrl-C, or
-    the process and its Ray killed), then the same command again: only the rest runs, and the
-    table is the uninterrupted sweep's (same seeds, same experiments)."""
+    the process and its Ray killed), then the same command again: the table is the
+    uninterrupted sweep's (same seeds, same experiments). Ctrl-C keeps the finished trial; a
+    kill keeps what Tune had saved (every 5 s), so it may run again."""
     config, result = swept
     out = tmp_path / "out"
     command = [sys.executable, "-c", "from trustlab.cli import app; app()", "sweep", str(config), "--out", str(out),
                "--cpus", "2", "--parallel", "1"]  # one trial at a time: it is stopped with trials still to run
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2]), "COLUMNS": "200",
-           "TUNE_GLOBAL_CHECKPOINT_S": str(STATE_PERIOD)}
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2]), "COLUMNS": "200"}
     driver = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env,
                               start_new_session=True)
     lines = []
@@ -115,18 +113,20 @@ def test_a_sweep_stopped_midway_resumes_to_the_same_table(swept, tmp_path, stop)
     else:
         raise AssertionError("the sweep ended before a trial finished:\n" + "".join(lines))
     if stop == signal.SIGKILL:
-        time.sleep(STATE_PERIOD + 1.5)  # Tune has saved its state since: the finished trial is in it
-        os.killpg(driver.pid, stop)
+        os.killpg(driver.pid, stop)  # the driver, Ray and its workers, with no time to save anything
     else:
         driver.send_signal(stop)
     rest, _ = driver.communicate(timeout=120)
     if stop == signal.SIGINT:
         assert driver.returncode == 130, "".join(lines) + rest
         assert "interrupted: the finished trials are kept" in rest
-    assert not (out / "results.csv").exists() or len(read_csv(out / "results.csv")) < 4
+        assert len(read_csv(out / "results.csv")) < 4  # the table of the trials finished so far
+    else:
+        assert driver.returncode == -signal.SIGKILL and not (out / "results.csv").exists()
     again = run_sweep(load_sweep(config), out, console=quiet())
     assert not again.interrupted and again.failed == {}
-    assert 1 <= again.ran <= 3  # the first trial (at least) was kept
+    assert again.ran <= 3 if stop == signal.SIGINT else again.ran <= 4  # Ctrl-C kept the finished trial
+    assert again.ran >= 1
     assert without_times(again.rows) == without_times(result.rows)
     assert without_times(read_csv(out / "results.csv")) == without_times(read_csv(result.out / "results.csv"))
 

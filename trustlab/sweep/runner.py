@@ -25,7 +25,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from .config import Sweep, SweepConfigError, resolve
+from .config import Sweep, SweepConfigError, Trial, resolve
 from .table import plot_margin, write_tables
 from .trial import DEFAULT_TRANSPORT, cell, run_trial, trial_row
 
@@ -125,10 +125,10 @@ class _Display:
         self.progress, self.bar, self.sweep = progress, bar, sweep
         self.ran = 0
 
-    def finished(self, config, metrics: dict[str, Any]) -> None:
+    def finished(self, metrics: dict[str, Any]) -> None:
         self.ran += 1
-        trial_id, what = _name(config, self.sweep.swept)
-        row = trial_row(resolve(config), metrics, self.sweep.reference, self.sweep.swept)
+        trial_id, what = _name(metrics["params"], self.sweep.swept)
+        row = trial_row(Trial(metrics["params"]), metrics, self.sweep.reference, self.sweep.swept)
         margin = "-" if row["margin"] is None else f"{row['margin']:+.1f}"
         self.progress.console.print(f"  {trial_id[:8]} {what}: trusts {row['trusted']}, margin {margin} "
                                     f"({metrics['elapsed']:.1f} s)")
@@ -146,7 +146,7 @@ def _callback(tune):
 
         def on_trial_complete(self, iteration, trials, trial, **info):
             if _Display.current and "trial" in (trial.last_result or {}):
-                _Display.current.finished(trial.config, trial.last_result)
+                _Display.current.finished(trial.last_result)
 
         def on_trial_error(self, iteration, trials, trial, **info):
             if _Display.current:  # the traceback's last line, from the trial's error file
@@ -170,9 +170,23 @@ def _quiet_tune():
         logger.setLevel(level)
 
 
+def _finished(results) -> dict[str, dict[str, Any]]:
+    """Trial id -> what the trial reported, for every trial that finished (a repeated point once)."""
+    return {} if results is None else {
+        r.metrics["trial"]: r.metrics for r in results if r.error is None and "trial" in r.metrics}
+
+
+def _missing(results, sweep: Sweep) -> int:
+    """How many trials neither finished nor failed: the sweep was stopped before them."""
+    finished = _finished(results)
+    errors = 0 if results is None else len(results.errors)
+    if sweep.trials:  # a grid or a random search: its trials are known
+        return max(0, sum(t.id not in finished for t in sweep.trials) - errors)
+    return max(0, sweep.count - errors - sum(r.error is None and "trial" in r.metrics for r in results or ()))
+
+
 def _complete(results, sweep: Sweep) -> bool:
-    return (results is not None and len(results) == sweep.count and not results.errors
-            and all("trial" in r.metrics for r in results))
+    return results is not None and not results.errors and _missing(results, sweep) == 0
 
 
 def _fit(tune, sweep: Sweep, path: Path, restore: bool, parallel: int | None, transport: str,
@@ -188,7 +202,8 @@ def _fit(tune, sweep: Sweep, path: Path, restore: bool, parallel: int | None, tr
         else:
             from ray.tune.search import BasicVariantGenerator
 
-            search = BasicVariantGenerator(random_state=sweep.sampler_seed)
+            # its own cap: Tune's max_concurrent_trials caps only Searchers such as OptunaSearch
+            search = BasicVariantGenerator(random_state=sweep.sampler_seed, max_concurrent=parallel or 0)
         from ray.tune.logger import JsonLoggerCallback
 
         tuner = tune.Tuner(
@@ -200,7 +215,8 @@ def _fit(tune, sweep: Sweep, path: Path, restore: bool, parallel: int | None, tr
     columns = (TextColumn("[bold]trials"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                TimeRemainingColumn())
     with Progress(*columns, console=console) as progress:
-        _Display.current = _Display(progress, progress.add_task("trials", total=sweep.count, completed=done), sweep)
+        bar = progress.add_task("trials", total=len(sweep.trials) or sweep.count, completed=done)
+        _Display.current = _Display(progress, bar, sweep)
         try:
             return tuner.fit(), _Display.current.ran
         finally:
@@ -208,16 +224,11 @@ def _fit(tune, sweep: Sweep, path: Path, restore: bool, parallel: int | None, tr
 
 
 def _rows(results, sweep: Sweep) -> list[dict[str, Any]]:
-    """One row per distinct finished trial: a grid's and a random search's in the sweep's
-    order, optuna's in the order Tune made them."""
+    """One row per distinct finished trial (from the parameters it reported): a grid's and a
+    random search's in the sweep's order, optuna's in the order Tune made them."""
     order = {t.id: k for k, t in enumerate(sweep.trials)}
-    finished = sorted((r for r in results if r.error is None and "trial" in r.metrics),
-                      key=lambda r: (order.get(r.metrics["trial"], len(order)), r.metrics["trial_id"]))
-    rows: dict[str, dict[str, Any]] = {}
-    for r in finished:
-        trial = resolve(r.config)
-        rows.setdefault(trial.id, trial_row(trial, r.metrics, sweep.reference, sweep.swept))
-    return list(rows.values())
+    finished = sorted(_finished(results).values(), key=lambda m: (order.get(m["trial"], len(order)), m["trial_id"]))
+    return [trial_row(Trial(m["params"]), m, sweep.reference, sweep.swept) for m in finished]
 
 
 def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, parallel: int | None = None,
@@ -241,9 +252,10 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, parallel: 
     if tune.Tuner.can_restore(path):  # its results so far, read without starting Ray
         with _quiet_tune():
             previous = tune.Tuner.restore(str(path), run_trial).get_results()
-    done = 0 if previous is None else sum(r.error is None and "trial" in r.metrics for r in previous)
-    console.print(f"sweep {sweep.name}: {sweep.count} trials ({sweep.search}), {done} already finished, "
-                  f"{sweep.count - done} to run -> {out}")
+    done = len(_finished(previous))
+    total = len(sweep.trials) or sweep.count
+    console.print(f"sweep {sweep.name}: {total} trials ({sweep.search}), {done} already finished, "
+                  f"{total - done} to run -> {out}")
     results, ran = previous, 0
     if not _complete(previous, sweep):
         import ray
@@ -261,10 +273,9 @@ def run_sweep(sweep: Sweep, out: Path, *, address: str | None = None, parallel: 
             trial_id, _ = _name(r.config, ())
             failed[trial_id] = _error(r.error)
     rows = _rows(results, sweep)
-    finished = [r.metrics for r in results if r.error is None and "trial" in r.metrics]
     result = SweepResult(out=out, rows=rows, ran=ran, failed=failed,
-                         summaries={m["trial"]: m["summary"] for m in finished},
-                         interrupted=len(finished) + len(results.errors) < sweep.count)
+                         summaries={k: m["summary"] for k, m in _finished(results).items()},
+                         interrupted=_missing(results, sweep) > 0)
     if rows:
         result.tables = write_tables(rows, out)
         result.plot = plot_margin(rows, sweep.swept, sweep.reference, out / "margin.png")

@@ -49,7 +49,7 @@ async def run_experiment(trial: Trial, db: Path, transport: str = DEFAULT_TRANSP
 
 
 def run_trial(config: dict[str, Any], reference: str, transport: str = DEFAULT_TRANSPORT) -> None:
-    """Tune's trainable: run the trial at ``config`` and report its id, the agent's summary,
+    """Tune's trainable: run the trial at ``config`` and report its id and parameters, the agent's summary,
     its seconds and the reference's trust margin (what optuna maximizes; NaN when undefined)."""
     import cv2
     from ray import tune
