@@ -24,7 +24,7 @@ import numpy as np
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
-from services.agent.manager import camera_model, experiment_configs
+from services.agent.manager import UNFINISHED, camera_model, experiment_configs
 from services.agent.results import experiment_info, run_record
 from services.agent.schemas import ExperimentCreate, ExperimentInfo
 from services.agent.session import SessionConfig, SessionRunner, encode_camera_image
@@ -165,6 +165,21 @@ class CoreAgent:
 
     async def experiment(self, experiment_id: str) -> ExperimentInfo:
         return experiment_info(self.store, experiment_id, with_summary=True)
+
+    async def cancel_experiment(self, experiment_id: str) -> ExperimentInfo:
+        """Stop the experiment's unfinished sessions where they await (between two steps: a step
+        is recorded with no await inside), their steps kept, their status ``cancelled``."""
+        experiment = self.store.experiment(experiment_id)
+        if experiment is None:
+            raise NotFound(f"no experiment {experiment_id!r}")
+        tasks = [task for sid in experiment["sessions"] if (task := self.tasks.get(sid)) and not task.done()]
+        for task in tasks:
+            task.cancel()
+        await asyncio.gather(*tasks, return_exceptions=True)
+        for session_id in experiment["sessions"]:
+            if self.store.session(session_id)["status"] in UNFINISHED:
+                self.store.set_status(session_id, "cancelled")
+        return experiment_info(self.store, experiment_id)
 
     async def steps(self, session_id: str, offset: int = 0) -> list[dict]:
         return self.store.steps(session_id, offset=offset)

@@ -1,8 +1,9 @@
-"""One trial: one experiment on the in-process system (its own SQLite file), and its table row.
+"""One trial: one experiment in the trial's process (its own SQLite file), and its table row.
 
 :func:`run_trial` is Ray Tune's trainable: in its Ray worker it resolves the point Tune
-drew into the trial's parameters, starts the four services inside the worker
-(``trustlab.system.inprocess_system``), posts the experiment to the agent, waits for it
+drew into the trial's parameters, runs the services there (by default their core modules,
+``trustlab.core.core_system``; ``inprocess``: the four FastAPI apps over ASGI,
+``trustlab.system.inprocess_system``), posts the experiment to the agent, waits for it
 and reports the agent's summary (the ``summary.json`` statistics and trust decision,
 without the figures a full ``trustlab experiment`` draws) and the trust margin.
 """
@@ -10,6 +11,7 @@ without the figures a full ``trustlab experiment`` draws) and the trust margin.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import tempfile
 import time
@@ -18,14 +20,16 @@ from typing import Any
 
 from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentInfo
+from trustlab.core import core_system
 from trustlab.system import BASE, inprocess_system
 
 from .config import Trial, resolve
 
 POLL = 0.05
-#: how a trial reaches the services: "inprocess" (the FastAPI apps over httpx's ASGI transport)
-TRANSPORTS = ("inprocess",)
-DEFAULT_TRANSPORT = "inprocess"
+#: how a trial reaches the services: "core" (their core modules, called directly: the same
+#: records, no ASGI) or "inprocess" (the FastAPI apps over httpx's ASGI transport)
+TRANSPORTS = ("core", "inprocess")
+DEFAULT_TRANSPORT = "core"
 
 
 class TrialFailed(RuntimeError):
@@ -35,8 +39,12 @@ class TrialFailed(RuntimeError):
 async def run_experiment(trial: Trial, db: Path, transport: str = DEFAULT_TRANSPORT) -> dict[str, Any]:
     if transport not in TRANSPORTS:
         raise ValueError(f"transport must be one of {', '.join(TRANSPORTS)}, not {transport!r}")
-    async with inprocess_system(scene=trial.scene, db=db) as clients:
-        agent = AgentClient(BASE["agent"], http=clients["agent"])
+    async with contextlib.AsyncExitStack() as stack:
+        if transport == "core":
+            agent, _ = await stack.enter_async_context(core_system(scene=trial.scene, db=db))
+        else:
+            clients = await stack.enter_async_context(inprocess_system(scene=trial.scene, db=db))
+            agent = AgentClient(BASE["agent"], http=clients["agent"])
         info: ExperimentInfo = await agent.create_experiment(trial.request())
         while info.status == "running":
             await asyncio.sleep(POLL)

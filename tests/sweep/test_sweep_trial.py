@@ -1,0 +1,26 @@
+"""One trial outside Ray: the core (the sweep's default) and the in-process apps give one summary."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from trustlab.sweep.config import resolve
+from trustlab.sweep.trial import DEFAULT_TRANSPORT, TRANSPORTS, run_experiment
+
+
+def test_a_trial_on_the_core_is_the_trial_over_the_apps(tmp_path):
+    assert DEFAULT_TRANSPORT == "core"
+    trial = resolve({"runs": 1, "iterations": 30, "seed": 4, "epsilon": 0.2})
+    summaries = {t: asyncio.run(run_experiment(trial, tmp_path / f"{t}.sqlite", t)) for t in TRANSPORTS}
+    core, apps = summaries["core"], summaries["inprocess"]
+    assert core["trusted"] == apps["trusted"]
+    for name, stats in apps["instructors"].items():
+        assert core["instructors"][name]["final_rewards"] == stats["final_rewards"]
+        assert core["instructors"][name]["interactions"] == stats["interactions"]
+
+
+def test_an_unknown_transport_is_refused(tmp_path):
+    with pytest.raises(ValueError, match="transport must be one of core, inprocess"):
+        asyncio.run(run_experiment(resolve({"runs": 1, "iterations": 1}), tmp_path / "x.sqlite", "carrier-pigeon"))
