@@ -3,14 +3,18 @@
 A :class:`Scene` holds the stored patterns (``memory``: name -> uint8 gray image, in a
 fixed order) and one gray image per grid cell. Each cell says what it shows: a clean
 copy of a stored pattern (``stored``), or a version of one made ``noisy`` (salt and
-pepper) or ``occluded`` (part of it whitened out, the pattern "cropped"); ``params``
-record how the variant was made.
+pepper, optionally on a gray background; an optional ``level`` says ``light`` or
+``heavy``) or ``occluded`` (white boxes painted over it); ``params`` record how the
+variant was made.
 
-The built-in scene (:func:`default_scene`) is drawn here from geometry alone, so it is
-the same on every machine. Its five icons were chosen to be well separated once
-reduced to 32x32 bipolar vectors (pairwise overlaps <= 428 of N = 1024), so each is a
-fixed point of the order-3 Hopfield memory. A five-pointed star was tried and dropped:
-at 32x32 it is mostly a central blob, too close to the heart.
+The built-in scene (:func:`default_scene`) is drawn here from geometry and seeded noise
+alone, so it is the same on every machine, and it is laid out as the study's scene was:
+each icon as a clean copy, under light pixel noise on white, under heavy pixel noise on
+gray, and under small white boxes, each kind in the cells where the study had it. Its
+five icons were chosen to be well separated once reduced to 32x32 bipolar vectors
+(pairwise overlaps <= 428 of N = 1024), so each is a fixed point of the order-3 Hopfield
+memory. A five-pointed star was tried and dropped: at 32x32 it is mostly a central blob,
+too close to the heart.
 
 Scene folders (DESIGN):
 
@@ -18,7 +22,8 @@ Scene folders (DESIGN):
     DIR/cells/<id>.png       one image per cell, ids 0..rows*cols-1
     DIR/layout.json          {"rows": 4, "cols": 5, "cells": [{"id": 0, "kind": "stored",
                               "pattern": "house"}, {"id": 2, "kind": "noisy",
-                              "pattern": "house", "noise": 0.15, "grain": 16, "seed": 2023}, ...]}
+                              "pattern": "moon", "level": "heavy", "noise": 0.4,
+                              "background": 160, "grain": 1, "seed": 2023}, ...]}
 
 A cell's params are written as extra keys beside ``id``, ``kind`` and ``pattern`` (not
 nested), and every key other than those three is read back as a param.
@@ -40,11 +45,13 @@ from services.common.http import Invalid, NotFound
 from services.common.imaging import ImageError, decode_image, encode_png
 
 KINDS = ("stored", "noisy", "occluded")
+#: What a noisy cell's optional ``level`` may say (folders without it load as well).
+NOISE_LEVELS = ("light", "heavy")
 
-#: Side of the built-in pattern images, and the default noise grain: one grain per
-#: unit of the 32x32 memory (512 / 32).
+#: Side of the built-in pattern images.
 PATTERN_SIDE = 512
-DEFAULT_GRAIN = PATTERN_SIDE // 32
+#: Noise grain (pixels) when a layout gives none: single pixels, as in the study's scene.
+DEFAULT_GRAIN = 1
 
 # Caps for images read from scene folders: far above any sensible pattern, far below
 # what would exhaust memory across a few dozen cells.
@@ -185,6 +192,12 @@ def _check_cell(cell: Cell, memory: dict[str, np.ndarray]) -> None:
     clash = [k for k in cell.params if k in _RESERVED_KEYS or not isinstance(k, str)]
     if clash:
         raise SceneError(f"cell {cell.id}: params may not use the keys {clash!r}")
+    level = cell.params.get("level")
+    if cell.kind == "noisy" and level is not None and level not in NOISE_LEVELS:
+        raise SceneError(
+            f"cell {cell.id}: a noisy cell's level must be one of {', '.join(NOISE_LEVELS)} "
+            f"(or left out), got {level!r}"
+        )
 
 
 # --- variants ---------------------------------------------------------------------------
@@ -196,9 +209,9 @@ def salt_and_pepper(
     """A copy of ``img`` with salt-and-pepper noise in square grains of ``grain`` pixels.
 
     Each grain is hit with probability ``rate`` and then turns white or black with equal
-    odds, so about ``rate / 2`` of the grains change colour. Grains, not single pixels:
-    preprocessing averages 512x512 down to 32x32, which would wash pixel-level noise
-    out entirely; 16-pixel grains (aligned to the image corner) survive as whole bits.
+    odds, so about ``rate / 2`` of the grains change colour. The built-in scene uses
+    single pixels, as the study's scene did; coarser grains (aligned to the image corner)
+    are for scenes whose noise should survive area-averaged preprocessing as whole bits.
     """
     if not 0.0 <= rate <= 1.0:
         raise Invalid(f"noise rate must be within 0..1, got {rate!r}")
@@ -210,6 +223,8 @@ def salt_and_pepper(
     salt = rng.random(blocks) < 0.5
 
     def expand(mask: np.ndarray) -> np.ndarray:
+        if grain == 1:
+            return mask
         return np.repeat(np.repeat(mask, grain, axis=0), grain, axis=1)[:h, :w]
 
     out = img.copy()
@@ -218,8 +233,17 @@ def salt_and_pepper(
     return out
 
 
-def occlude(img: np.ndarray, box) -> np.ndarray:
-    """A copy of ``img`` with ``box`` = [x0, y0, x1, y1] (fractions of the size) painted white."""
+def on_background(img: np.ndarray, level: int) -> np.ndarray:
+    """A copy of ``img`` with white turned to gray ``level`` (black stays black, gray
+    scales between): the study's heavy noise lies on a gray background."""
+    if not _is_int(level) or not 0 <= level <= 255:
+        raise Invalid(f"background must be a gray level, an integer 0..255, got {level!r}")
+    if level == 255:
+        return img.copy()
+    return ((img.astype(np.uint16) * level + 127) // 255).astype(np.uint8)
+
+
+def _box_pixels(box, h: int, w: int) -> tuple[slice, slice]:
     try:
         x0, y0, x1, y1 = (float(v) for v in box)
     except (TypeError, ValueError):
@@ -228,28 +252,58 @@ def occlude(img: np.ndarray, box) -> np.ndarray:
         raise Invalid(
             f"occlusion box must satisfy 0 <= x0 < x1 <= 1 and 0 <= y0 < y1 <= 1, got {box!r}"
         )
+    return slice(round(y0 * h), round(y1 * h)), slice(round(x0 * w), round(x1 * w))
+
+
+def occlude(img: np.ndarray, *boxes) -> np.ndarray:
+    """A copy of ``img`` with each box [x0, y0, x1, y1] (fractions of the size) painted white."""
+    if not boxes:
+        raise Invalid("occlusion needs at least one box [x0, y0, x1, y1]")
     h, w = img.shape[:2]
+    regions = [_box_pixels(box, h, w) for box in boxes]
     out = img.copy()
-    out[round(y0 * h) : round(y1 * h), round(x0 * w) : round(x1 * w)] = 255
+    for rows, cols in regions:
+        out[rows, cols] = 255
     return out
 
 
 def make_variant(source: np.ndarray, kind: str, params: dict) -> np.ndarray:
-    """The image a ``stored``/``noisy``/``occluded`` cell shows, made from its source pattern."""
+    """The image a ``stored``/``noisy``/``occluded`` cell shows, made from its source pattern.
+
+    ``noisy`` needs ``noise`` (rate) and ``seed``, and takes ``grain`` (pixels, default 1)
+    and ``background`` (the gray the white turns to first, default 255); ``occluded``
+    needs ``box`` (one) or ``boxes`` (a list).
+    """
     if kind == "stored":
         return source.copy()
-    needs = {"noisy": ("noise", "seed"), "occluded": ("box",)}.get(kind)
-    if needs is None:
+    if kind not in ("noisy", "occluded"):
         raise Invalid(f"cannot make a variant of kind {kind!r} (known: {', '.join(KINDS)})")
-    missing = [k for k in needs if k not in params]
-    if missing:
-        raise Invalid(
-            f"a {kind} variant needs the params {', '.join(needs)}; missing {', '.join(missing)}"
-        )
     if kind == "noisy":
+        missing = [k for k in ("noise", "seed") if k not in params]
+        if missing:
+            raise Invalid(f"a noisy variant needs the params noise, seed; missing {', '.join(missing)}")
         rng = np.random.default_rng(params["seed"])
-        return salt_and_pepper(source, params["noise"], rng, params.get("grain", DEFAULT_GRAIN))
+        base = on_background(source, params.get("background", 255))
+        return salt_and_pepper(base, params["noise"], rng, params.get("grain", DEFAULT_GRAIN))
+    if "boxes" in params:
+        boxes = params["boxes"]
+        if not isinstance(boxes, list) or not boxes:
+            raise Invalid(f"occlusion boxes must be a non-empty list of [x0, y0, x1, y1], got {boxes!r}")
+        return occlude(source, *boxes)
+    if "box" not in params:
+        raise Invalid("an occluded variant needs the param box or boxes; missing both")
     return occlude(source, params["box"])
+
+
+def category(cell) -> str:
+    """What a cell shows, for grouping energies: ``stored``, ``light-noise``,
+    ``heavy-noise``, ``noisy`` (no level given), ``occluded``, or another kind's name.
+
+    Takes anything with ``kind`` and ``params`` (a :class:`Cell`, the screen's CellInfo).
+    """
+    if cell.kind == "noisy" and cell.params.get("level") in NOISE_LEVELS:
+        return f"{cell.params['level']}-noise"
+    return cell.kind
 
 
 # --- the built-in scene -----------------------------------------------------------------
@@ -293,32 +347,48 @@ def _ring(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 #: The built-in patterns in memory order (sorted, as scene folders load).
 _SHAPES = {"cross": _cross, "heart": _heart, "house": _house, "moon": _moon, "ring": _ring}
 
-#: Base of the per-cell noise seeds: cell ``i`` uses ``DEFAULT_SEED + i``.
+#: Base of the per-cell seeds (noise, box placement): cell ``i`` uses ``DEFAULT_SEED + i``.
 DEFAULT_SEED = 2021
 
-# The built-in layout: stored copies at 0, 1, 9, 11, 13 (as in the study); each pattern
-# also appears three times as a variant, at varied strengths.
-_DEFAULT_CELLS: dict[int, tuple[str, str, dict]] = {
-    0: ("stored", "house", {}),
-    1: ("stored", "heart", {}),
-    2: ("noisy", "house", {"noise": 0.15}),
-    3: ("occluded", "ring", {"box": [0.55, 0.0, 1.0, 1.0]}),
-    4: ("noisy", "cross", {"noise": 0.30}),
-    5: ("noisy", "moon", {"noise": 0.20}),
-    6: ("occluded", "heart", {"box": [0.0, 0.0, 1.0, 0.3]}),
-    7: ("occluded", "house", {"box": [0.0, 0.6, 1.0, 1.0]}),
-    8: ("occluded", "cross", {"box": [0.0, 0.0, 0.4, 0.5]}),
-    9: ("stored", "ring", {}),
-    10: ("noisy", "ring", {"noise": 0.10}),
-    11: ("stored", "cross", {}),
-    12: ("noisy", "heart", {"noise": 0.25}),
-    13: ("stored", "moon", {}),
-    14: ("occluded", "moon", {"box": [0.0, 0.3, 0.5, 0.8]}),
-    15: ("occluded", "cross", {"box": [0.3, 0.3, 0.7, 0.7]}),
-    16: ("noisy", "ring", {"noise": 0.35}),
-    17: ("occluded", "heart", {"box": [0.0, 0.0, 0.45, 1.0]}),
-    18: ("noisy", "house", {"noise": 0.35}),
-    19: ("noisy", "moon", {"noise": 0.05}),
+#: How the built-in scene degrades an icon, the study's four ways (``level`` names the
+#: noise): light salt-and-pepper on white; heavy salt-and-pepper on a gray background
+#: (gray near the study's binarisation cut of 125 under dim light, so its bits come out
+#: differently from look to look); a few small white boxes over the icon's ink. Noise is
+#: drawn per pixel of the 512x512 cell: area-averaged preprocessing smooths it away,
+#: the study's bilinear resize keeps much of it. The strengths were set so that the
+#: simulated camera and the study's preprocessing (fixed threshold 125, bilinear resize,
+#: order 2, its energy rule) give per-kind energies near the study's recorded ratios.
+LIGHT_NOISE = {"level": "light", "noise": 0.15, "background": 255}
+HEAVY_NOISE = {"level": "heavy", "noise": 0.35, "background": 175}
+OCCLUSION_BOXES = 3
+OCCLUSION_SIDE = 0.09
+
+# The built-in layout: each icon once clean, once under light noise, once under heavy
+# noise, once occluded, every kind in the cell where the study's scene had it (its
+# recordings: clean copies at 0, 1, 9, 11, 13; heavy noise at 2, 5, 10, 12, 18; light
+# noise at 7, 8, 14, 17, 19; occlusion at 3, 4, 6, 15, 16), the study's icons replaced
+# by the five drawn here.
+_DEFAULT_CELLS: dict[int, tuple[str, str]] = {
+    0: ("stored", "house"),
+    1: ("stored", "heart"),
+    2: ("heavy", "moon"),
+    3: ("occluded", "moon"),
+    4: ("occluded", "house"),
+    5: ("heavy", "house"),
+    6: ("occluded", "heart"),
+    7: ("light", "heart"),
+    8: ("light", "moon"),
+    9: ("stored", "ring"),
+    10: ("heavy", "ring"),
+    11: ("stored", "cross"),
+    12: ("heavy", "heart"),
+    13: ("stored", "moon"),
+    14: ("light", "cross"),
+    15: ("occluded", "ring"),
+    16: ("occluded", "cross"),
+    17: ("light", "house"),
+    18: ("heavy", "cross"),
+    19: ("light", "ring"),
 }
 
 
@@ -331,15 +401,40 @@ def draw_pattern(name: str, side: int = PATTERN_SIDE) -> np.ndarray:
     return img
 
 
+def _boxes_over_ink(img: np.ndarray, rng: np.random.Generator) -> list[list[float]]:
+    """``OCCLUSION_BOXES`` squares of side ``OCCLUSION_SIDE`` that do not overlap, each
+    centred on an ink pixel drawn from ``rng`` (kept inside the image), as fractions
+    rounded to 1/1000."""
+    h, w = img.shape
+    ys, xs = np.nonzero(img == 0)
+    half = OCCLUSION_SIDE / 2
+    boxes: list[list[float]] = []
+    for k in rng.permutation(len(xs)):
+        cx = min(max((float(xs[k]) + 0.5) / w, half), 1 - half)
+        cy = min(max((float(ys[k]) + 0.5) / h, half), 1 - half)
+        box = [round(cx - half, 3), round(cy - half, 3), round(cx + half, 3), round(cy + half, 3)]
+        if all(box[2] <= b[0] or b[2] <= box[0] or box[3] <= b[1] or b[3] <= box[1] for b in boxes):
+            boxes.append(box)
+            if len(boxes) == OCCLUSION_BOXES:
+                break
+    return boxes
+
+
+def _default_cell(i: int, memory: dict[str, np.ndarray]) -> Cell:
+    way, pattern = _DEFAULT_CELLS[i]
+    if way == "stored":
+        return Cell(i, "stored", pattern, {})
+    if way == "occluded":
+        rng = np.random.default_rng(DEFAULT_SEED + i)
+        return Cell(i, "occluded", pattern, {"boxes": _boxes_over_ink(memory[pattern], rng)})
+    noise = LIGHT_NOISE if way == "light" else HEAVY_NOISE
+    return Cell(i, "noisy", pattern, {**noise, "grain": 1, "seed": DEFAULT_SEED + i})
+
+
 @functools.lru_cache(maxsize=1)
 def _default_parts() -> tuple[tuple[Cell, ...], dict[str, np.ndarray], tuple[np.ndarray, ...]]:
     memory = {name: draw_pattern(name) for name in _SHAPES}
-    cells = []
-    for i in sorted(_DEFAULT_CELLS):
-        kind, pattern, params = _DEFAULT_CELLS[i]
-        if kind == "noisy":
-            params = {**params, "grain": DEFAULT_GRAIN, "seed": DEFAULT_SEED + i}
-        cells.append(Cell(i, kind, pattern, dict(params)))
+    cells = [_default_cell(i, memory) for i in sorted(_DEFAULT_CELLS)]
     images = [make_variant(memory[c.pattern], c.kind, c.params) for c in cells]
     for img in (*memory.values(), *images):
         img.flags.writeable = False  # shared by every caller: keep the cache intact
