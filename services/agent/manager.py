@@ -17,6 +17,7 @@ from clients.pepper.camera import CameraModel
 from clients.pepper.robot import make_robot
 from services.common.client import ServiceError
 from services.common.http import Invalid, NotFound
+from services.common.scene import category
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
@@ -88,7 +89,7 @@ class SessionManager:
         except ServiceError as exc:
             raise Invalid(f"cannot start a session: {exc}", status=503) from exc
         return {"rows": layout.rows, "cols": layout.cols, "stored_cells": layout.stored_cells,
-                "fingerprint": layout.fingerprint}
+                "fingerprint": layout.fingerprint, "cell_kinds": [category(c) for c in layout.cells]}
 
     async def check_instructor(self, name: str) -> None:
         try:

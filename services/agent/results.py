@@ -36,6 +36,7 @@ def run_record(row: dict, steps: list[dict]) -> RunRecord:
         suggestions=[s["suggestion"] for s in steps if s["asked"]], stored_cells=scene["stored_cells"],
         rows=scene["rows"], cols=scene["cols"], meta={"session": row["id"], "learner": config["learner"],
                                     "robot": config["robot"], "start": row["start"]},
+        cell_kinds=scene.get("cell_kinds"),
     )
 
 

@@ -12,6 +12,7 @@ import json
 from pathlib import Path
 from typing import Any
 
+from trustlab.analysis.against_study import against_study, recorded_statistics
 from trustlab.analysis.comparison import compare_with_paper, compare_with_policy_logs
 from trustlab.analysis.errors import AnalysisError, DataNotFound, RecordError, UnsafePickleError
 from trustlab.analysis.metrics import summarize
@@ -53,11 +54,16 @@ def load_runs(path: str | Path) -> tuple[dict[str, list[RunRecord]], dict[str, A
     }
 
 
-def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str, Any]:
+def analyze(
+    path: str | Path, out_dir: str | Path, *, seed: int = 0, study_data: str | Path | None = None
+) -> dict[str, Any]:
     """Summarize the runs at ``path``; write summary.json, report.md and figures/ into ``out_dir``.
 
     ``seed`` seeds the bootstrap intervals. On the study's data the summary also holds
     ``study_comparison``: agreement with the paper's tables and the study's policy logs. On
+    a results folder it holds ``against_study``: Table I beside the paper's and the
+    statistics of :mod:`trustlab.analysis.against_study` beside those of the study's
+    recordings (``study_data``, else found in the shared folder; left out when absent). On
     its successor's, the summary is that of :func:`trustlab.analysis.scaffolding.summarize_conditions`.
     """
     # matplotlib only here: the agent service imports this package for RunRecord and summarize
@@ -77,6 +83,8 @@ def analyze(path: str | Path, out_dir: str | Path, *, seed: int = 0) -> dict[str
         if logs_dir.is_dir():
             comparison["policy_logs"] = compare_with_policy_logs(summary, load_policy_logs(logs_dir))
         summary["study_comparison"] = comparison
+    else:
+        summary["against_study"] = against_study(runs, summary, recorded_statistics(study_data))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")

@@ -30,7 +30,9 @@ class RunRecord:
     ``cumulative[i]`` and ``td_errors[i]`` belong to step ``i + 1``; ``q[s, a]`` is the
     value of moving from state ``s`` to state ``a``; ``energy_total[s]`` is the recall
     energy spent on ``s`` over the run and ``visits[s]`` how often ``s`` was perceived;
-    ``suggestions`` are the instructor's answers, one per interaction.
+    ``suggestions`` are the instructor's answers, one per interaction; ``cell_kinds``, when
+    known, says what each cell shows (``stored``, ``light-noise``, ``heavy-noise``,
+    ``occluded``, ...: :func:`services.common.scene.category`).
     """
 
     instructor: str
@@ -47,6 +49,7 @@ class RunRecord:
     rows: int = 4
     cols: int = 5
     meta: dict[str, Any] = field(default_factory=dict)
+    cell_kinds: list[str] | None = None
 
     def __post_init__(self) -> None:
         where = f"run {self.run} of {self.instructor!r}"
@@ -85,6 +88,10 @@ class RunRecord:
             if bad:
                 raise RecordError(f"{where}: {name} holds cells outside 0..{n - 1}: {bad[:5]}")
         self.meta = dict(self.meta or {})
+        if self.cell_kinds is not None:
+            self.cell_kinds = list(self.cell_kinds)
+            if len(self.cell_kinds) != n or not all(isinstance(k, str) and k for k in self.cell_kinds):
+                raise RecordError(f"{where}: cell_kinds must name the kind of each of the {n} cells")
 
     @property
     def n_states(self) -> int:
@@ -111,6 +118,7 @@ class RunRecord:
             "energy_total": self.energy_total.tolist(),
             "visits": self.visits.tolist(),
             "meta": self.meta,
+            "cell_kinds": self.cell_kinds,
         }
 
     @classmethod
@@ -142,6 +150,7 @@ class RunRecord:
                 rows=data.get("rows", 4),
                 cols=data.get("cols", 5),
                 meta=data.get("meta") or {},
+                cell_kinds=data.get("cell_kinds"),
             )
         except RecordError as exc:
             raise RecordError(f"{source}: {exc.message}") from exc

@@ -32,6 +32,7 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
         *_table_i(ins),
         *_table_ii(ins, stored),
         *_table_iii(ins),
+        *_against_study(summary.get("against_study")),
         *_figures(figures, names, out_dir),
         *_notes(summary.get("study_comparison")),
     ]
@@ -136,6 +137,68 @@ def _table_iii(ins: Mapping[str, Any]) -> list[str]:
         counts = ", ".join(f"{label(n)} {v}" for n, v in unvisited.items())
         lines += ["", f"States never perceived (counted wrong): {counts}."]
     lines.append("")
+    return lines
+
+
+_KIND_LABELS = {"light-noise": "light noise", "occluded": "occlusion", "heavy-noise": "heavy noise"}
+
+
+def _ratio(value: float | None, digits: int = 2) -> str:
+    return "n/a" if value is None else f"{value:.{digits}f}"
+
+
+def _against_study(section: Mapping[str, Any] | None) -> list[str]:
+    """Table I beside the paper's; the recorded sessions' statistics beside the runs'."""
+    if not section:
+        return []
+    sim, rec = section["simulated"], section["recorded"]
+    lines = [
+        "## Against the study's robot",
+        "",
+        "Table I of the paper (5 runs of 500 steps on a real Pepper) beside these runs' (simulated / paper):",
+        "",
+        _row(["Instructor", "Runs", "Min", "Max", "Std", "Avg", "Interactions"]),
+        _row(["---"] + ["---:"] * 6),
+    ]
+    for name, t in section["table_i"].items():
+        s, p = t["simulated"], t["paper"]
+        lines.append(_row([
+            label(name), f"{s['runs']} / {p['runs']}",
+            *(f"{s[k]:.1f} / {p[k]:.1f}" for k in ("min", "max", "std", "avg")),
+            f"{s['interactions']} / {p['interactions']}",
+        ]))  # fmt: skip
+    if not section["table_i"]:
+        lines.append(_row(["(none of the paper's instructors ran)", "", "", "", "", "", ""]))
+    source = f"the study's recordings (`{rec['path']}`, {sum(rec['runs'].values())} runs)" if rec else None
+    lines += [
+        "",
+        "Statistics of the recall energies and rewards, computed the same way from these runs and from "
+        + (source or "the study's recordings (not found here: `../shared/icdl2021/Data`)") + ":",
+        "",
+        _row(["Statistic", "These runs", "Study's robot"]),
+        _row(["---", "---:", "---:"]),
+    ]
+    for kind in sim["kind_ratios"]:
+        recorded = rec["kind_ratios"].get(kind) if rec else None
+        lines.append(_row([
+            f"mean energy, {_KIND_LABELS.get(kind, kind)} / stored cells",
+            _ratio(sim["kind_ratios"][kind]), _ratio(recorded),
+        ]))  # fmt: skip
+    for key, what in (("negative_share", "share of negative rewards"), ("plus_after_asking", "P(+1 on the step after asking)")):
+        for name, value in sim[key].items():
+            recorded = rec[key].get(name) if rec else None
+            lines.append(_row([f"{what}, {label(name)}", _ratio(value), _ratio(recorded)]))
+    lines.append("")
+    if all(v is None for v in sim["kind_ratios"].values()):
+        lines += ["These runs' records do not say what each cell shows, so the per-kind ratios are n/a.", ""]
+    if not section["study_shape"]:
+        lines += ["The scene does not have the study's shape (20 cells, 5 stored patterns): no per-cell comparison.", ""]
+    elif section["rank_correlation"] is not None:
+        lines += [
+            f"Rank correlation (Spearman) of each cell's mean energy with the study's recorded per-cell means: "
+            f"**{section['rank_correlation']:.2f}**.",
+            "",
+        ]
     return lines
 
 

@@ -26,6 +26,19 @@ except ImportError:  # pragma: no cover - numpy 1.x
 
 STUDY_ROWS, STUDY_COLS = 4, 5
 STUDY_STORED_CELLS = [0, 1, 9, 11, 13]
+#: What each cell of the study's scene shows. The study's scene code lays its twenty
+#: monitor images out through a fixed permutation, and the images come in four blocks of
+#: five, one icon each; the clean copies' block lands on the stored cells above. Which of
+#: the other blocks is which kind follows from the recordings: one block (cells 2, 5, 10,
+#: 12, 18) costs more than any other cell (heavy noise on gray), one costs about what the
+#: same icon's clean copy costs (light noise), and in the last each cell costs more than
+#: its icon's clean copy (occlusion).
+STUDY_CELL_KINDS = [
+    "stored", "stored", "heavy-noise", "occluded", "occluded",
+    "heavy-noise", "occluded", "light-noise", "light-noise", "stored",
+    "heavy-noise", "stored", "heavy-noise", "stored", "light-noise",
+    "occluded", "occluded", "light-noise", "heavy-noise", "light-noise",
+]  # fmt: skip
 #: the study's folder names -> this project's instructor names, in the paper's table order
 STUDY_INSTRUCTORS = {
     "random_instructor": "random",
@@ -142,6 +155,7 @@ def load_instructor_runs(folder: Path, instructor: str, *, source: str = "icdl20
                     rows=STUDY_ROWS,
                     cols=STUDY_COLS,
                     meta={"source": source, "folder": folder.name},
+                    cell_kinds=STUDY_CELL_KINDS,
                 )
             )
         except (RecordError, TypeError) as exc:
