@@ -23,8 +23,8 @@ from services.common.http import DomainError, Invalid
 from services.screen.schemas import CellInfo, SceneLayout
 
 #: how many of the most degraded cells the adversarial instructor chooses among
-#: (more when several tie with the last); in the built-in scene these are cells 3, 7
-#: and 17, which are also the three whose recall costs the most flips.
+#: (more when several tie with the last); in the built-in scene the five heavy-noise
+#: cells tie, the kind the study's robot paid the most for.
 ADVERSARIAL_POOL = 3
 
 
@@ -35,7 +35,8 @@ class NoCandidate(DomainError):
 
 
 def degradation(cell: CellInfo) -> float:
-    """The share of a variant's picture overwritten: its noise rate, or its occluded area.
+    """The share of a variant's picture overwritten: its noise rate, or its occluded area
+    (its boxes' areas summed).
 
     Both estimate how far the picture is from the stored pattern, so both rank on one
     scale; a kind with no known measure (one added later), or params missing, ranks as
@@ -46,9 +47,13 @@ def degradation(cell: CellInfo) -> float:
         if cell.kind == "noisy":
             return float(params["noise"])
         if cell.kind == "occluded":
-            x0, y0, x1, y1 = (float(v) for v in params["box"])
+            boxes = params["boxes"] if "boxes" in params else [params["box"]]
+            area = 0.0
+            for box in boxes:
+                x0, y0, x1, y1 = (float(v) for v in box)
+                area += max(0.0, x1 - x0) * max(0.0, y1 - y0)
             # rounded so equal areas tie (1.0 - 0.55 is not 0.45 in floating point)
-            return round(max(0.0, x1 - x0) * max(0.0, y1 - y0), 9)
+            return round(min(area, 1.0), 9)
     except (KeyError, TypeError, ValueError):  # a hand-made layout may omit or garble them
         pass
     return 0.0

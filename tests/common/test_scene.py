@@ -9,13 +9,16 @@ from services.common.http import Invalid, NotFound
 from services.common.imaging import encode_png
 from services.common.scene import (
     KINDS,
+    NOISE_LEVELS,
     Cell,
     Scene,
     SceneError,
+    category,
     default_scene,
     load_scene,
     make_variant,
     occlude,
+    on_background,
     salt_and_pepper,
     save_scene,
 )
@@ -46,6 +49,12 @@ def test_default_scene_is_deterministic(scene):
     assert redrawn.fingerprint == scene.fingerprint
     assert all(np.array_equal(a, b) for a, b in zip(redrawn.images, scene.images))
     assert all(np.array_equal(redrawn.memory[k], scene.memory[k]) for k in scene.memory)
+
+
+def test_default_scene_bytes_are_pinned(scene):
+    # the layout, patterns and every cell's pixels, seeded noise included: a change to the
+    # drawing (or to numpy's seeded streams) shows here, and the scene's recorded runs with it
+    assert scene.fingerprint == "23fe7ff51ff2b0f56fa0b814b3baf21a8787f825d36bb39ac5efbfe8e4ae3a1e"
 
 
 def test_default_scene_is_shared_read_only(scene):
@@ -93,8 +102,29 @@ def test_layout_document(scene):
     assert set(doc) == {"rows", "cols", "cells"}
     assert doc["cells"][0] == {"id": 0, "kind": "stored", "pattern": "house"}
     noisy = doc["cells"][2]
-    assert noisy["kind"] == "noisy" and set(noisy) == {"id", "kind", "pattern", "noise", "grain", "seed"}
-    assert doc["cells"][3]["box"] == [0.55, 0.0, 1.0, 1.0]
+    assert noisy["kind"] == "noisy" and noisy["level"] == "heavy"
+    assert set(noisy) == {"id", "kind", "pattern", "level", "noise", "background", "grain", "seed"}
+    occluded = doc["cells"][3]
+    assert set(occluded) == {"id", "kind", "pattern", "boxes"} and len(occluded["boxes"]) >= 2
+    assert all(isinstance(v, float) for box in occluded["boxes"] for v in box)
+
+
+# the study's scene: which cell showed which way of an icon (its recordings' per-cell energies)
+STUDY_WAYS = {
+    "stored": {0, 1, 9, 11, 13},
+    "heavy-noise": {2, 5, 10, 12, 18},
+    "light-noise": {7, 8, 14, 17, 19},
+    "occluded": {3, 4, 6, 15, 16},
+}
+
+
+def test_each_icon_is_shown_the_study_four_ways_in_the_study_cells(scene):
+    ways = {}
+    for cell in scene.cells:
+        ways.setdefault(category(cell), set()).add(cell.id)
+    assert ways == STUDY_WAYS
+    for name in scene.pattern_names:
+        assert sorted(category(c) for c in scene.cells if c.pattern == name) == sorted(STUDY_WAYS), name
 
 
 def test_every_cell_is_made_from_its_stored_pattern(scene):
@@ -108,15 +138,37 @@ def test_every_cell_is_made_from_its_stored_pattern(scene):
             assert not np.array_equal(img, source), cell
 
 
-def test_variant_strengths_are_varied(scene):
-    noisy = [scene.cell(i) for i in scene.variant_cells() if scene.cell(i).kind == "noisy"]
-    occluded = [scene.cell(i) for i in scene.variant_cells() if scene.cell(i).kind == "occluded"]
-    assert len(noisy) >= 5 and len(occluded) >= 5
-    rates = [c.params["noise"] for c in noisy]
-    assert all(0.05 <= r <= 0.35 for r in rates) and len(set(rates)) >= 5
-    assert all(c.params["grain"] == 16 for c in noisy)
-    areas = [(b[2] - b[0]) * (b[3] - b[1]) for b in (c.params["box"] for c in occluded)]
-    assert all(0.15 <= a <= 0.45 + 1e-9 for a in areas) and len(set(np.round(areas, 3))) >= 4
+def test_light_noise_is_on_white_and_heavy_noise_denser_on_gray(scene):
+    light = [c for c in scene.cells if category(c) == "light-noise"]
+    heavy = [c for c in scene.cells if category(c) == "heavy-noise"]
+    assert all(c.params["background"] == 255 and c.params["grain"] == 1 for c in light)
+    assert all(100 <= c.params["background"] <= 220 and c.params["grain"] == 1 for c in heavy)
+    assert max(c.params["noise"] for c in light) < min(c.params["noise"] for c in heavy)
+    for cell in heavy:
+        img, ink = scene.images[cell.id], scene.memory[cell.pattern] == 0
+        gray = cell.params["background"]
+        # the background is the gray wherever the noise left it, and no longer white
+        assert (img[~ink] == gray).mean() > 0.5 and (img[~ink] == 255).mean() < cell.params["noise"]
+    for cell in light:
+        img, ink = scene.images[cell.id], scene.memory[cell.pattern] == 0
+        assert set(np.unique(img)) == {0, 255} and (img[~ink] == 255).mean() > 0.8
+
+
+def test_occlusions_are_small_white_boxes_over_the_ink(scene):
+    for cell in scene.cells:
+        if cell.kind != "occluded":
+            continue
+        source, img = scene.memory[cell.pattern], scene.images[cell.id]
+        boxes = cell.params["boxes"]
+        assert 2 <= len(boxes) <= 6
+        covered = np.zeros(source.shape, dtype=bool)
+        for x0, y0, x1, y1 in boxes:
+            assert 0.0 < (x1 - x0) * (y1 - y0) <= 0.02, (cell.id, boxes)  # small
+            rows, cols = slice(round(y0 * 512), round(y1 * 512)), slice(round(x0 * 512), round(x1 * 512))
+            assert (img[rows, cols] == 255).all()
+            assert (source[rows, cols] == 0).mean() > 0.2, (cell.id, boxes)  # over the icon
+            covered[rows, cols] = True
+        assert np.array_equal(img[~covered], source[~covered])
 
 
 def test_patterns_are_well_separated(vectors):
@@ -133,15 +185,32 @@ def test_patterns_are_fixed_points_of_order_3_dynamics(vectors):
         assert np.array_equal(np.where(h >= 0, 1, -1), xi), q
 
 
-def test_noisy_cells_differ_from_their_source_by_their_rate(scene):
+def test_noisy_cells_differ_from_their_source_by_their_rate_pixel_by_pixel(scene):
     for i in scene.variant_cells():
         cell = scene.cell(i)
         if cell.kind != "noisy":
             continue
-        flipped = int((to_bipolar(scene.images[i]) != to_bipolar(scene.memory[cell.pattern])).sum())
-        # a grain is hit with probability rate and then turns white or black at even odds
-        p = cell.params["noise"] / 2
-        assert abs(flipped - p * N) <= 4 * np.sqrt(N * p * (1 - p)) + 2, (i, flipped)
+        base = on_background(scene.memory[cell.pattern], cell.params["background"])
+        changed = scene.images[i] != base
+        # a pixel is hit with probability rate, then turns white or black at even odds:
+        # it changes unless it already had that colour
+        rate = cell.params["noise"]
+        p = rate * (0.5 * (base != 255).mean() + 0.5 * (base != 0).mean())
+        n = changed.size
+        assert abs(changed.sum() - p * n) <= 5 * np.sqrt(n * p * (1 - p)), (i, changed.mean(), p)
+        # single pixels, not blocks: a changed pixel's right neighbour changed about as
+        # often as any pixel did (in 16-pixel grains it would have 15 times in 16)
+        right = changed[:, 1:][changed[:, :-1]].mean()
+        assert right < changed.mean() + 0.05, (i, right, changed.mean())
+
+
+def test_area_averaged_preprocessing_washes_pixel_noise_out(scene):
+    # why the study's robot paid for noise and the area-averaging pipeline does not:
+    # averaging 16x16 pixels per bit leaves light pixel noise on white without a trace
+    for cell in scene.cells:
+        if category(cell) == "light-noise":
+            flipped = int((to_bipolar(scene.images[cell.id]) != to_bipolar(scene.memory[cell.pattern])).sum())
+            assert flipped <= 0.01 * N, (cell.id, flipped)
 
 
 def test_noise_bits_grow_with_the_rate(scene):
@@ -149,28 +218,27 @@ def test_noise_bits_grow_with_the_rate(scene):
     clean = to_bipolar(source)
     flipped = []
     for rate in (0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35):
-        noisy = salt_and_pepper(source, rate, np.random.default_rng(11))
+        noisy = salt_and_pepper(source, rate, np.random.default_rng(11), grain=16)
         flipped.append(int((to_bipolar(noisy) != clean).sum()))
     assert flipped == sorted(flipped) and flipped[0] < flipped[-1] / 3
     assert abs(flipped[-1] - 0.175 * N) < 50
 
 
-def test_occluded_cells_lose_the_ink_under_their_box(scene):
+def test_occluded_cells_lose_the_ink_under_their_boxes(scene):
     for i in scene.variant_cells():
         cell = scene.cell(i)
         if cell.kind != "occluded":
             continue
         source = scene.memory[cell.pattern]
-        x0, y0, x1, y1 = (round(v * 512) for v in cell.params["box"])
-        expected = (source[y0:y1, x0:x1] == 0).sum() / 256  # ink pixels per 16x16 bit
+        whitened = (source == 0) & (scene.images[i] == 255)
+        expected = whitened.sum() / 256  # ink pixels per 16x16 bit
         flipped = int((to_bipolar(scene.images[i]) != to_bipolar(source)).sum())
-        assert abs(flipped - expected) <= 0.1 * expected + 12, (i, flipped, expected)
-        assert flipped >= 0.05 * N
+        assert abs(flipped - expected) <= 0.25 * expected + 6, (i, flipped, expected)
+        assert flipped >= 0.01 * N
 
 
-def test_variants_differ_among_themselves(scene):
-    vecs = {i: to_bipolar(scene.images[i]).tobytes() for i in range(scene.n_cells)}
-    assert len(set(vecs.values())) == scene.n_cells
+def test_cell_images_differ_among_themselves(scene):
+    assert len({img.tobytes() for img in scene.images}) == scene.n_cells
 
 
 def test_cell_lookup(scene):
@@ -187,9 +255,9 @@ def test_cell_lookup(scene):
 def test_salt_and_pepper_is_pure_grained_and_seeded(scene):
     source = scene.memory["house"]
     before = source.copy()
-    a = salt_and_pepper(source, 0.3, np.random.default_rng(5))
-    b = salt_and_pepper(source, 0.3, np.random.default_rng(5))
-    c = salt_and_pepper(source, 0.3, np.random.default_rng(6))
+    a = salt_and_pepper(source, 0.3, np.random.default_rng(5), grain=16)
+    b = salt_and_pepper(source, 0.3, np.random.default_rng(5), grain=16)
+    c = salt_and_pepper(source, 0.3, np.random.default_rng(6), grain=16)
     assert np.array_equal(source, before)
     assert np.array_equal(a, b) and not np.array_equal(a, c)
     changed = (a != source).reshape(32, 16, 32, 16).transpose(0, 2, 1, 3).reshape(32, 32, 256)
@@ -203,6 +271,34 @@ def test_salt_and_pepper_is_pure_grained_and_seeded(scene):
         salt_and_pepper(source, 1.5, np.random.default_rng(1))
     with pytest.raises(Invalid, match="grain"):
         salt_and_pepper(source, 0.1, np.random.default_rng(1), grain=0)
+
+
+def test_pixel_noise_is_the_default_grain(scene):
+    source = scene.memory["house"]
+    a = salt_and_pepper(source, 0.3, np.random.default_rng(5))
+    assert np.array_equal(a, salt_and_pepper(source, 0.3, np.random.default_rng(5), grain=1))
+    changed = a != source
+    assert abs(changed.mean() - 0.15) < 0.01  # hit 0.3, half of those to the other colour
+
+
+def test_on_background_turns_white_gray_and_keeps_black(scene):
+    source = scene.memory["ring"]
+    gray = on_background(source, 170)
+    assert set(np.unique(gray)) == {0, 170}
+    assert np.array_equal(gray == 0, source == 0)
+    assert np.array_equal(on_background(source, 255), source)
+    for bad in (256, -1, 1.5, "170"):
+        with pytest.raises(Invalid, match="background must be a gray level"):
+            on_background(source, bad)
+
+
+def test_occlude_paints_several_boxes(scene):
+    source = scene.memory["heart"]
+    out = occlude(source, [0.0, 0.0, 0.25, 0.25], [0.5, 0.5, 0.75, 1.0])
+    assert (out[:128, :128] == 255).all() and (out[256:, 256:384] == 255).all()
+    assert np.array_equal(out[128:256], source[128:256])
+    with pytest.raises(Invalid, match="at least one box"):
+        occlude(source)
 
 
 def test_occlude_whitens_the_box_only(scene):
@@ -222,6 +318,10 @@ def test_occlude_whitens_the_box_only(scene):
 def test_make_variant_needs_its_params(scene):
     with pytest.raises(Invalid, match="missing seed"):
         make_variant(scene.memory["ring"], "noisy", {"noise": 0.1})
+    with pytest.raises(Invalid, match="box or boxes"):
+        make_variant(scene.memory["ring"], "occluded", {})
+    with pytest.raises(Invalid, match="non-empty list"):
+        make_variant(scene.memory["ring"], "occluded", {"boxes": []})
     with pytest.raises(Invalid, match="kind 'blurred'"):
         make_variant(scene.memory["ring"], "blurred", {})
 
@@ -285,6 +385,31 @@ def test_other_kinds_and_differing_memory_sizes_load(folder):
     assert loaded.cell(4) == Cell(4, "blurred", "cross", {"sigma": 2})
     assert 4 in loaded.variant_cells()
     assert loaded.memory["house"].shape == (200, 300)
+
+
+def test_noisy_cells_without_a_level_load(folder, scene):
+    # a folder written before the level existed: coarse grains, one box, no level
+    def older(doc):
+        for entry in doc["cells"]:
+            entry.pop("level", None)
+            entry.pop("background", None)
+        doc["cells"][3] = {"id": 3, "kind": "occluded", "pattern": "moon", "box": [0.55, 0.0, 1.0, 1.0]}
+        doc["cells"][2].update(grain=16)
+
+    edit_layout(folder, older)
+    loaded = load_scene(folder)
+    assert loaded.cell(2) == Cell(2, "noisy", "moon", {"noise": 0.35, "grain": 16, "seed": 2023})
+    assert category(loaded.cell(2)) == "noisy" and category(loaded.cell(3)) == "occluded"
+    assert loaded.stored_cells() == scene.stored_cells()
+    source = loaded.memory["moon"]
+    assert np.array_equal(make_variant(source, "occluded", loaded.cell(3).params), occlude(source, [0.55, 0.0, 1.0, 1.0]))
+
+
+def test_a_noisy_level_must_be_known(folder):
+    edit_layout(folder, lambda d: d["cells"][2].update(level="medium"))
+    with pytest.raises(SceneError, match="level must be one of light, heavy"):
+        load_scene(folder)
+    assert NOISE_LEVELS == ("light", "heavy")
 
 
 def test_shuffled_layout_loads_in_id_order(folder, scene):

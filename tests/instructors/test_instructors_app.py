@@ -79,7 +79,7 @@ async def test_mixed_and_adversarial(instructors):
     assert set(await advice(instructors, "mixed", seeds=range(2), reliability=0.0)) <= VARIANTS
     both = set(await advice(instructors, "mixed", seeds=range(3), reliability=0.5))
     assert both & STORED and both & VARIANTS
-    assert set(await advice(instructors, "adversarial", seeds=range(2))) == {3, 7, 17}
+    assert set(await advice(instructors, "adversarial", seeds=range(2))) == {2, 5, 10, 12, 18}
 
 
 async def test_seeded_answers_repeat_and_unseeded_ones_vary(instructors, http):

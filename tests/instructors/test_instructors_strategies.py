@@ -26,8 +26,9 @@ def draws(name, n=600, seed=0, view=VIEW, **params):
 def test_the_view_knows_stored_variant_and_worst_cells():
     assert VIEW.n_cells == 20
     assert set(VIEW.stored) == STORED and set(VIEW.variants) == VARIANTS
-    # occluded areas 0.45 (cells 3, 17) and 0.40 (cell 7) beat the highest noise rate, 0.35
-    assert VIEW.worst == (3, 17, 7)
+    # the heavy noise (rate 0.35, cells 2, 5, 10, 12, 18) ties for the pool; light noise
+    # (0.15) and the small occluding boxes (under 0.1 in all) overwrite less
+    assert VIEW.worst == (2, 5, 10, 12, 18)
 
 
 def test_reliable_suggests_every_stored_cell_and_nothing_else():
@@ -51,7 +52,7 @@ def test_mixed_is_reliable_with_probability_p(p, share):
 
 
 def test_adversarial_picks_among_the_most_degraded():
-    assert set(draws("adversarial")) == {3, 7, 17}
+    assert set(draws("adversarial")) == {2, 5, 10, 12, 18}
 
 
 def test_ties_at_the_cut_all_join_the_adversarial_pool():
@@ -68,6 +69,7 @@ def test_ties_at_the_cut_all_join_the_adversarial_pool():
     [
         (CellInfo(id=0, kind="noisy", pattern="a", noise=0.3), 0.3),
         (CellInfo(id=0, kind="occluded", pattern="a", box=[0.0, 0.5, 0.5, 1.0]), 0.25),
+        (CellInfo(id=0, kind="occluded", pattern="a", boxes=[[0.0, 0.0, 0.1, 0.1], [0.5, 0.5, 0.7, 0.6]]), 0.03),
         (CellInfo(id=0, kind="occluded", pattern="a", box="garbled"), 0.0),
         (CellInfo(id=0, kind="noisy", pattern="a"), 0.0),
         (CellInfo(id=0, kind="blurred", pattern="a", sigma=3), 0.0),
