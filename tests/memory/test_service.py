@@ -68,8 +68,10 @@ def test_recall_image_costs_more_for_variants(http):
         energies[cell.id] = a["energy"]
     clean = [energies[i] for i in scene.stored_cells()]
     variants = [energies[i] for i in scene.variant_cells()]
-    assert max(clean) == 0
-    assert min(variants) > 0 and len(set(variants)) > 5
+    occluded = [energies[c.id] for c in scene.cells if c.kind == "occluded"]
+    assert max(clean) == 0 and min(variants) >= 0
+    # the white boxes always cost; pixel noise may not once the image is area-averaged
+    assert min(occluded) > 0 and len(set(variants)) > 5
 
 
 @pytest.mark.parametrize("body,status,fragment", [

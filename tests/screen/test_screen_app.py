@@ -55,8 +55,8 @@ async def test_scene_is_the_layout_with_fingerprint_and_stored_cells(screen, htt
     assert layout.stored_cells == [0, 1, 9, 11, 13]
     raw = (await http.get("/scene")).json()
     assert raw["cells"] == SCENE.layout()["cells"]  # params as extra keys, as in layout.json
-    assert layout.cells[2].params == {"noise": 0.15, "grain": 16, "seed": 2023}
-    assert layout.cells[3].params == {"box": [0.55, 0.0, 1.0, 1.0]}
+    assert layout.cells[2].params == {"level": "heavy", "noise": 0.35, "background": 175, "grain": 1, "seed": 2023}
+    assert layout.cells[3].params == {"boxes": SCENE.cell(3).params["boxes"]}
 
 
 async def test_scene_etag_revalidates(screen, http):
