@@ -17,6 +17,7 @@ import time
 import numpy as np
 
 from services.common.scene import default_scene
+from services.instructors.strategies import degradation
 from services.memory.hopfield import HopfieldMemory, recall
 from services.memory.preprocess import pattern_vectors, to_bipolar
 from services.memory.reference import recall_reference
@@ -30,8 +31,7 @@ def inputs(scene, vectors, rng):
         out.append((f"{int(rate * 100)}% noise", s))
     occluded = [c for c in scene.cells if c.kind == "occluded"]
     if occluded:
-        worst = max(occluded, key=lambda c: (c.params["box"][2] - c.params["box"][0]) *
-                    (c.params["box"][3] - c.params["box"][1]))
+        worst = max(occluded, key=degradation)
         out.append((f"occluded cell {worst.id}", to_bipolar(scene.images[worst.id])))
     return out
 
