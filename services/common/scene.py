@@ -22,8 +22,8 @@ Scene folders (DESIGN):
     DIR/cells/<id>.png       one image per cell, ids 0..rows*cols-1
     DIR/layout.json          {"rows": 4, "cols": 5, "cells": [{"id": 0, "kind": "stored",
                               "pattern": "house"}, {"id": 2, "kind": "noisy",
-                              "pattern": "moon", "level": "heavy", "noise": 0.4,
-                              "background": 160, "grain": 1, "seed": 2023}, ...]}
+                              "pattern": "moon", "level": "heavy", "noise": 0.35,
+                              "background": 175, "grain": 1, "seed": 2023}, ...]}
 
 A cell's params are written as extra keys beside ``id``, ``kind`` and ``pattern`` (not
 nested), and every key other than those three is read back as a param.
@@ -355,9 +355,11 @@ DEFAULT_SEED = 2021
 #: (gray near the study's binarisation cut of 125 under dim light, so its bits come out
 #: differently from look to look); a few small white boxes over the icon's ink. Noise is
 #: drawn per pixel of the 512x512 cell: area-averaged preprocessing smooths it away,
-#: the study's bilinear resize keeps much of it. The strengths were set so that the
-#: simulated camera and the study's preprocessing (fixed threshold 125, bilinear resize,
-#: order 2, its energy rule) give per-kind energies near the study's recorded ratios.
+#: the study's bilinear resize keeps much of it. The strengths were set by filming the
+#: cells with the simulated camera and recalling them the study's way (bilinear resize,
+#: threshold 125, order 2, its energy rule): about 1.0 / 1.6 / 2.7 times the clean
+#: copies' energy for light noise / occlusion / heavy noise, where the study's robot paid
+#: 1.06 / 1.28 / 2.25; a calibrated camera is left to close the rest.
 LIGHT_NOISE = {"level": "light", "noise": 0.15, "background": 255}
 HEAVY_NOISE = {"level": "heavy", "noise": 0.35, "background": 175}
 OCCLUSION_BOXES = 3
