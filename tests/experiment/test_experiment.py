@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
+from services.common.scene import category, default_scene
 from services.common.testing import free_port
 from trustlab.analysis import load_results
 from trustlab.experiment import ExperimentOptions, run_experiment
@@ -41,6 +42,9 @@ async def test_the_robot_trusts_the_reliable_instructor_across_seeds(seed, tmp_p
     # the results folder is complete and reads back
     runs = load_results(tmp_path)
     assert {n: len(r) for n, r in runs.items()} == {"reliable": 3, "less-reliable": 3, "random": 3}
+    kinds = [category(c) for c in default_scene().cells]
+    assert all(r.cell_kinds == kinds for recs in runs.values() for r in recs)
+    assert all(v is not None for v in summary["against_study"]["simulated"]["kind_ratios"].values())
     assert json.loads((tmp_path / "summary.json").read_text())["trusted"] == "reliable"
     assert (tmp_path / "report.md").read_text().count("figures/") >= 5
     assert (tmp_path / "scene.png").stat().st_size > 1000
