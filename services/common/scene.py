@@ -356,14 +356,17 @@ DEFAULT_SEED = 2021
 #: differently from look to look); a few small white boxes over the icon's ink. Noise is
 #: drawn per pixel of the 512x512 cell: area-averaged preprocessing smooths it away,
 #: the study's bilinear resize keeps much of it. The strengths were set by filming the
-#: cells with the simulated camera and recalling them the study's way (bilinear resize,
-#: threshold 125, order 2, its energy rule): about 1.0 / 1.6 / 2.7 times the clean
-#: copies' energy for light noise / occlusion / heavy noise, where the study's robot paid
-#: 1.06 / 1.28 / 2.25; a calibrated camera is left to close the rest.
+#: cells with the simulated camera and recalling them with the study's perception on the
+#: found screen (bilinear resize, threshold 125, order 2, its energy rule; 2 runs x 200
+#: steps an instructor): light noise, occlusion and heavy noise cost 1.1, 1.8 and 4.4
+#: times the clean copies, where the study's robot paid 1.06, 1.28 and 2.25. The spread
+#: between the kinds is the study's ((heavy - 1) / (occlusion - 1): 4.3 against 4.5); what
+#: differs is the floor: clean copies of these icons are near fixed points and cost
+#: little where the study's cost 300-900, a floor left to the calibrated camera.
 LIGHT_NOISE = {"level": "light", "noise": 0.15, "background": 255}
 HEAVY_NOISE = {"level": "heavy", "noise": 0.35, "background": 175}
 OCCLUSION_BOXES = 3
-OCCLUSION_SIDE = 0.09
+OCCLUSION_SIDE = 0.07
 
 # The built-in layout: each icon once clean, once under light noise, once under heavy
 # noise, once occluded, every kind in the cell where the study's scene had it (its

@@ -54,7 +54,7 @@ def test_default_scene_is_deterministic(scene):
 def test_default_scene_bytes_are_pinned(scene):
     # the layout, patterns and every cell's pixels, seeded noise included: a change to the
     # drawing (or to numpy's seeded streams) shows here, and the scene's recorded runs with it
-    assert scene.fingerprint == "23fe7ff51ff2b0f56fa0b814b3baf21a8787f825d36bb39ac5efbfe8e4ae3a1e"
+    assert scene.fingerprint == "16334d26736e5199a5f13778ef35dd79761d33d7656ac482f0a897b58f180892"
 
 
 def test_default_scene_is_shared_read_only(scene):
