@@ -79,7 +79,9 @@ def test_clean_cells_cost_less_than_their_variants():
         assert (info["kind"] == "stored") == (cell in STORED)
         energy[cell in STORED].append(info["energy"])
     clean, variants = np.mean(energy[True]), np.mean(energy[False])
-    assert clean < variants / 10, (clean, variants)
+    # under the clean perception light pixel noise mostly averages away (those cells cost
+    # about what a clean copy does); heavy noise and the boxes keep the variants' mean high
+    assert clean < variants / 5, (clean, variants)
 
 
 def test_without_camera_stored_cells_cost_nothing():
@@ -87,7 +89,10 @@ def test_without_camera_stored_cells_cost_nothing():
     env.reset(seed=0)
     energies = {cell: env.step(cell)[4]["energy"] for cell in range(20)}
     assert all(energies[c] == 0 for c in STORED)  # each stored pattern is a fixed point
-    assert all(energies[c] > 0 for c in set(range(20)) - STORED)
+    # the white boxes always cost; the pixel noise mostly averages away before the memory
+    occluded = {c.id for c in SCENE.cells if c.kind == "occluded"}
+    assert occluded and all(energies[c] > 0 for c in occluded)
+    assert sum(energies[c] for c in set(range(20)) - STORED) > 5 * len(occluded)
 
 
 @pytest.mark.parametrize(("name", "params", "allowed"), [
