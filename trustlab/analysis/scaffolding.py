@@ -29,7 +29,7 @@ from services.agent.records import AnalysisError, DataNotFound, RecordError
 from services.agent.metrics import SIGNIFICANCE, summarize
 from services.agent.records import RunRecord
 from services.agent.stats import bootstrap_ci, permutation_test
-from trustlab.analysis.study import STUDY_STORED_CELLS, load_instructor_runs, safe_load
+from trustlab.analysis.study import STUDY_STORED_CELLS, load_instructor_runs, load_run_files
 
 #: the conditions in report order: caregivers with a theory of mind, the trust component, memory
 #: and reward only; then the learner alone, starting from the trust component
@@ -148,11 +148,7 @@ def _load_condition(folder: Path, condition: str) -> list[ScaffoldRun]:
         names.append("tom_mat")
     out = []
     for k in runs:
-        files = {n: folder / f"{n}_{k}.pkl" for n in names}
-        missing = [p.name for p in files.values() if not p.is_file()]
-        if missing:
-            raise DataNotFound(f"{folder}: run {k} is incomplete, missing {', '.join(missing)}")
-        raw = {n: safe_load(p) for n, p in files.items()}
+        raw = load_run_files(folder, names, k)
         try:
             suggestions = list(raw[_SUGGESTIONS[condition]]) if with_caregiver else []
             learner = _robot_record(raw, "", condition, k, suggestions, folder.name, "nao")

@@ -108,6 +108,16 @@ def safe_load(path: str | Path) -> Any:
         raise RecordError(f"{path}: not a readable pickle ({type(exc).__name__}: {exc})") from exc
 
 
+def load_run_files(folder: Path, names, run: int) -> dict[str, Any]:
+    """``{name: value}`` of run ``run``'s pickles ``<name>_<run>.pkl`` in ``folder``; DataNotFound
+    naming the missing ones."""
+    files = {name: folder / f"{name}_{run}.pkl" for name in names}
+    missing = [p.name for p in files.values() if not p.is_file()]
+    if missing:
+        raise DataNotFound(f"{folder}: run {run} is incomplete, missing {', '.join(missing)}")
+    return {name: safe_load(p) for name, p in files.items()}
+
+
 def find_data_dir(path: str | Path) -> Path | None:
     """The study's Data folder at ``path`` (or at ``path/Data``), else None."""
     path = Path(path)
@@ -138,11 +148,7 @@ def load_instructor_runs(folder: Path, instructor: str, *, source: str = "icdl20
         raise DataNotFound(f"{folder}: runs {runs} are not numbered 0..{len(runs) - 1}")
     records = []
     for k in runs:
-        files = {name: folder / f"{name}_{k}.pkl" for name in _FIELDS}
-        missing = [p.name for p in files.values() if not p.is_file()]
-        if missing:
-            raise DataNotFound(f"{folder}: run {k} is incomplete, missing {', '.join(missing)}")
-        raw = {name: safe_load(p) for name, p in files.items()}
+        raw = load_run_files(folder, _FIELDS, k)
         try:
             records.append(
                 RunRecord(
