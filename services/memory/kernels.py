@@ -103,6 +103,30 @@ def _is_fixed_point(xi_by_pattern, state, weights, field, self_coupling, units):
     return wrong == 0
 
 
+#: units the first fixed-point test probes one by one before the vectorised check: a
+#: noisy input shows a unit that would flip among them at once
+PROBE_UNITS = 32
+
+
+@njit(cache=True, inline="always")
+def _flips_early(xi_by_unit, state, weights, self_coupling):
+    """Whether one of the first PROBE_UNITS units disagrees with
+    sgn(sum_p xi_i^p w_p - c S_i): then the state is no fixed point, and the full check
+    (N fields) need not run."""
+    n, lanes = xi_by_unit.shape
+    blocks = lanes // LANES
+    for i in range(min(PROBE_UNITS, n)):
+        s = state[i]
+        h = -self_coupling * s
+        for block in range(blocks):
+            b = block * LANES
+            for lane in range(LANES):
+                h += xi_by_unit[i, b + lane] * weights[b + lane]
+        if (h >= 0) != (s > 0):
+            return True
+    return False
+
+
 @njit(cache=True, inline="always")
 def _result_overlaps(m, p_count):
     out = np.empty(p_count, dtype=np.int64)
@@ -137,7 +161,8 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, sq, field, 0, n):
+        if (sweeps > 1 or not _flips_early(xi_by_unit, state, sq, 0)) and \
+                _is_fixed_point(xi_by_pattern, state, sq, field, 0, n):
             return state, _result_overlaps(m, p_count), flips, sweeps, True
         if order_buf.shape[0] == 0:
             order_buf = np.arange(n)
@@ -181,7 +206,8 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     s = splitmix64(uint64(seed))
     while sweeps < max_sweeps:
         sweeps += 1
-        if _is_fixed_point(xi_by_pattern, state, m, field, p_count, n):
+        if (sweeps > 1 or not _flips_early(xi_by_unit, state, m, p_count)) and \
+                _is_fixed_point(xi_by_pattern, state, m, field, p_count, n):
             return state, _result_overlaps(m, p_count), flips, sweeps, True
         if order_buf.shape[0] == 0:
             order_buf = np.arange(n)
