@@ -67,6 +67,8 @@ class RecallResult(NamedTuple):
 
 
 _INT64_MIN, _INT64_MAX = -(1 << 63), (1 << 63) - 1
+#: a RecallResult from its five fields without the named tuple's Python-level __new__
+_new_result = tuple.__new__
 
 
 def _low_bits(seed) -> int:
@@ -121,6 +123,9 @@ class HopfieldMemory:
         self._xi[:, :p_count] = xi.T
         self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)  # (P, N)
         self._kernel = recall3 if order == 3 else recall2
+        self._study = energy == "study"
+        self._shape = (n,)
+        self._count = p_count
 
     @property
     def n(self) -> int:
@@ -131,23 +136,24 @@ class HopfieldMemory:
         return self.patterns.shape[0]
 
     def recall(self, state, *, seed: int = 0, max_sweeps: int = DEFAULT_MAX_SWEEPS) -> RecallResult:
-        start = np.asarray(state, dtype=np.int8)  # the kernel works on a copy of it
-        if start.ndim != 1 or start.shape[0] != self.n:
-            raise PatternError(f"state must have shape ({self.n},), got {np.shape(state)}")
+        final = np.array(state, dtype=np.int8)  # the kernel runs on this copy, in place
+        if final.shape != self._shape:
+            raise PatternError(f"state must have shape ({self._shape[0]},), got {np.shape(state)}")
         if max_sweeps < 1:
             raise PatternError("max_sweeps must be at least 1")
         seed64 = seed if type(seed) is int and _INT64_MIN <= seed <= _INT64_MAX else _low_bits(seed)
-        if self.energy == "study":
-            n = self.n
+        if self._study:
+            n = self._shape[0]
             final, overlaps, flips, iterations, converged = study_energy(
-                self._xi, self._xi_pn, start, seed64, self.order, self.window, int(max_sweeps) * n)
+                self._xi, self._xi_pn, final, seed64, self.order, self.window, int(max_sweeps) * n)
             sweeps = -(-iterations // n)
         else:
-            final, overlaps, flips, sweeps, converged = self._kernel(
-                self._xi, self._xi_pn, start, seed64, int(max_sweeps))
+            overlaps = np.empty(self._count, dtype=np.int64)
+            flips, sweeps, converged = self._kernel(
+                self._xi, self._xi_pn, final, seed64, int(max_sweeps), overlaps)
         if flips == BAD_VALUE:
             raise PatternError("state must hold only +1 and -1")
-        return RecallResult(final, flips, sweeps, converged, overlaps)
+        return _new_result(RecallResult, (final, flips, sweeps, converged, overlaps))
 
     def overlap_matrix(self) -> np.ndarray:
         xi = self.patterns.astype(np.int64)

@@ -128,6 +128,12 @@ def _flips_early(xi_by_unit, state, weights, self_coupling):
 
 
 @njit(cache=True, inline="always")
+def _copy_overlaps(m, out):
+    for p in range(out.shape[0]):
+        out[p] = m[p]
+
+
+@njit(cache=True, inline="always")
 def _result_overlaps(m, p_count):
     out = np.empty(p_count, dtype=np.int64)
     for p in range(p_count):
@@ -136,11 +142,13 @@ def _result_overlaps(m, p_count):
 
 
 @njit(cache=True, nogil=True)
-def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
-    """Order-3 dynamics from ``start`` (int8 (N,), not modified).
+def recall3(xi_by_unit, xi_by_pattern, state, seed, max_sweeps, overlaps):
+    """Order-3 dynamics from ``state`` (int8 (N,)), run in place: it ends as the fixed
+    point reached (or the last state), and ``overlaps`` (int64 (P,)) as its overlaps.
+    The caller allocates both, which costs less than boxing two arrays numba made.
 
-    Returns (state, overlaps, flips, sweeps, converged); flips is BAD_VALUE when
-    ``start`` holds a value other than +-1. xi_by_pattern: (P, N); xi_by_unit: (N, L), the
+    Returns (flips, sweeps, converged); flips is BAD_VALUE when ``state`` holds a value
+    other than +-1 (then neither output is meaningful). xi_by_pattern: (P, N); xi_by_unit: (N, L), the
     same patterns unit-major with the columns padded by zeros to L, a multiple of LANES,
     so that a unit's field is a fixed-width dot product (one SIMD multiply at P <= 8).
     Both int32 whenever P * N^2 fits (AVX2 has no 64-bit multiply), else int64. seed:
@@ -149,10 +157,9 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
     n, lanes = xi_by_unit.shape
     blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
     p_count = xi_by_pattern.shape[0]
-    state = start.copy()
     m = np.empty(lanes, dtype=xi_by_unit.dtype)
     if not _start(xi_by_pattern, state, m):
-        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
+        return BAD_VALUE, 0, False
     sq = m * m
     field = np.empty(n, dtype=xi_by_unit.dtype)
     order_buf = np.empty(0, dtype=np.int64)  # drawn into only when a sweep is needed
@@ -163,7 +170,8 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
         sweeps += 1
         if (sweeps > 1 or not _flips_early(xi_by_unit, state, sq, 0)) and \
                 _is_fixed_point(xi_by_pattern, state, sq, field, 0, n):
-            return state, _result_overlaps(m, p_count), flips, sweeps, True
+            _copy_overlaps(m, overlaps)
+            return flips, sweeps, True
         if order_buf.shape[0] == 0:
             order_buf = np.arange(n)
         s = _shuffle(order_buf, s)
@@ -185,20 +193,20 @@ def recall3(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
                         m[b + lane] = v
                         sq[b + lane] = v * v
                 flips += 1
-    return state, _result_overlaps(m, p_count), flips, sweeps, False
+    _copy_overlaps(m, overlaps)
+    return flips, sweeps, False
 
 
 @njit(cache=True, nogil=True)
-def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
+def recall2(xi_by_unit, xi_by_pattern, state, seed, max_sweeps, overlaps):
     """Order-2 twin of :func:`recall3` (classic Hopfield, no self-coupling):
     ``h_i = sum_p xi_i^p m_p - P S_i``."""
     n, lanes = xi_by_unit.shape
     blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
     p_count = xi_by_pattern.shape[0]
-    state = start.copy()
     m = np.empty(lanes, dtype=xi_by_unit.dtype)
     if not _start(xi_by_pattern, state, m):
-        return state, np.zeros(p_count, dtype=np.int64), BAD_VALUE, 0, False
+        return BAD_VALUE, 0, False
     field = np.empty(n, dtype=xi_by_unit.dtype)
     order_buf = np.empty(0, dtype=np.int64)
     flips = 0
@@ -208,7 +216,8 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
         sweeps += 1
         if (sweeps > 1 or not _flips_early(xi_by_unit, state, m, p_count)) and \
                 _is_fixed_point(xi_by_pattern, state, m, field, p_count, n):
-            return state, _result_overlaps(m, p_count), flips, sweeps, True
+            _copy_overlaps(m, overlaps)
+            return flips, sweeps, True
         if order_buf.shape[0] == 0:
             order_buf = np.arange(n)
         s = _shuffle(order_buf, s)
@@ -229,7 +238,8 @@ def recall2(xi_by_unit, xi_by_pattern, start, seed, max_sweeps):
                     for lane in range(LANES):
                         m[b + lane] += two * xi_by_unit[i, b + lane]
                 flips += 1
-    return state, _result_overlaps(m, p_count), flips, sweeps, False
+    _copy_overlaps(m, overlaps)
+    return flips, sweeps, False
 
 
 @njit(cache=True, nogil=True)
