@@ -298,6 +298,8 @@ def _expose(image: np.ndarray, gains: list[float], offset: float, noise: list[np
     ``image`` has one channel (made into ``len(gains)`` channels) or one per gain;
     ``noise`` holds one plane per gain, around ``_NOISE_BIAS``.
     """
+    if len(gains) == 1 and image.ndim == 2:  # lit in place: the film's own buffer, no second image
+        return cv2.addWeighted(image, gains[0], noise[0], 1.0, offset - _NOISE_BIAS, dst=image)
     planes = (image,) * len(gains) if image.ndim == 2 else cv2.split(image)
     lit = [
         cv2.addWeighted(plane, gain, bank, 1.0, offset - _NOISE_BIAS)
