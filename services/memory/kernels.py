@@ -128,6 +128,18 @@ def _flips_early(xi_by_unit, state, weights, self_coupling):
 
 
 @njit(cache=True, inline="always")
+def _flip3(xi_by_unit, i, new, m, sq, blocks):
+    """Unit ``i`` flipped to ``new``: each overlap moves by 2 new xi_i, and its square with it."""
+    two = 2 * new
+    for block in range(blocks):
+        b = block * LANES
+        for lane in range(LANES):
+            v = m[b + lane] + two * xi_by_unit[i, b + lane]
+            m[b + lane] = v
+            sq[b + lane] = v * v
+
+
+@njit(cache=True, inline="always")
 def _copy_overlaps(m, out):
     for p in range(out.shape[0]):
         out[p] = m[p]
@@ -185,13 +197,7 @@ def recall3(xi_by_unit, xi_by_pattern, state, seed, max_sweeps, overlaps):
             new = 1 if h >= 0 else -1
             if new != state[i]:
                 state[i] = new
-                two = 2 * new
-                for block in range(blocks):
-                    b = block * LANES
-                    for lane in range(LANES):
-                        v = m[b + lane] + two * xi_by_unit[i, b + lane]
-                        m[b + lane] = v
-                        sq[b + lane] = v * v
+                _flip3(xi_by_unit, i, new, m, sq, blocks)
                 flips += 1
     _copy_overlaps(m, overlaps)
     return flips, sweeps, False
@@ -290,13 +296,7 @@ def study_energy(xi_by_unit, xi_by_pattern, start, seed, order, window, max_iter
         if new != old:
             state[i] = new
             away += 1 if new != start[i] else -1
-            two = 2 * new
-            for block in range(blocks):
-                b = block * LANES
-                for lane in range(LANES):
-                    v = m[b + lane] + two * xi_by_unit[i, b + lane]
-                    m[b + lane] = v
-                    sq[b + lane] = v * v
+            _flip3(xi_by_unit, i, new, m, sq, blocks)
         if new != start[i]:
             energy += 1
         if away > 0:
