@@ -3,19 +3,10 @@
 import numpy as np
 import pytest
 
+from hopfield_inputs import noisy, random_patterns
 from services.memory.hopfield import PREPARED_CACHE_SIZE, HopfieldMemory, PatternError, prepared, recall
 from services.memory.permutation import shuffle, splitmix64
 from services.memory.reference import recall_reference
-
-
-def random_patterns(rng, p, n):
-    return rng.choice(np.array([-1, 1], dtype=np.int8), size=(p, n))
-
-
-def noisy(rng, pattern, rate):
-    s = pattern.copy()
-    s[rng.random(s.shape[0]) < rate] *= -1
-    return s
 
 
 @pytest.mark.parametrize("order", [2, 3])

@@ -4,18 +4,9 @@ rule's own facts (DESIGN "Definitions", rule ``study``)."""
 import numpy as np
 import pytest
 
+from hopfield_inputs import noisy, random_patterns
 from services.memory.hopfield import HopfieldMemory, PatternError
 from services.memory.reference import study_energy_reference
-
-
-def random_patterns(rng, p, n):
-    return rng.choice(np.array([-1, 1], dtype=np.int8), size=(p, n))
-
-
-def noisy(rng, pattern, rate):
-    s = pattern.copy()
-    s[rng.random(s.shape[0]) < rate] *= -1
-    return s
 
 
 def study(xi, order, window, **kw):
