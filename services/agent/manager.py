@@ -175,12 +175,11 @@ class SessionManager:
             await self.check_instructor(name)
         scene = await self.scene()
         experiment_id = uuid.uuid4().hex[:12]
-        ids = []
         configs = experiment_configs(req, experiment_id, scene, default_robot=self.settings.robot)
-        self.store.create_experiment(experiment_id, req.model_dump(), [c[0] for c in configs])
+        ids = [session_id for session_id, _ in configs]
+        self.store.create_experiment(experiment_id, req.model_dump(), ids)
         for session_id, config in configs:
             self.store.create_session(session_id, config.as_dict(), experiment_id)
-            ids.append(session_id)
         for session_id in ids:
             self.launch(session_id)
         return experiment_id, ids

@@ -31,6 +31,14 @@ def cli(env: dict, *args: str) -> subprocess.CompletedProcess:
     return subprocess.run([*TRUSTLAB, *args], env=env, capture_output=True, text=True, timeout=300)
 
 
+def posted(proc: subprocess.Popen, out, deadline: float) -> str:
+    """The id of the experiment the running command posted (its results folder names it)."""
+    while not (out / "experiment.json").exists():
+        assert proc.poll() is None and time.monotonic() < deadline, "the experiment was not posted"
+        time.sleep(0.1)
+    return json.loads((out / "experiment.json").read_text())["id"]
+
+
 def test_ctrl_c_cancels_the_posted_experiment_and_writes_its_steps(system, tmp_path):
     urls, env = system
     out = tmp_path / "out"
@@ -40,10 +48,7 @@ def test_ctrl_c_cancels_the_posted_experiment_and_writes_its_steps(system, tmp_p
     agent = httpx.Client(base_url=urls["agent"], timeout=30)
     try:
         deadline = time.monotonic() + 120
-        while not (out / "experiment.json").exists():
-            assert proc.poll() is None and time.monotonic() < deadline, "the experiment was not posted"
-            time.sleep(0.1)
-        experiment_id = json.loads((out / "experiment.json").read_text())["id"]
+        experiment_id = posted(proc, out, deadline)
         while agent.get(f"/experiments/{experiment_id}").json()["steps_done"] < 20:
             assert time.monotonic() < deadline, "the experiment did not step"
             time.sleep(0.1)
@@ -70,10 +75,7 @@ def test_an_experiment_cancelled_from_elsewhere_ends_the_command_with_its_steps_
                              "--out", str(out)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
         deadline = time.monotonic() + 120
-        while not (out / "experiment.json").exists():
-            assert proc.poll() is None and time.monotonic() < deadline, "the experiment was not posted"
-            time.sleep(0.1)
-        experiment_id = json.loads((out / "experiment.json").read_text())["id"]
+        experiment_id = posted(proc, out, deadline)
         cancelled = cli(env, "cancel", experiment_id)
         assert cancelled.returncode == 0, cancelled.stderr
         output, _ = proc.communicate(timeout=120)
