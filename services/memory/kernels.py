@@ -168,7 +168,6 @@ def recall3(xi_by_unit, xi_by_pattern, state, seed, max_sweeps, overlaps):
     """
     n, lanes = xi_by_unit.shape
     blocks = lanes // LANES  # loops over blocks of LANES: a constant-width inner loop vectorises
-    p_count = xi_by_pattern.shape[0]
     m = np.empty(lanes, dtype=xi_by_unit.dtype)
     if not _start(xi_by_pattern, state, m):
         return BAD_VALUE, 0, False
