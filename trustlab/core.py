@@ -31,7 +31,7 @@ from services.agent.session import SessionConfig, SessionRunner, encode_camera_i
 from services.agent.step import World
 from services.agent.store import Store
 from services.common.errors import Invalid, NotFound
-from services.common.scene import Scene, default_scene, load_scene
+from services.common.scene import Scene, default_scene, load_scene, session_scene
 from services.instructors.strategies import STRATEGIES, SceneView, advice_rng
 from services.memory.bank import MemoryBank
 from services.memory.preprocess import to_bipolar
@@ -114,9 +114,7 @@ class CoreSystem:
     @property
     def scene(self) -> dict:
         """What a session needs to know of the scene (as the agent asks the screen for it)."""
-        layout = self.display.layout
-        return {"rows": layout.rows, "cols": layout.cols, "stored_cells": layout.stored_cells,
-                "fingerprint": layout.fingerprint}
+        return session_scene(self.display.layout)
 
     def world(self, instructor: str, instructor_params: dict[str, Any], *,
               camera: CameraModel | None = CameraModel(), image_format: str = "pnm") -> World:

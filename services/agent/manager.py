@@ -17,7 +17,7 @@ from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
 from services.common.client import ServiceError
 from services.common.errors import Conflict, Invalid, NotFound, TooLarge, Unavailable
-from services.common.scene import category
+from services.common.scene import session_scene
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
@@ -125,8 +125,7 @@ class SessionManager:
             layout = await self.screen.scene()
         except ServiceError as exc:
             raise Unavailable(f"cannot start a session: {exc}") from exc
-        return {"rows": layout.rows, "cols": layout.cols, "stored_cells": layout.stored_cells,
-                "fingerprint": layout.fingerprint, "cell_kinds": [category(c) for c in layout.cells]}
+        return session_scene(layout)
 
     async def check_instructor(self, name: str) -> None:
         try:

@@ -306,6 +306,13 @@ def category(cell) -> str:
     return cell.kind
 
 
+def session_scene(layout) -> dict:
+    """What a session records of the scene it looks at: its shape, stored cells,
+    fingerprint and each cell's :func:`category` (a Layout or the screen's answer)."""
+    return {"rows": layout.rows, "cols": layout.cols, "stored_cells": list(layout.stored_cells),
+            "fingerprint": layout.fingerprint, "cell_kinds": [category(c) for c in layout.cells]}
+
+
 # --- the built-in scene -----------------------------------------------------------------
 
 

@@ -93,6 +93,10 @@ def test_cli_starts_the_services_and_stops_them(tmp_path):
         # each session looks at a fresh monitor of its own, so even the frame numbers agree
         assert records(out, name) == records(inproc, name) == records(core, name)
     assert json.loads((core / "summary.json").read_text())["instructors"] == summary["instructors"]
+    # the run files say what each cell shows whatever the transport (the per-kind energy ratios)
+    for folder in (out, core):
+        run = json.loads((folder / "runs" / "random" / "run_0.json").read_text())
+        assert run["cell_kinds"][0] == "stored" and "heavy-noise" in run["cell_kinds"]
 
 
 def test_cli_refuses_bad_options(tmp_path):
