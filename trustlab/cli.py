@@ -128,6 +128,9 @@ def experiment(
                                 "and return (follow it with `trustlab sessions`, stop it with `trustlab cancel`)"),
     agent_wait: float = typer.Option(120.0, min=0, help="seconds to wait for an agent that stops answering "
                                      "(restarting) before giving up"),
+    camera: Path = typer.Option(None, help="a calibrated profile (`trustlab calibrate`'s profile.json) or a JSON "
+                                "object of camera fields: the simulated camera, and the memory's U when this "
+                                "command starts the services", exists=True, dir_okay=False),
 ) -> None:
     """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts.
 
@@ -145,8 +148,20 @@ def experiment(
     names = tuple(n.strip() for n in instructors.split(",") if n.strip())
     if not names:
         _fail("--instructors names no instructor", 2)
+    camera_fields: dict = {}
+    if camera is not None:
+        import os
+
+        from trustlab.calibration.profile import Profile, ProfileError
+
+        try:
+            profile = Profile.load(camera)
+        except ProfileError as exc:
+            _fail(str(exc), 2)
+        camera_fields = profile.camera
+        os.environ.update(profile.memory_env())  # the services this command starts read it
     opts = ExperimentOptions(
-        runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene, robot=robot,
+        camera=camera_fields, runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene, robot=robot,
         transport=transport, learner=Learner(epsilon=epsilon, mu=mu, gamma=gamma),
         instructor_params={"reliability": reliability} if reliability is not None else {}, workers=workers,
         agent_wait=agent_wait,
@@ -219,6 +234,43 @@ def cancel(
         typer.echo(line)
     if refused:
         _fail("\n  ".join(["not cancelled:", *refused]))
+
+
+@app.command()
+def calibrate(
+    data: Path = typer.Option(None, help="the study's Data/ folder (default: ../shared/icdl2021/Data if found)",
+                              exists=True, file_okay=False),
+    out: Path = typer.Option(Path("results/calibration"), help="where the profile and the report go"),
+    seed: int = typer.Option(0, min=0, help="seed of the search and of every trial's protocol"),
+    trials: int = typer.Option(120, min=1, help="trials of the search (each one full protocol on the core)"),
+    workers: int = typer.Option(2, min=1, help="trials run at once, each in a process of its own"),
+    runs: int = typer.Option(5, min=1, help="runs per instructor in a trial (the study's 5)"),
+    iterations: int = typer.Option(500, min=1, help="steps per run in a trial (the study's 500)"),
+) -> None:
+    """Fit the simulated camera and the study profile's U to the study's recorded sessions.
+
+    Writes OUT/profile.json (load it with `trustlab experiment --camera FILE`), OUT/report.md
+    with each statistic beside its target, its figures, and OUT/trials.jsonl.
+    """
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from services.agent.records import DataNotFound
+    from trustlab.calibration.run import calibrate as run
+
+    with Progress(TextColumn("calibrating"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
+                  TimeElapsedColumn()) as bar:
+        task = bar.add_task("", total=trials)
+
+        def progress(done: int, value: float, best: float) -> None:
+            bar.update(task, completed=done, description=f"objective {value:.3f}, best {best:.3f}")
+
+        try:
+            profile = run(out, data=data, seed=seed, trials=trials, workers=workers, runs=runs,
+                          iterations=iterations, progress=progress)
+        except DataNotFound as exc:
+            _fail(str(exc))
+    typer.echo(f"profile: {out / 'profile.json'} (objective {profile.calibration['objective']:.4f})")
+    typer.echo(f"report: {out / 'report.md'}")
 
 
 @app.command()

@@ -24,7 +24,7 @@ import numpy as np
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
-from services.agent.manager import UNFINISHED, camera_model, experiment_configs
+from services.agent.manager import UNFINISHED, experiment_configs, session_camera
 from services.agent.results import experiment_info, run_record
 from services.agent.schemas import ExperimentCreate, ExperimentInfo
 from services.agent.session import SessionConfig, SessionRunner, encode_camera_image
@@ -127,7 +127,7 @@ class CoreSystem:
     def session_world(self, config: SessionConfig) -> World:
         if config.robot != "sim":
             raise Invalid(f"the core runs the simulated robot only, not {config.robot}: use --transport http")
-        return self.world(config.instructor, config.instructor_params, camera=camera_model(config.camera))
+        return self.world(config.instructor, config.instructor_params, camera=session_camera(config))
 
 
 class CoreAgent:

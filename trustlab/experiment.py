@@ -65,6 +65,8 @@ class ExperimentOptions:
     #: processes of an in-process experiment, each running its share of the runs in a system of
     #: its own; None: as many as useful, min(cores, runs)
     workers: int | None = 1
+    #: fields of the simulated camera (CameraModel's), for every session
+    camera: dict[str, Any] = field(default_factory=dict)
 
     def out_dir(self) -> Path:
         return self.out or Path("results") / datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -101,7 +103,8 @@ class ExperimentOptions:
     def request(self, shard: tuple[int, int] | None = None) -> ExperimentCreate:
         return ExperimentCreate(instructors=list(self.instructors), runs=self.runs, iterations=self.iterations,
                                 seed=self.seed, robot=self.robot, learner=self.learner,
-                                instructor_params=self.instructor_params, shard=shard)
+                                instructor_params=self.instructor_params, shard=shard,
+                                camera=dict(self.camera))
 
 
 def configured_urls() -> dict[str, str]:

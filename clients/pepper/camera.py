@@ -25,10 +25,10 @@ channel and adds a randomly shifted window of the noise bank in one pass
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import threading
-from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -63,7 +63,7 @@ _MIN_BLUR = 0.05
 _SCREENS_KEPT = 64
 
 
-@dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True)
 class CameraModel:
     """How the simulated camera films the monitor; every jitter is drawn uniformly in +-max."""
 
@@ -71,6 +71,9 @@ class CameraModel:
     height: int = 480
     #: height of the screen in the image at the nominal distance, as a fraction of the image height
     screen_fraction: float = 0.55
+    #: where the screen's centre sits in the unrotated image, as fractions (x, y) of its width
+    #: and height (0.5, 0.5: straight ahead; the study's robot saw it low and to the right)
+    screen_center: tuple[float, float] = (0.5, 0.5)
     #: bezel width as a fraction of the screen height
     bezel_fraction: float = 0.06
     max_yaw_deg: float = 4.0
@@ -83,6 +86,10 @@ class CameraModel:
     gain: tuple[float, float] = (0.8, 1.1)
     max_tint: float = 0.04
     offset: tuple[float, float] = (-12.0, 12.0)
+    #: the room's lighting of one run (a session), drawn once by :meth:`for_run`: it scales
+    #: ``gain`` and shifts ``offset``, which then vary look by look around it
+    run_gain: tuple[float, float] = (1.0, 1.0)
+    run_offset: tuple[float, float] = (0.0, 0.0)
     noise_sigma: float = 4.0
     #: None: raw frames; an int 1-100: JPEG-compress each film at that quality
     jpeg_quality: int | None = None
@@ -95,12 +102,14 @@ class CameraModel:
                              f"(Pepper's largest), got {self.width}x{self.height}")
         if not 0.05 <= self.screen_fraction <= 0.9:
             raise ValueError(f"screen_fraction must be in [0.05, 0.9], got {self.screen_fraction}")
-        for name in ("blur_sigma", "gain", "offset"):
+        for name in ("blur_sigma", "gain", "offset", "run_gain", "run_offset"):
             low, high = getattr(self, name)
             if low > high:
                 raise ValueError(f"{name} range is reversed: {low} > {high}")
-        if self.blur_sigma[0] < 0 or self.gain[0] <= 0:
-            raise ValueError("blur sigma must be non-negative and gain positive")
+        if self.blur_sigma[0] < 0 or self.gain[0] <= 0 or self.run_gain[0] <= 0:
+            raise ValueError("blur sigma must be non-negative and gains positive")
+        if not all(0.0 <= c <= 1.0 for c in self.screen_center):
+            raise ValueError(f"screen_center must be fractions of the image in [0, 1], got {self.screen_center}")
         if not 0 <= self.noise_sigma <= _MAX_NOISE_SIGMA:
             raise ValueError(f"noise_sigma must be in [0, {_MAX_NOISE_SIGMA}], got {self.noise_sigma}")
         if not 0 <= self.max_scale_jitter < 0.5:
@@ -109,6 +118,15 @@ class CameraModel:
             raise ValueError(f"jpeg_quality must be 1-100 or None, got {self.jpeg_quality}")
         if self.color not in COLORS:
             raise ValueError(f"color must be 'gray' (kYuv, luma only) or 'bgr' (kBGR), got {self.color!r}")
+
+    def for_run(self, rng: np.random.Generator) -> CameraModel:
+        """This camera in one run's room: its lighting drawn once from ``rng`` (two uniform
+        draws: the run's gain, then its offset), looks then varying around it."""
+        g, o = rng.random(2).tolist()
+        gain, offset = _between(g, *self.run_gain), _between(o, *self.run_offset)
+        return dataclasses.replace(
+            self, gain=(self.gain[0] * gain, self.gain[1] * gain),
+            offset=(self.offset[0] + offset, self.offset[1] + offset), run_gain=(1.0, 1.0), run_offset=(0.0, 0.0))
 
     @property
     def focal(self) -> tuple[float, float]:
@@ -177,11 +195,16 @@ class CameraModel:
         h = self.screen_fraction * self.height * scale
         return h * fw / fh, h
 
+    def _corner(self, w: float, h: float) -> tuple[float, float]:
+        """The top left of a ``w`` x ``h`` screen at ``screen_center`` in the unrotated image."""
+        cx, cy = self.screen_center
+        return cx * self.width - w / 2, cy * self.height - h / 2
+
     def _placement(self, fw: int, fh: int, scale: float) -> np.ndarray:
-        """Frame pixels -> the screen rectangle centred in the unrotated image."""
+        """Frame pixels -> the screen rectangle at ``screen_center`` in the unrotated image."""
         w, h = self._screen_size(fw, fh, scale)
         sx, sy = w / fw, h / fh
-        x0, y0 = (self.width - w) / 2, (self.height - h) / 2
+        x0, y0 = self._corner(w, h)
         # pixel centres: frame pixel (0, 0) covers [0, 1), so its centre lands half a step in
         return np.array([[sx, 0, x0 + 0.5 * sx - 0.5], [0, sy, y0 + 0.5 * sy - 0.5], [0, 0, 1]])
 
@@ -191,7 +214,7 @@ class CameraModel:
         """The screen's outer corners and the bezel's in the image under ``pose`` ((4, 2) each)."""
         w, h = self._screen_size(fw, fh, scale)
         b = self.bezel_fraction * h
-        x0, y0 = (self.width - w) / 2, (self.height - h) / 2
+        x0, y0 = self._corner(w, h)
         # the screen's pixels reach half a pixel out from the first and last pixel centres
         sx0, sy0, sx1, sy1 = x0 - 0.5, y0 - 0.5, x0 + w - 0.5, y0 + h - 0.5
         bx0, by0, bx1, by1 = x0 - b, y0 - b, x0 + w + b, y0 + h + 1.6 * b  # a deeper bottom bezel

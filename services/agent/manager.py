@@ -27,6 +27,7 @@ from .schemas import ExperimentCreate, SessionCreate, shard_positions, whole_num
 from .session import RetryPolicy, SessionConfig, SessionRunner, client_world
 from .settings import AgentSettings
 from .slots import Slots
+from .step import draw_rng
 from .store import Store, StoreError
 
 log = logging.getLogger("trustlab.agent")
@@ -47,6 +48,12 @@ def camera_model(fields: dict) -> CameraModel:
 
 
 _CAMERA = TypeAdapter(CameraModel)
+
+
+def session_camera(config: SessionConfig) -> CameraModel:
+    """The simulated camera of a session in its run's room: the lighting drawn once from
+    the run's seed tree (:meth:`CameraModel.for_run`)."""
+    return camera_model(config.camera).for_run(draw_rng(config.seed, 0, "lighting"))
 
 
 #: the statuses of a session the agent resumes when it starts
@@ -266,7 +273,7 @@ class SessionManager:
             monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
             screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
             if config.robot == "sim":  # it films the frames of its monitor, fetched by the screen's client
-                options = {"camera": camera_model(config.camera), "frames": screen.frame_png,
+                options = {"camera": session_camera(config), "frames": screen.frame_png,
                            "where": f"{screen.base_url}/frame.png"}
             else:  # NAOqi lets one name subscribe to the camera six times: one name per session
                 options = {"name": "trustlab_" + session_id.replace("-", "_")}

@@ -33,8 +33,9 @@ if TYPE_CHECKING:
 T = TypeVar("T")
 
 #: the kinds of draw of one step, each from its own child of the step's SeedSequence (the
-#: last two only at the start, step 0: the initial Q and the initial state)
-DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start")
+#: last three only at the start, step 0: the initial Q, the initial state and the room's
+#: lighting of the run)
+DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start", "lighting")
 
 
 def draw_seed(seed: int, step: int, what: str) -> np.random.SeedSequence:

@@ -59,7 +59,7 @@ class MemoryBank:
             region=settings.region, locate=settings.locate, resize=parts.resize,
             crop=(*settings.crop_rows, *settings.crop_cols) if parts.crop == "fixed" else None)
         return cls.from_scene(scene, prep=prep, order=parts.order, energy=parts.energy,
-                              window=settings.energy_window, max_sweeps=settings.max_sweeps,
+                              window=parts.energy_window, max_sweeps=settings.max_sweeps,
                               perception=parts.profile)
 
     def options(self) -> dict:

@@ -30,12 +30,16 @@ class Perception:
     threshold: int | Literal["otsu"]
     order: int
     energy: Literal["flips", "study"]
+    energy_window: int  #: U of the ``study`` energy rule
 
 
 #: ``clean`` is the pipeline the service has always run; ``study`` what the study's robot did
 PROFILES: dict[str, dict] = {
-    "clean": {"crop": "screen", "resize": "area", "threshold": "otsu", "order": 3, "energy": "flips"},
-    "study": {"crop": "fixed", "resize": "linear", "threshold": 125, "order": 2, "energy": "study"},
+    "clean": {"crop": "screen", "resize": "area", "threshold": "otsu", "order": 3, "energy": "flips",
+              "energy_window": DEFAULT_WINDOW},
+    # U: the calibration's (trustlab/calibration/study-profile.json)
+    "study": {"crop": "fixed", "resize": "linear", "threshold": 125, "order": 2, "energy": "study",
+              "energy_window": DEFAULT_WINDOW},
 }
 
 
@@ -65,8 +69,8 @@ class MemorySettings(BaseSettings):
     energy: Literal["flips", "study"] | None = Field(
         None, description="energy rule: `flips` (unit flips to the fixed point) or `study` (iterations away "
                           "from the input); unset: the profile's")
-    energy_window: int = Field(DEFAULT_WINDOW, ge=1, description="U of the `study` energy rule: it stops after "
-                                                                 "this many consecutive iterations away from the input")
+    energy_window: int | None = Field(None, ge=1, description="U of the `study` energy rule: it stops after this "
+                                      "many consecutive iterations away from the input; unset: the profile's")
     region: tuple[int, int, int, int] | None = Field(
         None, description="fixed region x,y,w,h of camera images, used when no screen is found")
     locate: bool = Field(True, description="find the bright screen in camera images")
@@ -76,7 +80,7 @@ class MemorySettings(BaseSettings):
     def resolved(self) -> Perception:
         """The profile with every part that is set on its own put over it."""
         parts = dict(PROFILES[self.perception])
-        for name in ("crop", "resize", "threshold", "order", "energy"):
+        for name in ("crop", "resize", "threshold", "order", "energy", "energy_window"):
             if getattr(self, name) is not None:
                 parts[name] = getattr(self, name)
         return Perception(profile=self.perception, **parts)

@@ -71,6 +71,7 @@ EXAMPLES: dict[str, str] = {
     "TRUSTLAB_MEMORY_CROP_COLS": "[238, 464]",
     "TRUSTLAB_MEMORY_RESIZE": "linear",
     "TRUSTLAB_MEMORY_ENERGY": "study",
+    "TRUSTLAB_MEMORY_ENERGY_WINDOW": "1500",
     "TRUSTLAB_MEMORY_REGION": "[238, 232, 226, 220]",
     "TRUSTLAB_MEMORY_SCENE": "scenes/study",
     "TRUSTLAB_AGENT_DB": "/var/lib/trustlab/agent.sqlite",

@@ -69,7 +69,10 @@ def test_profiles_set_every_part_and_parts_override_them(monkeypatch):
     study = MemorySettings().resolved()
     assert (study.profile, study.crop, study.resize, study.threshold, study.order, study.energy) == (
         "study", "fixed", "linear", 125, 2, "study")
-    assert MemorySettings().energy_window == 2000
+    assert MemorySettings().resolved().energy_window == PROFILES["study"]["energy_window"]
+    monkeypatch.setenv("TRUSTLAB_MEMORY_ENERGY_WINDOW", "1500")
+    assert MemorySettings().resolved().energy_window == 1500
+    monkeypatch.delenv("TRUSTLAB_MEMORY_ENERGY_WINDOW")
     for var, value, part, parsed in [("ORDER", "3", "order", 3), ("THRESHOLD", "otsu", "threshold", "otsu"),
                                      ("CROP", "screen", "crop", "screen"), ("RESIZE", "area", "resize", "area"),
                                      ("ENERGY", "flips", "energy", "flips")]:
