@@ -38,9 +38,9 @@ class Param:
 
 #: what a calibration fits: the camera's jitter, noise and lighting, and the rule's U
 SPACE: tuple[Param, ...] = (
-    Param("pose_deg", 0.0, 3.0, help="head pose jitter per look: max yaw, pitch and roll (degrees)"),
-    Param("scale_jitter", 0.0, 0.04, help="distance jitter per look (relative size of the screen)"),
-    Param("screen_fraction", 0.43, 0.50, help="screen height in the image (fraction): how close the robot stands"),
+    Param("pose_deg", 0.0, 2.0, help="head pose jitter per look: max yaw, pitch and roll (degrees)"),
+    Param("scale_jitter", 0.0, 0.03, help="distance jitter per look (relative size of the screen)"),
+    Param("screen_fraction", 0.44, 0.62, help="screen height in the image (fraction): how close the robot stands"),
     Param("noise_sigma", 0.0, 16.0, help="sensor noise per pixel (gray levels)"),
     Param("gain", 0.8, 1.15, help="the room's mean light (gain of the panel's levels)"),
     Param("look_gain", 0.0, 0.15, help="light change per look: gain in gain*(1 +- this)"),
@@ -54,7 +54,7 @@ SPACE: tuple[Param, ...] = (
 STUDY_SCREEN_CENTER = ((238 + 464) / 2 / 640, (232 + 452) / 2 / 480)
 
 #: how much each group of statistics weighs in the objective (squared relative gaps)
-WEIGHTS = {"kind_ratios": 1.0, "negative_share": 4.0, "plus_after_asking": 1.0, "final_reward": 1.0,
+WEIGHTS = {"kind_ratios": 2.0, "negative_share": 4.0, "plus_after_asking": 1.0, "final_reward": 2.0,
            "interactions": 2.0, "cell_spread": 0.5}
 
 
