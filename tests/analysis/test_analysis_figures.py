@@ -23,7 +23,7 @@ def test_each_instructors_figure_is_what_a_full_draw_of_it_makes(make_run, tmp_p
     stamp = figures._Sheet.save
 
     def beside_a_full_draw(sheet, path, title):
-        figures._suptitle(sheet.fig, title)
+        figures.figure_title(sheet.fig, title)
         animated = sheet.fig.findobj(lambda a: a.get_animated())
         for artist in animated:  # a full draw of everything, marks and frame together
             artist.set_animated(False)

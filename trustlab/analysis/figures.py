@@ -3,7 +3,7 @@
 Fig. 5 and 6 use the paper's colours: reliable red, less reliable green, random blue.
 
 Drawing is most of the time here, so each figure is drawn once: laid out up front in
-inches (``_grid``) instead of by a layout engine or ``bbox_inches="tight"`` (either draws
+inches (``panel_grid``) instead of by a layout engine or ``bbox_inches="tight"`` (either draws
 it twice, measuring every text in between). The per-instructor figures (energy, Q matrix,
 final states) share one drawing of their frame, ``_Sheet``: each instructor's marks are
 drawn over a copy of it. Marks repeated per cell are one collection per panel, the
@@ -80,7 +80,7 @@ def render_all(
     }
 
 
-def _save(fig: Figure, path: Path) -> Path:
+def save_figure(fig: Figure, path: Path) -> Path:
     canvas = FigureCanvasAgg(fig)
     canvas.draw()
     return _write_png(path, canvas.buffer_rgba())
@@ -93,7 +93,7 @@ def _write_png(path: Path, rgba: memoryview) -> Path:
     return path
 
 
-def _grid(
+def panel_grid(
     n: int,
     panel: tuple[float, float],
     *,
@@ -132,12 +132,12 @@ def _grid(
     return fig, axes, cax
 
 
-def _title(ax: Axes, text: str, **kwargs: Any) -> None:
+def axes_title(ax: Axes, text: str, **kwargs: Any) -> None:
     """The axes' title on its top edge: given ``y``, matplotlib does not measure the ticks to place it."""
     ax.set_title(text, y=1.0, **kwargs)
 
 
-def _suptitle(fig: Figure, text: str) -> Text:
+def figure_title(fig: Figure, text: str) -> Text:
     return fig.suptitle(text, y=1 - 0.1 / fig.get_figheight())
 
 
@@ -147,7 +147,7 @@ def _bare(ax: Axes) -> None:
     ax.yaxis.set_visible(False)
 
 
-def _common(series: Sequence[np.ndarray]) -> np.ndarray:
+def stacked_runs(series: Sequence[np.ndarray]) -> np.ndarray:
     """Runs stacked over their common length (a stopped run may be shorter)."""
     n = min(len(s) for s in series)
     return np.stack([np.asarray(s[:n], dtype=np.float64) for s in series])
@@ -155,14 +155,14 @@ def _common(series: Sequence[np.ndarray]) -> np.ndarray:
 
 def cumulative_runs(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
     names = list(runs)
-    fig, axes, _ = _grid(len(names), (4.3, 3.0), top=0.7, gaps=(0.18, 0.0), left=0.95, bottom=0.55, per_row=len(names))
+    fig, axes, _ = panel_grid(len(names), (4.3, 3.0), top=0.7, gaps=(0.18, 0.0), left=0.95, bottom=0.55, per_row=len(names))
     for ax, name in zip(axes, names):
         c = colour(name, names)
         for r in runs[name]:
             ax.plot(np.arange(1, r.cumulative.size + 1), r.cumulative, lw=0.9, alpha=0.45, label=f"run {r.run + 1}")
-        mean = _common([r.cumulative for r in runs[name]]).mean(axis=0)
+        mean = stacked_runs([r.cumulative for r in runs[name]]).mean(axis=0)
         ax.plot(np.arange(1, mean.size + 1), mean, color=c, lw=2.6, label="mean")
-        _title(ax, f"{label(name)} instructor ({len(runs[name])} runs)")
+        axes_title(ax, f"{label(name)} instructor ({len(runs[name])} runs)")
         ax.set_xlabel("iteration step")
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="upper left")
@@ -170,46 +170,46 @@ def cumulative_runs(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path
         ax.sharey(axes[0])
         ax.tick_params(labelleft=False)
     axes[0].set_ylabel("cumulative reward")
-    _suptitle(fig, "Cumulative reward of each run and their mean")
-    return _save(fig, path)
+    figure_title(fig, "Cumulative reward of each run and their mean")
+    return save_figure(fig, path)
 
 
-def _line_figure() -> tuple[Figure, Axes]:
+def line_figure() -> tuple[Figure, Axes]:
     """Fig. 5 and 6: one axes."""
-    fig, (ax,), _ = _grid(1, (6.55, 4.05), top=0.35, left=0.95, bottom=0.55, right=0.2)
+    fig, (ax,), _ = panel_grid(1, (6.55, 4.05), top=0.35, left=0.95, bottom=0.55, right=0.2)
     return fig, ax
 
 
 def mean_cumulative(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
     names = list(runs)
-    fig, ax = _line_figure()
+    fig, ax = line_figure()
     for name in names:
-        mean = _common([r.cumulative for r in runs[name]]).mean(axis=0)
+        mean = stacked_runs([r.cumulative for r in runs[name]]).mean(axis=0)
         ax.plot(np.arange(1, mean.size + 1), mean, color=colour(name, names), lw=2, label=f"{label(name)}")
     ax.set_xlabel("iteration step")
     ax.set_ylabel("mean cumulative reward over runs")
-    _title(ax, "Mean cumulative reward per instructor (Fig. 5)")
+    axes_title(ax, "Mean cumulative reward per instructor (Fig. 5)")
     ax.grid(alpha=0.3)
     ax.legend(title="instructor")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def td_error(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
     names = list(runs)
-    fig, ax = _line_figure()
+    fig, ax = line_figure()
     window = TD_WINDOW
     for name in names:
-        mean = _common([r.td_errors for r in runs[name]]).mean(axis=0)
+        mean = stacked_runs([r.td_errors for r in runs[name]]).mean(axis=0)
         window = min(TD_WINDOW, mean.size)
         smooth = running_mean(mean, window)
         ax.plot(np.arange(window, mean.size + 1), smooth, color=colour(name, names), lw=2, label=label(name))
     ax.axhline(0.0, color="black", lw=0.8, alpha=0.6)
     ax.set_xlabel(f"iteration step (end of a {window}-step window)")
     ax.set_ylabel("TD error, mean over runs")
-    _title(ax, f"TD error per instructor, running mean over {window} steps (Fig. 6)")
+    axes_title(ax, f"TD error per instructor, running mean over {window} steps (Fig. 6)")
     ax.grid(alpha=0.3)
     ax.legend(title="instructor")
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 class _Sheet:
@@ -234,7 +234,7 @@ class _Sheet:
             ax.set_autoscale_on(False)  # a mark must not move the frame's ticks
             for artist in (*ax.spines.values(), ax.title):
                 artist.set_animated(True)
-        _suptitle(fig, "").set_animated(True)
+        figure_title(fig, "").set_animated(True)
         if scale is not None:
             scale.colorbar.ax.set_animated(True)
 
@@ -251,7 +251,7 @@ class _Sheet:
             self._frame = self._canvas.copy_from_bbox(self.fig.bbox)
         else:
             self._canvas.restore_region(self._frame)
-        _suptitle(self.fig, title)
+        figure_title(self.fig, title)
         renderer = self._canvas.get_renderer()
         for parent in (*self.panels, self.fig):
             for artist in sorted((a for a in parent.get_children() if a.get_animated()), key=attrgetter("zorder")):
@@ -275,7 +275,7 @@ def _sheets(
         yield name, recs, sheets[layout]
 
 
-def _matrix_axes(axes: Sequence[Axes], rows: int, cols: int) -> None:
+def matrix_axes(axes: Sequence[Axes], rows: int, cols: int) -> None:
     """Panels framing a rows x cols matrix as imshow does: square cells centred on integers."""
     for ax in axes:
         ax.set_xlim(-0.5, cols - 0.5)
@@ -297,8 +297,8 @@ def energy_heatmaps(runs: Mapping[str, Sequence[RunRecord]], out_dir: Path, norm
 
     def frame(recs: Sequence[RunRecord]) -> _Sheet:
         rows, cols, w = recs[0].rows, recs[0].cols, 3.05
-        fig, axes, cax = _grid(len(recs), (w, w * rows / cols), top=0.8, gaps=(0.12, 0.4), right=0.9, colorbar=True)
-        _matrix_axes(axes, rows, cols)
+        fig, axes, cax = panel_grid(len(recs), (w, w * rows / cols), top=0.8, gaps=(0.12, 0.4), right=0.9, colorbar=True)
+        matrix_axes(axes, rows, cols)
         for ax in axes:
             _bare(ax)
         fig.colorbar(ScalarMappable(norm, cmap), cax=cax, label="mean energy\n(bits flipped per perception)")
@@ -320,7 +320,7 @@ def energy_heatmaps(runs: Mapping[str, Sequence[RunRecord]], out_dir: Path, norm
                     ax.text(x - 0.42, y - 0.3, name_s, fontsize=7, color=ink, ha="left", va="center"),
                     ax.text(x, y + 0.12, value, fontsize=8, color=ink, ha="center", va="center"),
                 )
-            _title(ax, f"run {r.run + 1}", fontsize=10)
+            axes_title(ax, f"run {r.run + 1}", fontsize=10)
         never = " grey n/a = never perceived;" if any((r.visits == 0).any() for r in recs) else ""
         paths[name] = sheet.save(
             out_dir / f"energy_{name}.png",
@@ -335,10 +335,10 @@ def q_heatmaps(runs: Mapping[str, Sequence[RunRecord]], out_dir: Path) -> dict[s
 
     def frame(recs: Sequence[RunRecord]) -> _Sheet:
         n = recs[0].n_states
-        fig, axes, cax = _grid(
+        fig, axes, cax = panel_grid(
             len(recs), (2.75, 2.75), top=0.8, gaps=(0.6, 0.7), left=0.55, bottom=0.5, right=0.9, colorbar=True
         )
-        _matrix_axes(axes, n, n)
+        matrix_axes(axes, n, n)
         ticks = np.arange(0, n, 2 if n > 10 else 1)
         for ax in axes:
             ax.set_xticks(ticks)
@@ -366,7 +366,7 @@ def q_heatmaps(runs: Mapping[str, Sequence[RunRecord]], out_dir: Path) -> dict[s
                 ax.add_collection(boxes, autolim=False),
                 *ax.plot(actions, states, "o", ls="none", color="red", ms=2.2),
             )
-            _title(ax, f"run {r.run + 1}", fontsize=10)
+            axes_title(ax, f"run {r.run + 1}", fontsize=10)
         paths[name] = sheet.save(
             out_dir / f"q_matrix_{name}.png",
             f"{label(name)} instructor: final Q matrix\n(greedy action of each state in red; darker = more valuable)",
@@ -388,7 +388,7 @@ def final_states(
     def frame(recs: Sequence[RunRecord]) -> _Sheet:
         rows, cols, w = recs[0].rows, recs[0].cols, 3.3
         h = w * rows / cols
-        fig, axes, _ = _grid(len(recs), (w, h), top=0.75 + 0.15 * lines, gaps=(0.12, 0.25 + 0.15 * lines))
+        fig, axes, _ = panel_grid(len(recs), (w, h), top=0.75 + 0.15 * lines, gaps=(0.12, 0.25 + 0.15 * lines))
         # the screen's grid is evenly divided into cells; reduced once to the panel's pixels, shown 1:1
         image = None if scene is None else _resized(scene, round(w * DPI), round(h * DPI))
         for ax in axes:
@@ -406,7 +406,7 @@ def final_states(
             if scene is None:
                 sheet.add(*_plain_cells(ax, r))
             sheet.add(*_draw_cycles(ax, c, r.cols))
-            _title(ax, title, fontsize=9)
+            axes_title(ax, title, fontsize=9)
         paths[name] = sheet.save(
             out_dir / f"final_states_{name}.png",
             f"{label(name)} instructor: final states of the greedy policy\n"

@@ -29,11 +29,11 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
         "",
         f"Rule: {summary['decision']['rule']}.",
         "",
-        *_table_i(ins),
+        *table_i(ins),
         *_table_ii(ins, stored),
         *_table_iii(ins),
         *_against_study(summary.get("against_study")),
-        *_figures(figures, names, out_dir),
+        *figure_sections(figures, names, out_dir),
         *_notes(summary.get("study_comparison")),
     ]
     return "\n".join(parts).rstrip() + "\n"
@@ -50,20 +50,20 @@ def _number(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.1f}"
 
 
-def _row(cells: list[Any]) -> str:
+def table_row(cells: list[Any]) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
 
 
-def _table_i(ins: Mapping[str, Any]) -> list[str]:
+def table_i(ins: Mapping[str, Any]) -> list[str]:
     lines = [
         "## Table I: final cumulative reward over runs",
         "",
-        _row(["Instructor", "Runs", "Min", "Max", "Std", "Avg", "95% CI of Avg", "Interactions"]),
-        _row(["---"] + ["---:"] * 7),
+        table_row(["Instructor", "Runs", "Min", "Max", "Std", "Avg", "95% CI of Avg", "Interactions"]),
+        table_row(["---"] + ["---:"] * 7),
     ]
     for name, s in ins.items():
         lines.append(
-            _row([
+            table_row([
                 label(name), s["runs"], f"{s['min']:.1f}", f"{s['max']:.1f}", f"{s['std']:.1f}", f"{s['avg']:.1f}",
                 f"{s['ci95'][0]:.1f} to {s['ci95'][1]:.1f}", s["interactions"],
             ])  # fmt: skip
@@ -88,8 +88,8 @@ def _table_ii(ins: Mapping[str, Any], stored: set[int]) -> list[str]:
         "holding a stored pattern, ⟲ a self-loop (a state whose greedy action is itself); in parentheses, the "
         "mean energy along the cycle.",
         "",
-        _row(["Run"] + [f"{label(n)} instructor" for n in names]),
-        _row(["---:"] + ["---"] * len(names)),
+        table_row(["Run"] + [f"{label(n)} instructor" for n in names]),
+        table_row(["---:"] + ["---"] * len(names)),
     ]
     for k in range(max(s["runs"] for s in ins.values())):
         cells = []
@@ -105,9 +105,9 @@ def _table_ii(ins: Mapping[str, Any], stored: set[int]) -> list[str]:
                     for c, e in zip(cycles, s["cycle_energy"][k])
                 )
             )
-        lines.append(_row([k + 1, *cells]))
+        lines.append(table_row([k + 1, *cells]))
     lines.append(
-        _row(["mean"] + [_number(ins[n]["mean_cycle_energy"]) for n in names])
+        table_row(["mean"] + [_number(ins[n]["mean_cycle_energy"]) for n in names])
     )
     lines += ["", "The last row averages the cycles' mean energy within each run, then over runs.", ""]
     return lines
@@ -121,17 +121,17 @@ def _table_iii(ins: Mapping[str, Any]) -> list[str]:
         "An action is correct when it moves to a state of lower or equal mean energy; a move from or to a "
         "state never perceived counts as wrong.",
         "",
-        _row(["Run"] + [f"{label(n)}: {w}" for n in names for w in ("correct", "wrong")]),
-        _row(["---:"] + ["---:"] * 2 * len(names)),
+        table_row(["Run"] + [f"{label(n)}: {w}" for n in names for w in ("correct", "wrong")]),
+        table_row(["---:"] + ["---:"] * 2 * len(names)),
     ]
     for k in range(max(s["runs"] for s in ins.values())):
         cells = []
         for n in names:
             s = ins[n]
             cells += [s["correct"][k], s["wrong"][k]] if k < s["runs"] else ["—", "—"]
-        lines.append(_row([k + 1, *cells]))
+        lines.append(table_row([k + 1, *cells]))
     pct = [(ins[n]["correct_pct"], 100 - ins[n]["correct_pct"]) for n in names]
-    lines.append(_row(["%"] + [f"{v:.0f}%" for pair in pct for v in pair]))
+    lines.append(table_row(["%"] + [f"{v:.0f}%" for pair in pct for v in pair]))
     unvisited = {n: sum(len(u) for u in s["unvisited"]) for n, s in ins.items()}
     if any(unvisited.values()):
         counts = ", ".join(f"{label(n)} {v}" for n, v in unvisited.items())
@@ -157,37 +157,37 @@ def _against_study(section: Mapping[str, Any] | None) -> list[str]:
         "",
         "Table I of the paper (5 runs of 500 steps on a real Pepper) beside these runs' (simulated / paper):",
         "",
-        _row(["Instructor", "Runs", "Min", "Max", "Std", "Avg", "Interactions"]),
-        _row(["---"] + ["---:"] * 6),
+        table_row(["Instructor", "Runs", "Min", "Max", "Std", "Avg", "Interactions"]),
+        table_row(["---"] + ["---:"] * 6),
     ]
     for name, t in section["table_i"].items():
         s, p = t["simulated"], t["paper"]
-        lines.append(_row([
+        lines.append(table_row([
             label(name), f"{s['runs']} / {p['runs']}",
             *(f"{s[k]:.1f} / {p[k]:.1f}" for k in ("min", "max", "std", "avg")),
             f"{s['interactions']} / {p['interactions']}",
         ]))  # fmt: skip
     if not section["table_i"]:
-        lines.append(_row(["(none of the paper's instructors ran)", "", "", "", "", "", ""]))
+        lines.append(table_row(["(none of the paper's instructors ran)", "", "", "", "", "", ""]))
     source = f"the study's recordings (`{rec['path']}`, {sum(rec['runs'].values())} runs)" if rec else None
     lines += [
         "",
         "Statistics of the recall energies and rewards, computed the same way from these runs and from "
         + (source or "the study's recordings (not found here: `../shared/icdl2021/Data`)") + ":",
         "",
-        _row(["Statistic", "These runs", "Study's robot"]),
-        _row(["---", "---:", "---:"]),
+        table_row(["Statistic", "These runs", "Study's robot"]),
+        table_row(["---", "---:", "---:"]),
     ]
     for kind in sim["kind_ratios"]:
         recorded = rec["kind_ratios"].get(kind) if rec else None
-        lines.append(_row([
+        lines.append(table_row([
             f"mean energy, {_KIND_LABELS.get(kind, kind)} / stored cells",
             _ratio(sim["kind_ratios"][kind]), _ratio(recorded),
         ]))  # fmt: skip
     for key, what in (("negative_share", "share of negative rewards"), ("plus_after_asking", "P(+1 on the step after asking)")):
         for name, value in sim[key].items():
             recorded = rec[key].get(name) if rec else None
-            lines.append(_row([f"{what}, {label(name)}", _ratio(value), _ratio(recorded)]))
+            lines.append(table_row([f"{what}, {label(name)}", _ratio(value), _ratio(recorded)]))
     lines.append("")
     if all(v is None for v in sim["kind_ratios"].values()):
         lines += ["These runs' records do not say what each cell shows, so the per-kind ratios are n/a.", ""]
@@ -202,7 +202,7 @@ def _against_study(section: Mapping[str, Any] | None) -> list[str]:
     return lines
 
 
-def _figures(
+def figure_sections(
     figures: Mapping[str, Any], names: list[str], out_dir: Path, *, heading: str = "## Figures"
 ) -> list[str]:
     def img(path: Path, alt: str) -> str:

@@ -364,7 +364,7 @@ def final_rewards_figure(summary: Mapping[str, Any], path: Path) -> Path:
     """Each run's final reward, the mean with its bootstrap interval, and the study's mean ± SD beside it."""
     from matplotlib.lines import Line2D
 
-    from trustlab.analysis.figures import _grid, _save, _title
+    from trustlab.analysis.figures import axes_title, panel_grid, save_figure
     from trustlab.analysis.figures import label as instructor_label
 
     panels = [("conditions", summary["conditions"], RECORDED, _label, _colour)]
@@ -374,7 +374,7 @@ def final_rewards_figure(summary: Mapping[str, Any], path: Path) -> Path:
         names = list(summary["instructors"])
         panels.append(("instructors", summary["instructors"], RECORDED_INSTRUCTORS,
                        instructor_label, lambda n: colour(n, names)))  # fmt: skip
-    fig, axes, _ = _grid(len(panels), (4.6, 3.6), top=0.75, gaps=(0.9, 0.0), left=0.85, bottom=1.05, right=0.2)
+    fig, axes, _ = panel_grid(len(panels), (4.6, 3.6), top=0.75, gaps=(0.9, 0.0), left=0.85, bottom=1.05, right=0.2)
     ci95 = summary["statistics"]["ci95"]
     for ax, (kind, section, recorded, name_of, colour_of) in zip(axes, panels):
         names = list(section)
@@ -395,7 +395,7 @@ def final_rewards_figure(summary: Mapping[str, Any], path: Path) -> Path:
         ax.set_xlim(-0.6, len(names) - 0.4)
         ax.grid(alpha=0.3, axis="y")
         steps = "298" if kind == "conditions" else "498"
-        _title(ax, f"{'Nao with a caregiver' if kind == 'conditions' else 'Pepper with an instructor'} "
+        axes_title(ax, f"{'Nao with a caregiver' if kind == 'conditions' else 'Pepper with an instructor'} "
                    f"({steps} steps)", fontsize=10)  # fmt: skip
     axes[0].set_ylabel("final cumulative reward")
     handles, labels = axes[0].get_legend_handles_labels()
@@ -404,13 +404,13 @@ def final_rewards_figure(summary: Mapping[str, Any], path: Path) -> Path:
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=8, frameon=False,
                bbox_to_anchor=(0.5, 0.08 / fig.get_figheight()))  # fmt: skip
     fig.suptitle("Final cumulative reward per condition", y=1 - 0.12 / fig.get_figheight())
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _mean_over_runs(series: Sequence[np.ndarray]) -> np.ndarray:
-    from trustlab.analysis.figures import _common
+    from trustlab.analysis.figures import stacked_runs
 
-    return _common(series).mean(axis=0)
+    return stacked_runs(series).mean(axis=0)
 
 
 def _robot_lines(ax: Any, runs: Mapping[str, Sequence[ScaffoldRun]], curve: Any) -> None:
@@ -424,25 +424,25 @@ def _robot_lines(ax: Any, runs: Mapping[str, Sequence[ScaffoldRun]], curve: Any)
 
 def reward_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path) -> Path:
     """Mean cumulative reward over runs per condition: the learner's, and the caregiver's where recorded."""
-    from trustlab.analysis.figures import _line_figure, _save, _title
+    from trustlab.analysis.figures import axes_title, line_figure, save_figure
 
     def curve(records: Sequence[RunRecord]) -> tuple[np.ndarray, np.ndarray]:
         mean = _mean_over_runs([r.cumulative for r in records])
         return np.arange(1, mean.size + 1), mean
 
-    fig, ax = _line_figure()
+    fig, ax = line_figure()
     _robot_lines(ax, runs, curve)
     ax.set_xlabel("iteration step")
     ax.set_ylabel("mean cumulative reward over runs")
-    _title(ax, "Mean cumulative reward per condition")
+    axes_title(ax, "Mean cumulative reward per condition")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, title="condition: robot", title_fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def td_error_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path, *, window: int = TD_WINDOW) -> Path:
     """Running mean of |TD error| (mean over runs) per condition and robot."""
-    from trustlab.analysis.figures import _line_figure, _save, _title
+    from trustlab.analysis.figures import axes_title, line_figure, save_figure
     from services.agent.metrics import running_mean
 
     shown = window
@@ -453,14 +453,14 @@ def td_error_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path, *, wi
         shown = min(window, mean.size)
         return np.arange(shown, mean.size + 1), running_mean(mean, shown)
 
-    fig, ax = _line_figure()
+    fig, ax = line_figure()
     _robot_lines(ax, runs, curve)
     ax.set_xlabel(f"iteration step (end of a {shown}-step window)")
     ax.set_ylabel("|TD error|, mean over runs")
-    _title(ax, f"|TD error| per condition, running mean over {shown} steps")
+    axes_title(ax, f"|TD error| per condition, running mean over {shown} steps")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, title="condition: robot", title_fontsize=8)
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _heatmaps(
@@ -474,7 +474,7 @@ def _heatmaps(
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize, SymLogNorm
 
-    from trustlab.analysis.figures import _grid, _matrix_axes, _save, _suptitle, _title
+    from trustlab.analysis.figures import axes_title, figure_title, matrix_axes, panel_grid, save_figure
 
     values = np.concatenate([m.ravel() for _, m in panels])
     lo, hi = float(values.min()), float(values.max())
@@ -484,10 +484,10 @@ def _heatmaps(
     else:
         norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
     top = 0.6 + 0.2 * (title.count("\n") + 1)
-    fig, axes, cax = _grid(len(panels), (2.75, 2.75), top=top, gaps=(0.6, 0.75), left=0.55, bottom=0.5,
+    fig, axes, cax = panel_grid(len(panels), (2.75, 2.75), top=top, gaps=(0.6, 0.75), left=0.55, bottom=0.5,
                            right=0.95, colorbar=True)  # fmt: skip
     n = panels[0][1].shape[0]
-    _matrix_axes(axes, n, n)
+    matrix_axes(axes, n, n)
     ticks = np.arange(0, n, 2 if n > 10 else 1)
     for ax, (name, m) in zip(axes, panels):
         ax.imshow(m, cmap=cmap, norm=norm)
@@ -499,10 +499,10 @@ def _heatmaps(
         ax.tick_params(labelsize=7)
         ax.set_xlabel("action (next state)", fontsize=8)
         ax.set_ylabel("state", fontsize=8)
-        _title(ax, name, fontsize=9)
+        axes_title(ax, name, fontsize=9)
     fig.colorbar(ScalarMappable(norm, cmap), cax=cax, label=cbar)
-    _suptitle(fig, title)
-    return _save(fig, path)
+    figure_title(fig, title)
+    return save_figure(fig, path)
 
 
 def mean_q_heatmaps(runs: Mapping[str, Sequence[ScaffoldRun]], component: RunRecord | None, path: Path) -> Path:
@@ -552,7 +552,7 @@ def _short(title: str) -> str:
 
 def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_dir: str | Path) -> str:
     """``report.md``: the conditions' table beside the study's figures, the tests, the instructors, the figures."""
-    from trustlab.analysis.report import _figures, _row, _table_i
+    from trustlab.analysis.report import figure_sections, table_i, table_row
 
     out_dir = Path(out_dir)
     conds, stats = summary["conditions"], summary["statistics"]
@@ -577,12 +577,12 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
         "",
         f"**Best: {_label(best)}** (`{best}`), mean final cumulative reward {conds[best]['avg']:.1f}.",
         "",
-        _row(["Condition", "Runs", "Min", "Max", "Std", "Avg", "95% CI of Avg", "Suggestions", "The study"]),
-        _row(["---"] + ["---:"] * 8),
+        table_row(["Condition", "Runs", "Min", "Max", "Std", "Avg", "95% CI of Avg", "Suggestions", "The study"]),
+        table_row(["---"] + ["---:"] * 8),
     ]
     for c, s in conds.items():
         lo, hi = stats["ci95"][c]
-        parts.append(_row([
+        parts.append(table_row([
             f"{_label(c)} (`{c}`)", len(s["final_rewards"]), f"{s['min']:.1f}", f"{s['max']:.1f}", f"{s['std']:.1f}",
             f"{s['avg']:.1f}", f"{lo:.1f} to {hi:.1f}", s["suggestions"], ref(c, recorded.get("conditions", {})),
         ]))  # fmt: skip
@@ -604,13 +604,13 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
     parts += [
         "## Permutation tests between conditions",
         "",
-        _row(["Ordering", "Difference in mean", "p (two-sided)", f"At {SIGNIFICANCE:.0%}", "Splits"]),
-        _row(["---", "---:", "---:", "---", "---:"]),
+        table_row(["Ordering", "Difference in mean", "p (two-sided)", f"At {SIGNIFICANCE:.0%}", "Splits"]),
+        table_row(["---", "---:", "---:", "---", "---:"]),
     ]
     for t in stats["permutation_tests"]:
         hi, lo = (t["a"], t["b"]) if t["difference"] >= 0 else (t["b"], t["a"])
         kind = "all" if t["exact"] else "sampled"
-        parts.append(_row([
+        parts.append(table_row([
             f"{_label(hi)} {'=' if t['difference'] == 0 else '>'} {_label(lo)}", f"{abs(t['difference']):.1f}",
             f"{t['p_value']:.4f}", "significant" if t["p_value"] < SIGNIFICANCE else "not significant",
             f"{t['splits']} ({kind})",
@@ -618,7 +618,7 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
     parts += ["", f"Each row: {stats['test']} (seeded with {stats['seed']}).", ""]
     ins = summary.get("instructors")
     if ins:
-        table = _table_i(ins)
+        table = table_i(ins)
         table[0] = "## The instructors' runs (first study's instructors, Pepper learning)"
         parts += table
         rec = recorded.get("instructors", {})
@@ -650,7 +650,7 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
     if "tom" in figures:
         parts += [img(figures["tom"], "theory-of-mind matrix, mean over runs"), ""]
     if "instructors" in figures and ins:
-        parts += _figures(figures["instructors"], list(ins), out_dir, heading="## Figures of the instructors' runs")
+        parts += figure_sections(figures["instructors"], list(ins), out_dir, heading="## Figures of the instructors' runs")
     return "\n".join(parts).rstrip() + "\n"
 
 
