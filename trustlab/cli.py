@@ -248,6 +248,42 @@ def analyze(
 
 
 @app.command()
+def scaffold(
+    runs: int = typer.Option(10, min=1, help="runs per condition"),
+    iterations: int = typer.Option(298, min=1, help="learning steps per run"),
+    conditions: str = typer.Option("caregiver-tom,caregiver-trust,caregiver-base,trust-transfer",
+                                   help="comma-separated conditions"),
+    trust: str = typer.Option(None, help="the trust component: a run file or results folder of this system, a "
+                                         "session or experiment id, or a Q matrix file (.pkl, .npy); "
+                                         "default: learnt first (reliable instructor, best run)"),
+    learner: str = typer.Option("sim:nao", help="the learner robot: sim:nao or sim:pepper"),
+    seed: int = typer.Option(1, help="root seed of every run"),
+    out: Path = typer.Option(None, help="output folder (default results/scaffold-seed<S>); rerun to resume"),
+    scene: Path = typer.Option(None, help="scene folder (memory/, cells/, layout.json)", exists=True,
+                               file_okay=False),
+    trust_runs: int = typer.Option(10, min=1, help="runs of the reliable instructor to learn the trust component"),
+    trust_iterations: int = typer.Option(498, min=1, help="steps of each of those runs"),
+) -> None:
+    """The successor study's robot-robot scaffolding ablation (caregivers and trust transfer), on the core."""
+    from services.common.errors import DomainError
+    from trustlab.analysis.scaffolding import print_summary
+    from trustlab.scaffold import ScaffoldOptions, run_scaffold
+
+    out = out or Path("results") / f"scaffold-seed{seed}"
+    opts = ScaffoldOptions(runs=runs, iterations=iterations, trust=trust, learner=learner, seed=seed, out=out,
+                           scene=scene, trust_runs=trust_runs, trust_iterations=trust_iterations,
+                           conditions=tuple(c.strip() for c in conditions.split(",") if c.strip()))
+    from rich.console import Console
+
+    console = Console()
+    try:
+        summary = run_scaffold(opts, console)
+    except DomainError as exc:  # bad options, a folder begun with others, an unreadable trust component
+        _fail(exc.message, 2)
+    print_summary(summary, out, console)
+
+
+@app.command()
 def sweep(
     config: Path = typer.Argument(..., exists=True, dir_okay=False,
                                   help="sweep file (.toml, .yaml, .yml): a grid or random search"),

@@ -28,7 +28,7 @@ from services.agent.manager import UNFINISHED, camera_model, experiment_configs
 from services.agent.results import experiment_info, run_record
 from services.agent.schemas import ExperimentCreate, ExperimentInfo
 from services.agent.session import SessionConfig, SessionRunner, encode_camera_image
-from services.agent.step import World
+from services.agent.step import Instructor, World
 from services.agent.store import Store
 from services.common.errors import Invalid, NotFound
 from services.common.scene import Scene, default_scene, load_scene
@@ -121,10 +121,18 @@ class CoreSystem:
     def world(self, instructor: str, instructor_params: dict[str, Any], *,
               camera: CameraModel | None = CameraModel(), image_format: str = "pnm") -> World:
         """A session's world: a monitor of its own and a simulated robot filming it."""
+        return self.robot_world(CoreInstructor(self.view, instructor, instructor_params), camera=camera,
+                                image_format=image_format)
+
+    def robot_world(self, instructor: Instructor | None, *, robot: str = "sim", camera: Any = "profile",
+                    image_format: str = "pnm") -> World:
+        """A world of the simulated robot ``robot`` (``sim``, ``sim:nao``, ...) on a monitor of its own,
+        advised by ``instructor`` (any :class:`~services.agent.step.Instructor`, e.g. a caregiver;
+        None: alone). ``camera``: a CameraModel, None (no camera), or the profile's."""
         screen = CoreScreen(self.display)
-        robot = make_robot("sim", frames=screen.frame_png, camera=camera, where="the core's monitor")
-        return World(robot, screen, CoreMemory(self.bank, image_format),
-                     CoreInstructor(self.view, instructor, instructor_params))
+        cameras = {} if camera == "profile" else {"camera": camera}
+        machine = make_robot(robot, frames=screen.frame_png, where="the core's monitor", **cameras)
+        return World(machine, screen, CoreMemory(self.bank, image_format), instructor)
 
     def session_world(self, config: SessionConfig) -> World:
         if config.robot != "sim":

@@ -69,6 +69,9 @@ class CameraModel:
 
     width: int = 640
     height: int = 480
+    #: the lens's field of view, degrees (horizontal, vertical): Pepper's top camera by default
+    hfov_deg: float = HFOV_DEG
+    vfov_deg: float = VFOV_DEG
     #: height of the screen in the image at the nominal distance, as a fraction of the image height
     screen_fraction: float = 0.55
     #: bezel width as a fraction of the screen height
@@ -93,6 +96,8 @@ class CameraModel:
         if not (16 <= self.width <= MAX_WIDTH and 16 <= self.height <= MAX_HEIGHT):
             raise ValueError(f"camera image must be at least 16x16 and at most {MAX_WIDTH}x{MAX_HEIGHT} "
                              f"(Pepper's largest), got {self.width}x{self.height}")
+        if not (1.0 <= self.hfov_deg < 180.0 and 1.0 <= self.vfov_deg < 180.0):
+            raise ValueError(f"field of view must be in [1, 180) degrees, got {self.hfov_deg} x {self.vfov_deg}")
         if not 0.05 <= self.screen_fraction <= 0.9:
             raise ValueError(f"screen_fraction must be in [0.05, 0.9], got {self.screen_fraction}")
         for name in ("blur_sigma", "gain", "offset"):
@@ -113,7 +118,7 @@ class CameraModel:
     @property
     def focal(self) -> tuple[float, float]:
         """(fx, fy) in pixels from the field of view."""
-        return _focal(self.width, self.height)
+        return _focal(self.width, self.height, self.hfov_deg, self.vfov_deg)
 
     def film(self, frame: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The camera image of the monitor showing ``frame``: uint8 gray (height, width) for
@@ -169,7 +174,7 @@ class CameraModel:
 
     def _pose_homography(self, yaw: float, pitch: float, roll: float) -> np.ndarray:
         """Image-to-image map of a pure camera rotation: ``K R K^-1``."""
-        k, k_inv = _intrinsics(self.width, self.height)
+        k, k_inv = _intrinsics(self.width, self.height, self.hfov_deg, self.vfov_deg)
         r, _ = cv2.Rodrigues(np.radians([pitch, yaw, roll]))
         return k @ r @ k_inv
 
@@ -205,16 +210,17 @@ def _between(u: float, low: float, high: float) -> float:
     return low + (high - low) * u
 
 
-def _focal(width: int, height: int) -> tuple[float, float]:
-    fx = (width / 2) / math.tan(math.radians(HFOV_DEG) / 2)
-    fy = (height / 2) / math.tan(math.radians(VFOV_DEG) / 2)
+def _focal(width: int, height: int, hfov_deg: float = HFOV_DEG, vfov_deg: float = VFOV_DEG) -> tuple[float, float]:
+    fx = (width / 2) / math.tan(math.radians(hfov_deg) / 2)
+    fy = (height / 2) / math.tan(math.radians(vfov_deg) / 2)
     return fx, fy
 
 
 @functools.lru_cache(maxsize=8)
-def _intrinsics(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+def _intrinsics(width: int, height: int, hfov_deg: float = HFOV_DEG,
+                vfov_deg: float = VFOV_DEG) -> tuple[np.ndarray, np.ndarray]:
     """The camera matrix K and its inverse."""
-    fx, fy = _focal(width, height)
+    fx, fy = _focal(width, height, hfov_deg, vfov_deg)
     k = np.array([[fx, 0, width / 2], [0, fy, height / 2], [0, 0, 1]])
     return k, np.linalg.inv(k)
 

@@ -45,14 +45,19 @@ class Robot(Protocol):
 
 
 def check_robot_spec(spec: str) -> str:
-    """``spec`` normalised (``"sim"`` or ``"tcp[s]://HOST:PORT"``), or ValueError saying why not.
+    """``spec`` normalised (``"sim"``, ``"sim:nao"``, ``"sim:pepper"`` or ``"tcp[s]://HOST:PORT"``),
+    or ValueError saying why not.
 
     Lets an API validate a request's ``robot`` field before anything connects.
     """
+    from clients.pepper.profiles import is_simulated, profile
+
     if not isinstance(spec, str) or not spec.strip():
-        raise ValueError("robot must be 'sim' or a NAOqi URL such as tcp://192.168.1.10:9559")
+        raise ValueError("robot must be 'sim' (or sim:nao, sim:pepper) or a NAOqi URL such as "
+                         "tcp://192.168.1.10:9559")
     spec = spec.strip()
-    if spec == "sim":
+    if is_simulated(spec):
+        profile(spec)  # a known profile, else ValueError naming them
         return spec
     parts = urlsplit(spec)
     if parts.scheme not in NAOQI_SCHEMES:

@@ -33,8 +33,10 @@ if TYPE_CHECKING:
 T = TypeVar("T")
 
 #: the kinds of draw of one step, each from its own child of the step's SeedSequence (the
-#: last two only at the start, step 0: the initial Q and the initial state)
-DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start")
+#: last three only at the start, step 0: the initial Q, the initial state, and the root seed of
+#: a caregiver robot learning alongside, ``services.instructors.caregiver``); new kinds go last,
+#: so the others' draws never move
+DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start", "caregiver")
 
 
 def draw_seed(seed: int, step: int, what: str) -> np.random.SeedSequence:
@@ -144,6 +146,12 @@ class Memory(Protocol):
         """Recall the camera image (uint8 gray or BGR); ``seed`` fixes the units' visiting order."""
 
 
+def child_seed(seed: int, what: str) -> int:
+    """A seed (< 2**63) drawn at the start (step 0) of the run seeded by ``seed``: the root of
+    another seed tree of the run (draw ``what``: a kind of :data:`DRAWS`)."""
+    return _word(seed, 0, what) >> 1
+
+
 class Instructor(Protocol):
     async def suggest(self, state: int, *, seed: int) -> int:
         """The next state this session's instructor suggests at ``state``, drawn from ``seed``."""
@@ -156,7 +164,8 @@ class World:
     robot: Robot
     screen: Screen
     memory: Memory
-    instructor: Instructor
+    #: None: the learner alone, choosing epsilon-greedily after a negative reward too
+    instructor: Instructor | None
 
 
 class BadAdvice(ValueError):
@@ -193,12 +202,12 @@ class LearnerState:
         self.energy_total[cell] += energy
         self.visits[cell] += 1
 
-    def record(self, seen: Perception, draws: StepDraws, advice: int | None) -> StepRecord:
+    def record(self, seen: Perception, draws: StepDraws, advice: int | None, *, alone: bool = False) -> StepRecord:
         """The next step's record from its perception of the current action, its draws and the
-        instructor's advice (required on a negative reward, ignored otherwise). Pure."""
+        instructor's advice (required on a negative reward unless ``alone``, ignored otherwise). Pure."""
         s, a = self.state, self.action
         r = reward(self.energy, seen.energy)
-        asked, suggestion, explored = r < 0, None, False
+        asked, suggestion, explored = r < 0 and not alone, None, False
         if asked:
             if advice is None:
                 raise ValueError("a negative reward asks the instructor: give its advice")
@@ -258,9 +267,9 @@ async def step(world: World, learner: LearnerState, draws: StepDraws, calls: Cal
     """The learner's next step in ``world`` (not yet applied: see :meth:`LearnerState.apply`)."""
     seen = await calls("a perception", perceive, world, learner.action, draws)
     advice = None
-    if reward(learner.energy, seen.energy) < 0:
+    if world.instructor is not None and reward(learner.energy, seen.energy) < 0:
         advice = await calls("the instructor", world.instructor.suggest, learner.action, seed=draws.instructor_seed)
-    return learner.record(seen, draws, advice)
+    return learner.record(seen, draws, advice, alone=world.instructor is None)
 
 
 def run_sync(coroutine: Coroutine[Any, Any, T]) -> T:
