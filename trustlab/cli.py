@@ -115,7 +115,8 @@ def experiment(
     out: Path = typer.Option(None, help="results folder (default results/<timestamp>)"),
     instructors: str = typer.Option("reliable,less-reliable,random", help="comma-separated instructor names"),
     scene: Path = typer.Option(None, help="scene folder", exists=True, file_okay=False),
-    robot: str = typer.Option("sim", help='"sim", or tcp://HOST:PORT of a NAOqi robot (or trustlab robot-sim)'),
+    robot: str = typer.Option("sim", help='"sim" (Pepper; sim:nao, sim:pepper), or tcp://HOST:PORT of a NAOqi robot '
+                                          '(or trustlab robot-sim)'),
     transport: str = typer.Option("http", help='"http" (services over HTTP), "inprocess" (the services\' apps '
                                   'in this process, no sockets) or "core" (their core modules: no ASGI either)'),
     epsilon: float = _learner_option("epsilon"),

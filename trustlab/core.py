@@ -24,6 +24,7 @@ import numpy as np
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
+from clients.pepper.profiles import is_simulated
 from services.agent.manager import UNFINISHED, camera_model, experiment_configs
 from services.agent.results import experiment_info, run_record
 from services.agent.schemas import ExperimentCreate, ExperimentInfo
@@ -135,9 +136,10 @@ class CoreSystem:
         return World(machine, screen, CoreMemory(self.bank, image_format), instructor)
 
     def session_world(self, config: SessionConfig) -> World:
-        if config.robot != "sim":
+        if not is_simulated(config.robot):
             raise Invalid(f"the core runs the simulated robot only, not {config.robot}: use --transport http")
-        return self.world(config.instructor, config.instructor_params, camera=camera_model(config.camera))
+        return self.robot_world(CoreInstructor(self.view, config.instructor, config.instructor_params),
+                                robot=config.robot, camera=camera_model(config.camera, config.robot))
 
 
 class CoreAgent:

@@ -27,6 +27,7 @@ import httpx
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from clients.pepper.profiles import is_simulated
 from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
 from services.common.client import ServiceError
@@ -84,7 +85,7 @@ class ExperimentOptions:
                 raise ExperimentError("--workers is for --transport inprocess or core: over http the services "
                                       "are separate processes already (their agent runs every session)")
             return 1
-        if self.robot != "sim":
+        if not is_simulated(self.robot):
             if self.transport == "core":
                 raise ExperimentError(f"--transport core runs the simulated robot only, not {self.robot}: "
                                       "use --transport http")

@@ -53,8 +53,8 @@ def check_robot_spec(spec: str) -> str:
     from clients.pepper.profiles import is_simulated, profile
 
     if not isinstance(spec, str) or not spec.strip():
-        raise ValueError("robot must be 'sim' (or sim:nao, sim:pepper) or a NAOqi URL such as "
-                         "tcp://192.168.1.10:9559")
+        raise ValueError("robot must be 'sim' or a NAOqi URL such as tcp://192.168.1.10:9559 "
+                         "(simulated robots: sim, sim:nao, sim:pepper)")
     spec = spec.strip()
     if is_simulated(spec):
         profile(spec)  # a known profile, else ValueError naming them
@@ -62,7 +62,7 @@ def check_robot_spec(spec: str) -> str:
     parts = urlsplit(spec)
     if parts.scheme not in NAOQI_SCHEMES:
         raise ValueError(
-            f"unknown robot {spec!r}: use 'sim' or tcp://HOST:PORT "
+            f"unknown robot {spec!r}: use 'sim' (sim:nao, sim:pepper) or tcp://HOST:PORT "
             "(tcps://HOST:PORT with a user and password for NAOqi 2.9)"
         )
     try:

@@ -15,6 +15,7 @@ from pydantic import TypeAdapter, ValidationError
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
+from clients.pepper.profiles import is_simulated, profile
 from services.common.client import ServiceError
 from services.common.errors import Conflict, Invalid, NotFound, TooLarge, Unavailable
 from services.common.scene import category
@@ -32,18 +33,22 @@ from .store import Store, StoreError
 log = logging.getLogger("trustlab.agent")
 
 
-def camera_model(fields: dict) -> CameraModel:
+def camera_model(fields: dict, robot: str = "sim") -> CameraModel:
     """The simulated camera of a session, its fields checked against the model's own types
-    (JSON lists become its (low, high) ranges), as the OpenAPI document declares them."""
+    (JSON lists become its (low, high) ranges), as the OpenAPI document declares them; the
+    fields not given are those of the robot's profile (``sim:nao``'s camera, ...)."""
     unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
     if unknown:
         raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
                          f"{[f.name for f in dataclasses.fields(CameraModel)]}")
     try:  # strict as the request is, and as JSON (lists are the ranges' pairs); 5.0 is an integer there too
-        return _CAMERA.validate_json(json.dumps({k: whole_number(v) for k, v in fields.items()}), strict=True)
+        given = _CAMERA.validate_json(json.dumps({k: whole_number(v) for k, v in fields.items()}), strict=True)
     except ValidationError as exc:
         raise ValueError("camera: " + "; ".join(
             f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc
+    if not is_simulated(robot):
+        return given
+    return dataclasses.replace(profile(robot).camera, **{k: getattr(given, k) for k in fields})
 
 
 _CAMERA = TypeAdapter(CameraModel)
@@ -67,7 +72,7 @@ def session_config(req: SessionCreate | ExperimentCreate, instructor: str, seed:
         instructor_params |= req.params_by_instructor.get(instructor, {})
     try:
         params = LearnerParams(**learner)
-        camera_model(req.camera)
+        camera_model(req.camera, req.robot or default_robot)
     except (TypeError, ValueError) as exc:
         raise Invalid(str(exc)) from exc
     return SessionConfig(instructor=instructor, iterations=iterations, seed=seed,
@@ -192,7 +197,7 @@ class SessionManager:
         row = self.store.session(session_id)
         robot = row["config"]["robot"]
         # the sessions of a real robot (or robot-sim) take turns: they all look at the main monitor
-        admitted = self.slots.take(session_id, None if robot == "sim" else robot)
+        admitted = self.slots.take(session_id, None if is_simulated(robot) else robot)
         status = "running" if admitted is None else "queued"
         if row["status"] != status:
             try:
@@ -264,10 +269,10 @@ class SessionManager:
             config = SessionConfig.from_dict(row["config"])
             # a simulated robot looks at a monitor of its own (concurrent sessions never see
             # each other's frames); a real robot looks at the physical, main monitor
-            monitor = f"/monitors/{session_id}" if config.robot == "sim" else ""
+            monitor = f"/monitors/{session_id}" if is_simulated(config.robot) else ""
             screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
-            if config.robot == "sim":  # it films the frames of its monitor, fetched by the screen's client
-                options = {"camera": camera_model(config.camera), "frames": screen.frame_png,
+            if is_simulated(config.robot):  # it films the frames of its monitor, fetched by the screen's client
+                options = {"camera": camera_model(config.camera, config.robot), "frames": screen.frame_png,
                            "where": f"{screen.base_url}/frame.png"}
             else:  # NAOqi lets one name subscribe to the camera six times: one name per session
                 options = {"name": "trustlab_" + session_id.replace("-", "_")}

@@ -89,8 +89,12 @@ class SessionCreate(BaseModel):
     @field_validator("robot")
     @classmethod
     def _robot(cls, v: str | None) -> str | None:
-        if v is not None and v != "sim" and not v.startswith(("tcp://", "tcps://")):
-            raise ValueError('robot must be "sim" or a NAOqi URL tcp://HOST:PORT (or tcps://)')
+        from clients.pepper.profiles import is_simulated, profile  # OpenCV: only for a simulated robot's name
+
+        if v is not None and not is_simulated(v) and not v.startswith(("tcp://", "tcps://")):
+            raise ValueError('robot must be "sim" (sim:nao, sim:pepper) or a NAOqi URL tcp://HOST:PORT (or tcps://)')
+        if v is not None and is_simulated(v):
+            profile(v)  # a known profile, else ValueError naming them
         return v
 
 
