@@ -7,6 +7,15 @@ pure function of (instructor, state, seed, params) on a given scene; without, ev
 draws fresh from the service's generator. Refusals: unknown instructor 404 (checked
 first); state, seed or a param malformed or out of range 422; a scene with nothing to
 suggest 409; no click in the console in time 504; the screen service unreachable 503.
+
+The caregivers (``caregiver-tom``, ``caregiver-trust``, ``caregiver-base``:
+``services/instructors/caregiver.py``) are simulated robots advising one learner session
+each: ``POST /instructors/{caregiver}/sessions`` makes one (the learner's seed and initial
+cell), ``POST /instructors/{caregiver}/sessions/{session}/steps`` reports each of the
+learner's steps (the caregiver looks at the same cell and learns), ``GET
+/instructors/{caregiver}/suggest?state=S&session=ID`` asks it, ``GET
+/instructors/{caregiver}/sessions/{session}`` shows its Q and theory of mind. Their state
+is in SQLite (``TRUSTLAB_INSTRUCTORS_CAREGIVER_DB``), rebuilt from it after a restart.
 """
 
 from __future__ import annotations
@@ -19,12 +28,14 @@ from typing import Annotated
 
 import httpx
 import numpy as np
-from fastapi import Depends, FastAPI, Request
+from fastapi import Depends, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse
 
 from services.common.auth import require_token
 from services.common.errors import Invalid, NotFound
 from services.common.http import BodyLimitMiddleware, errors, install_error_handlers
+from services.instructors.caregiver import CAREGIVERS, DESCRIPTIONS
+from services.instructors.caregivers import Caregivers, load_trust_file
 from services.instructors.console import HUMAN, HUMAN_DESCRIPTION, Console
 from services.instructors.console_page import console_html
 from services.instructors.scene_cache import SceneCache
@@ -32,6 +43,11 @@ from services.instructors.schemas import (
     SEED_HEADER,
     Answer,
     Answered,
+    CaregiverCreate,
+    CaregiverInfo,
+    CaregiverReport,
+    CaregiverStepInfo,
+    CaregiverSuggestion,
     ConsoleState,
     Health,
     InstructorInfo,
@@ -41,11 +57,12 @@ from services.instructors.schemas import (
 )
 from services.instructors.settings import InstructorSettings
 from services.instructors.strategies import STRATEGIES, Strategy, advice_rng
+from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
 
 MAX_SEED = 2**64 - 1
 _INTEGER = re.compile(r"-?[0-9]{1,30}")
-MAX_BODY_BYTES = 4096  # console answers are tiny
+MAX_BODY_BYTES = 65536  # console answers and reports are tiny; a trust component (20 x 20 floats) ~10 kB
 
 INSTRUCTORS = [
     *(
@@ -60,6 +77,8 @@ INSTRUCTORS = [
         for s in STRATEGIES.values()
     ),
     InstructorInfo(name=HUMAN, description=HUMAN_DESCRIPTION),
+    *(InstructorInfo(name=name, description=DESCRIPTIONS[name],
+                     params={"session": "the learner session it advises (required)"}) for name in CAREGIVERS),
 ]
 
 
@@ -73,6 +92,8 @@ SUGGEST_PARAMETERS = [
      "description": "makes the answer repeat: 0 to 2**64-1"},
     {"name": "reliability", "in": "query", "required": False, "schema": {"type": "string"},
      "description": "mixed only: P(reliable), a number in [0, 1]"},
+    {"name": "session", "in": "query", "required": False, "schema": {"type": "string"},
+     "description": "caregivers only (required): the learner session the caregiver advises"},
     {"name": SEED_HEADER, "in": "header", "required": False, "schema": _INTEGER_TEXT,
      "description": "the seed, when the query gives none"},
 ]
@@ -98,7 +119,8 @@ def _parse_ask(name: str, state: str | None, seed: str | None, params: dict[str,
     """Check everything but the state's range (that needs the scene); unknown instructor first."""
     strategy = STRATEGIES.get(name)
     if strategy is None and name != HUMAN:
-        raise NotFound(f"unknown instructor {name!r}; the instructors are: {', '.join([*STRATEGIES, HUMAN])}")
+        raise NotFound(f"unknown instructor {name!r}; the instructors are: "
+                       f"{', '.join([*STRATEGIES, HUMAN, *CAREGIVERS])}")
     if state is None:
         raise Invalid("state is required: the cell the robot is at, e.g. ?state=4")
     current = _int("state", state)
@@ -120,23 +142,41 @@ async def _console(request: Request) -> Console:
     return request.app.state.console
 
 
+async def _caregivers(request: Request) -> Caregivers:
+    return request.app.state.caregivers
+
+
 CacheDep = Annotated[SceneCache, Depends(_cache)]
 ConsoleDep = Annotated[Console, Depends(_console)]
+CaregiversDep = Annotated[Caregivers, Depends(_caregivers)]
+
+
+def _caregiver_info(name: str, session: str, caregiver) -> CaregiverInfo:
+    return CaregiverInfo(instructor=name, kind=caregiver.kind, session=session, steps=caregiver.steps_done,
+                         state=caregiver.state, cumulative_reward=caregiver.cumulative,
+                         suggestions=caregiver.suggestions, q=caregiver.q.tolist(), tom=caregiver.tom.tolist())
 
 
 def create_app(settings: InstructorSettings | None = None,
-               screen_transport: httpx.AsyncBaseTransport | None = None) -> FastAPI:
-    """``screen_transport`` reaches an in-process screen app instead of its URL."""
+               screen_transport: httpx.AsyncBaseTransport | None = None,
+               memory_transport: httpx.AsyncBaseTransport | None = None) -> FastAPI:
+    """``screen_transport`` (``memory_transport``) reaches an in-process screen (memory) app instead of its URL."""
     settings = settings or InstructorSettings()
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        trust = load_trust_file(settings.trust_file) if settings.trust_file else None
         async with ScreenClient(settings.screen_url, timeout=settings.screen_timeout,
-                                transport=screen_transport) as screen:
+                                transport=screen_transport) as screen, \
+                MemoryClient(settings.memory_url, transport=memory_transport) as memory:
             app.state.scenes = SceneCache(screen, settings.scene_ttl)
             app.state.console = Console()
             app.state.rng = np.random.default_rng(settings.seed)
-            yield
+            app.state.caregivers = Caregivers(settings.caregiver_db, screen, memory, default_trust=trust)
+            try:
+                yield
+            finally:
+                await app.state.caregivers.aclose()
 
     app = FastAPI(
         title="TrustLab instructors",
@@ -156,9 +196,12 @@ def create_app(settings: InstructorSettings | None = None,
         return InstructorList(instructors=INSTRUCTORS)
 
     @app.get("/instructors/{name}/suggest", responses=errors(404, 409, 502, 503, 504),
-             openapi_extra={"parameters": SUGGEST_PARAMETERS})
-    async def suggest(name: str, request: Request, scenes: CacheDep, console: ConsoleDep) -> Suggestion:
+             openapi_extra={"parameters": SUGGEST_PARAMETERS}, response_model=Suggestion | CaregiverSuggestion)
+    async def suggest(name: str, request: Request, scenes: CacheDep, console: ConsoleDep,
+                      caregivers: CaregiversDep) -> Suggestion | CaregiverSuggestion:
         query = request.query_params
+        if name in CAREGIVERS:
+            return await _caregiver_suggestion(name, query, scenes, caregivers)
         seed = query.get("seed", request.headers.get(SEED_HEADER))
         ask = _parse_ask(name, query.get("state"), seed, {"reliability": query.get("reliability")})
         layout, view = await scenes.get()
@@ -180,6 +223,50 @@ def create_app(settings: InstructorSettings | None = None,
             params=ask.params,
             scene=layout.fingerprint,
         )
+
+    async def _caregiver_suggestion(name: str, query, scenes: SceneCache,
+                                    caregivers: Caregivers) -> CaregiverSuggestion:
+        session, state = query.get("session"), query.get("state")
+        if session is None:
+            raise Invalid(f"session is required: the learner session {name} advises, e.g. ?state=4&session=ID")
+        if state is None:
+            raise Invalid("state is required: the cell the robot is at, e.g. ?state=4")
+        unknown = sorted(set(query) - {"session", "state", "seed"})
+        if unknown:
+            raise Invalid(f"{name} takes state and session only, not {', '.join(unknown)}")
+        current = _int("state", state)
+        layout, _ = await scenes.get()
+        caregiver = await caregivers.get(name, session)
+        next_state, source = caregiver.advise(current)
+        return CaregiverSuggestion(instructor=name, state=current, next_state=next_state, seed=None, params={},
+                                   scene=layout.fingerprint, session=session, source=source)
+
+    @app.post("/instructors/{name}/sessions", status_code=201, dependencies=needs_token,
+              responses=errors(404, 409, 502, 503))
+    async def create_caregiver(name: str, body: CaregiverCreate, response: Response, scenes: CacheDep,
+                               caregivers: CaregiversDep) -> CaregiverInfo:
+        """A caregiver for a learner session: it looks at the learner's initial cell with its own camera.
+        The same request again answers 200 with the caregiver made before."""
+        caregivers.kind(name)
+        _, view = await scenes.get()
+        caregiver, made = await caregivers.create(name, body.session, seed=body.seed, state=body.state,
+                                                  n_states=view.n_cells, trust=body.trust)
+        if not made:
+            response.status_code = 200
+        return _caregiver_info(name, body.session, caregiver)
+
+    @app.get("/instructors/{name}/sessions/{session}", responses=errors(404))
+    async def caregiver_state(name: str, session: str, caregivers: CaregiversDep) -> CaregiverInfo:
+        return _caregiver_info(name, session, await caregivers.get(name, session))
+
+    @app.post("/instructors/{name}/sessions/{session}/steps", dependencies=needs_token,
+              responses=errors(404, 409, 502, 503))
+    async def report_step(name: str, session: str, body: CaregiverReport,
+                          caregivers: CaregiversDep) -> CaregiverStepInfo:
+        """One learner step (its step record, or the fields below): the caregiver looks at the same cell with
+        its own camera and memory, and learns (its Q on its own reward; its theory of mind on the learner's)."""
+        record = await caregivers.report(name, session, body)
+        return CaregiverStepInfo(**record.as_dict())
 
     @app.get("/console", response_class=HTMLResponse)
     async def console_page() -> HTMLResponse:

@@ -37,12 +37,12 @@ The caregiver's state is rebuilt exactly by replaying its :class:`CaregiverStep`
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
 from services.agent.sarsa import LearnerParams, initial_q, reward, sarsa_update, td_error
-from services.agent.step import Perception, StepDraws, StepRecord, World, child_seed, draw_rng, perceive
+from services.agent.step import Perception, StepDraws, World, child_seed, draw_rng, perceive
 from services.common.errors import Invalid
 
 #: the caregivers by instructor name -> kind
@@ -76,6 +76,18 @@ def check_trust(q: Any, n_states: int) -> np.ndarray:
     if not np.isfinite(q).all():
         raise Invalid("the trust component holds NaN or infinite values")
     return q
+
+
+class Transition(Protocol):
+    """What the caregiver reads of one of the learner's steps (a :class:`StepRecord` has it all)."""
+
+    step: int
+    state: int
+    action: int
+    next_action: int
+    reward: int
+    asked: bool
+    suggestion: int | None
 
 
 @dataclass(frozen=True)
@@ -169,7 +181,7 @@ class Caregiver:
         self.energy_total[cell] += energy
         self.visits[cell] += 1
 
-    def record(self, learner: StepRecord, seen: Perception) -> CaregiverStep:
+    def record(self, learner: Transition, seen: Perception) -> CaregiverStep:
         """Its record of the learner's step ``learner`` given its own look ``seen`` at the same cell. Pure."""
         if self.state is None:
             raise Invalid("the caregiver has not seen the learner's start: begin() first")
@@ -214,7 +226,7 @@ async def look(world: World, caregiver: Caregiver, cell: int, step: int) -> Perc
     return await perceive(world, cell, caregiver.draws(step))
 
 
-async def follow(world: World, caregiver: Caregiver, learner: StepRecord) -> CaregiverStep:
+async def follow(world: World, caregiver: Caregiver, learner: Transition) -> CaregiverStep:
     """The caregiver's record of the learner's step (its own look at the same cell), not yet applied."""
     seen = await look(world, caregiver, learner.action, learner.step)
     return caregiver.record(learner, seen)

@@ -6,6 +6,9 @@ The screen service is found like every client finds it, through ``TRUSTLAB_SCREE
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import platformdirs
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
@@ -28,6 +31,19 @@ class InstructorSettings(BaseSettings):
     )
     human_timeout: float = Field(
         default=60.0, gt=0, description="seconds a human suggestion waits for a click in the console"
+    )
+    memory_url: str = Field(
+        default=default_url("memory"),
+        validation_alias=URL_ENV["memory"],
+        description="where the memory service answers, for the caregivers' recalls (env TRUSTLAB_MEMORY_URL)",
+    )
+    caregiver_db: Path = Field(
+        default_factory=lambda: platformdirs.user_data_path("trustlab") / "caregivers.sqlite",
+        description="SQLite file of the caregivers' sessions and steps (a restart rebuilds them from it)",
+    )
+    trust_file: Path | None = Field(
+        default=None, description="the trust component the trust and theory-of-mind caregivers start from when "
+        "a session gives none: a Q matrix (.npy) or a run record of this system (run_<k>.json)",
     )
     seed: int | None = Field(
         default=None, ge=0, description="seed of the unseeded advice's generator (fresh entropy when unset)"

@@ -53,7 +53,8 @@ async def advice(client, name, states=range(20), seeds=(None,), **params):
 async def test_health_and_the_list_of_instructors(instructors, screen_url):
     assert await instructors.healthz() == {"status": "ok", "service": "instructors", "screen_url": screen_url}
     listed = {i.name: i for i in await instructors.list()}
-    assert list(listed) == ["reliable", "less-reliable", "random", "mixed", "adversarial", "human"]
+    assert list(listed) == ["reliable", "less-reliable", "random", "mixed", "adversarial", "human",
+                            "caregiver-tom", "caregiver-trust", "caregiver-base"]
     assert all(i.description for i in listed.values())
     assert "reliability" in listed["mixed"].params and listed["reliable"].params == {}
 
