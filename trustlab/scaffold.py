@@ -355,6 +355,9 @@ class _Bars:
                 self.done = base + k
                 self.progress.update(task, completed=k, reward=f"reward {cumulative:+d}")
                 self.progress.update(self.overall, completed=self.done)
+                if k == iterations:  # a finished run leaves a line, not a bar
+                    self.progress.remove_task(task)
+                    self.progress.console.print(f"{label:>26}: final reward {cumulative:+d}")
                 self.progress.refresh()
 
         return update

@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import platformdirs
-from pydantic import Field
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from services.common.serve import URL_ENV, default_url
@@ -38,8 +38,9 @@ class InstructorSettings(BaseSettings):
         description="where the memory service answers, for the caregivers' recalls (env TRUSTLAB_MEMORY_URL)",
     )
     caregiver_db: Path = Field(
-        default_factory=lambda: platformdirs.user_data_path("trustlab") / "caregivers.sqlite",
-        description="SQLite file of the caregivers' sessions and steps (a restart rebuilds them from it)",
+        None, validate_default=True,  # unset: filled in by _default_caregiver_db
+        description="SQLite file of the caregivers' sessions and steps (a restart rebuilds them from it); unset: "
+        "caregivers.sqlite in the user's data folder (~/.local/share/trustlab on Linux)",
     )
     trust_file: Path | None = Field(
         default=None, description="the trust component the trust and theory-of-mind caregivers start from when "
@@ -48,3 +49,8 @@ class InstructorSettings(BaseSettings):
     seed: int | None = Field(
         default=None, ge=0, description="seed of the unseeded advice's generator (fresh entropy when unset)"
     )
+
+    @field_validator("caregiver_db", mode="before")
+    @classmethod
+    def _default_caregiver_db(cls, value: object) -> object:
+        return platformdirs.user_data_path("trustlab") / "caregivers.sqlite" if value in (None, "") else value
