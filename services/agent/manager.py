@@ -277,7 +277,8 @@ class SessionManager:
             else:  # NAOqi lets one name subscribe to the camera six times: one name per session
                 options = {"name": "trustlab_" + session_id.replace("-", "_")}
             robot = make_robot(config.robot, **options)
-            world = client_world(robot, screen, self.memory, self.instructors, config, self.settings.image_format)
+            world = client_world(robot, screen, self.memory, self.instructors, config, self.settings.image_format,
+                                 session_id)
             runner = SessionRunner(session_id, config, self.store, world,
                                    RetryPolicy(give_up_after=self.settings.retry_for),
                                    on_step=lambda record: self._publish(session_id, record))

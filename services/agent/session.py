@@ -22,13 +22,14 @@ from tenacity import AsyncRetrying, retry_if_exception, stop_after_delay, wait_r
 from clients.pepper.robot import Robot, RobotError
 from services.common.client import ServiceError
 from services.common.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
+from services.instructors.caregiver import CAREGIVERS
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.memory.schemas import RecallResponse
 from services.screen.client import ScreenClient
 
 from .sarsa import LearnerParams
-from .step import LearnerState, Perception, StepRecord, World, perceive, step
+from .step import Follower, LearnerState, Perception, StepRecord, World, perceive, step
 from .store import Store
 
 log = logging.getLogger("trustlab.agent")
@@ -102,11 +103,31 @@ class ClientInstructor:
         return (await self.client.suggest(self.name, state, seed=seed, **self.params)).next_state
 
 
+class ClientCaregiver:
+    """The step's instructor when it is a caregiver robot of the instructor service: it advises this
+    session (``session=ID``) and is told the session's start and each step (a :class:`Follower`)."""
+
+    def __init__(self, client: InstructorsClient, name: str, session_id: str) -> None:
+        self.client, self.name, self.session_id = client, name, session_id
+
+    async def suggest(self, state: int, *, seed: int) -> int:
+        return (await self.client.suggest(self.name, state, session=self.session_id)).next_state
+
+    async def begin(self, state: int, seed: int) -> None:
+        await self.client.create_caregiver(self.name, self.session_id, seed=seed, state=state)
+
+    async def observe(self, record: StepRecord) -> None:
+        await self.client.report_step(self.name, self.session_id, record.as_dict())
+
+
 def client_world(robot: Robot, screen: ScreenClient, memory: MemoryClient, instructors: InstructorsClient,
-                 config: SessionConfig, image_format: str = "pnm") -> World:
-    """A session's world over the services' clients."""
-    return World(robot, ClientScreen(screen), ClientMemory(memory, image_format),
-                 ClientInstructor(instructors, config.instructor, config.instructor_params))
+                 config: SessionConfig, image_format: str = "pnm", session_id: str | None = None) -> World:
+    """A session's world over the services' clients (``session_id``: the session a caregiver advises)."""
+    if config.instructor in CAREGIVERS and session_id is not None:
+        instructor = ClientCaregiver(instructors, config.instructor, session_id)
+    else:
+        instructor = ClientInstructor(instructors, config.instructor, config.instructor_params)
+    return World(robot, ClientScreen(screen), ClientMemory(memory, image_format), instructor)
 
 
 def _transient(exc: BaseException) -> bool:
@@ -172,8 +193,14 @@ class SessionRunner:
         else:
             start = Perception(**row["start"])
         learner.begin(start)
-        for record in self.store.steps(self.id):
-            learner.apply(StepRecord.from_dict(record))
+        recorded = [StepRecord.from_dict(record) for record in self.store.steps(self.id)]
+        for record in recorded:
+            learner.apply(record)
+        follower = self.world.instructor if isinstance(self.world.instructor, Follower) else None
+        if follower is not None:  # a caregiver: told the start and the steps so far (again, on resume)
+            await self._call("the instructor", follower.begin, learner.initial_state, cfg.seed)
+            for record in recorded:
+                await self._call("the instructor", follower.observe, record)
         if learner.steps_done:
             log.info("session %s resumes after step %d", self.id, learner.steps_done)
         while learner.steps_done < cfg.iterations:
@@ -181,6 +208,8 @@ class SessionRunner:
             as_dict = record.as_dict()
             self.store.record_step(self.id, as_dict)
             learner.apply(record)
+            if follower is not None:
+                await self._call("the instructor", follower.observe, record)
             if self.on_step is not None:
                 result = self.on_step(as_dict)
                 if result is not None:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
@@ -155,6 +155,18 @@ def child_seed(seed: int, what: str) -> int:
 class Instructor(Protocol):
     async def suggest(self, state: int, *, seed: int) -> int:
         """The next state this session's instructor suggests at ``state``, drawn from ``seed``."""
+
+
+@runtime_checkable
+class Follower(Protocol):
+    """An instructor that learns alongside the learner (a caregiver robot): told the learner's
+    start and each of its steps, in order. Both are idempotent (a resumed session tells again)."""
+
+    async def begin(self, state: int, seed: int) -> None:
+        """The learner's run seed and initial state."""
+
+    async def observe(self, record: StepRecord) -> None:
+        """One of the learner's steps, once recorded."""
 
 
 @dataclass

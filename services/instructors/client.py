@@ -14,6 +14,8 @@ from services.common.client import ServiceClient
 from services.instructors.schemas import (
     SEED_HEADER,
     Answered,
+    CaregiverInfo,
+    CaregiverStepInfo,
     ConsoleState,
     InstructorInfo,
     InstructorList,
@@ -41,6 +43,21 @@ class InstructorsClient(ServiceClient):
             "GET", f"/instructors/{name}/suggest", params={"state": state, **params}, headers=headers, **extra
         )
         return Suggestion.model_validate(response.json())
+
+    async def create_caregiver(self, name: str, session: str, *, seed: int, state: int,
+                               trust: list[list[float]] | None = None) -> CaregiverInfo:
+        """A caregiver for learner ``session`` (the same call again answers the one made before)."""
+        body = {"session": session, "seed": seed, "state": state, "trust": trust}
+        response = await self.request("POST", f"/instructors/{name}/sessions", json=body)
+        return CaregiverInfo.model_validate(response.json())
+
+    async def report_step(self, name: str, session: str, record: dict) -> CaregiverStepInfo:
+        """One learner step (its step record) to its caregiver, which looks at the same cell and learns."""
+        response = await self.request("POST", f"/instructors/{name}/sessions/{session}/steps", json=record)
+        return CaregiverStepInfo.model_validate(response.json())
+
+    async def caregiver(self, name: str, session: str) -> CaregiverInfo:
+        return CaregiverInfo.model_validate(await self.get_json(f"/instructors/{name}/sessions/{session}"))
 
     async def pending(self) -> ConsoleState:
         """The human console's waiting questions."""
