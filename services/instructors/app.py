@@ -231,9 +231,6 @@ def create_app(settings: InstructorSettings | None = None,
             raise Invalid(f"session is required: the learner session {name} advises, e.g. ?state=4&session=ID")
         if state is None:
             raise Invalid("state is required: the cell the robot is at, e.g. ?state=4")
-        unknown = sorted(set(query) - {"session", "state", "seed"})
-        if unknown:
-            raise Invalid(f"{name} takes state and session only, not {', '.join(unknown)}")
         current = _int("state", state)
         layout, _ = await scenes.get()
         caregiver = await caregivers.get(name, session)

@@ -23,7 +23,9 @@ import numpy as np
 from clients.pepper.factory import make_robot
 from services.agent.sarsa import LearnerParams
 from services.agent.step import Perception, World
-from services.common.errors import Conflict, Invalid, NotFound
+from clients.pepper.robot import RobotError
+from services.common.client import ServiceError
+from services.common.errors import Conflict, Invalid, NotFound, Unavailable, UpstreamError
 from services.common.imaging import encode_pnm, pnm_media_type
 from services.instructors.caregiver import (
     CAREGIVERS,
@@ -189,7 +191,7 @@ class Caregivers:
                 trust = check_trust(trust, n_states).tolist()
             caregiver = self._make(name, n_states, seed, trust)
             world = self._world(n_states)
-            first = await look(world, caregiver, state, 0)
+            first = await _seeing(look(world, caregiver, state, 0))
             caregiver.begin(first)
             self.store.create(name, session, seed, state, n_states, trust, first.__dict__)
             self._live[key] = (caregiver, world)
@@ -235,7 +237,7 @@ class Caregivers:
                                f"{caregiver.steps_done} at state {caregiver.state}: report the steps in order")
             if not 0 <= learner.action < caregiver.n_states or not 0 <= learner.next_action < caregiver.n_states:
                 raise Invalid(f"action and next_action must be cells 0 to {caregiver.n_states - 1}")
-            record = await follow(self._live[key][1], caregiver, learner)
+            record = await _seeing(follow(self._live[key][1], caregiver, learner))
             self.store.add_step(name, session, record)
             caregiver.apply(record)
             return record
@@ -247,6 +249,18 @@ class Caregivers:
         if self._store is not None:
             self._store.close()
             self._store = None
+
+
+async def _seeing(looking):
+    """A caregiver's look, its failures as the service's: the screen or memory unreachable 503, refusing 502."""
+    try:
+        return await looking
+    except ServiceError as exc:
+        if exc.unreachable:
+            raise Unavailable(f"the caregiver cannot look: {exc}") from exc
+        raise UpstreamError(f"the caregiver cannot look: {exc}") from exc
+    except RobotError as exc:  # its camera could not get the screen's picture of the cell
+        raise Unavailable(f"the caregiver cannot look: {exc}") from exc
 
 
 def load_trust_file(path: str | Path) -> np.ndarray:

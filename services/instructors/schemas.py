@@ -92,8 +92,8 @@ class CaregiverCreate(BaseModel):
     model_config = {"extra": "forbid"}
 
     session: str = Field(pattern=SESSION_PATTERN, description="the learner session's id")
-    seed: int = Field(ge=0, le=2**64 - 1, description="the learner run's seed: the caregiver's draws are a "
-                      "child of its seed tree")
+    seed: int = Field(ge=0, le=2**53 - 1, description="the learner run's seed (the agent's are below 2**53, "
+                      "what every JSON reader keeps exactly): the caregiver's draws are a child of its seed tree")
     state: int = Field(ge=0, description="the learner's initial cell (the caregiver's first look)")
     trust: list[list[float]] | None = Field(
         None, description="the trust component (caregiver-trust, caregiver-tom): an n x n Q matrix; default "

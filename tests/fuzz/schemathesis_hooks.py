@@ -70,6 +70,12 @@ BEYOND_THE_DOCUMENT: dict[str, tuple[frozenset[str], re.Pattern]] = {
     "a rule across fields: the learner's q_low < q_high, a shard's index < count <= its runs": (
         frozenset({"POST /sessions", "POST /experiments"}),
         re.compile(r"q_low must be below q_high|shard \[-?\d+, -?\d+\]: give \[index, count\]|holds no run")),
+    "a caregiver's cells and trust component are the scene's, its steps come in order, and only a caregiver "
+    "takes (and needs) a session: the scene, the order and the instructor named are not fixed in a document": (
+        frozenset({"POST /instructors/{name}/sessions", "POST /instructors/{name}/sessions/{session}/steps",
+                   "GET /instructors/{name}/suggest"}),
+        re.compile(r"-?\d+ is out of range: the scene has cells|the trust component has shape|the trust component"
+                   r" holds NaN|starts from the trust component|must be cells 0 to|session is required")),
     "the camera's own checks across its fields (a range's low <= high, sizes): CameraModel's, not a schema's": (
         frozenset({"POST /sessions", "POST /experiments"}),
         re.compile(r"^camera: model: Value error")),

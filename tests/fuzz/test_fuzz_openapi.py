@@ -40,7 +40,7 @@ EXAMPLES = 10
 
 
 #: each service under test, and the services it calls (started first)
-NEEDS = {"memory": ("memory",), "screen": ("screen",), "instructors": ("screen", "instructors"),
+NEEDS = {"memory": ("memory",), "screen": ("screen",), "instructors": ("screen", "memory", "instructors"),
          "agent": ("screen", "memory", "instructors", "agent")}
 
 
@@ -53,7 +53,9 @@ def system(service, tmp_path):
     makers = {
         "screen": lambda: screen_app(),
         "memory": lambda: memory_app(),
-        "instructors": lambda: instructors_app(InstructorSettings(screen_url=urls["screen"], human_timeout=10)),
+        "instructors": lambda: instructors_app(InstructorSettings(
+            screen_url=urls["screen"], memory_url=urls["memory"], caregiver_db=tmp_path / "caregivers.sqlite",
+            human_timeout=10)),
         # one session steps at a time, and a lost service fails it fast
         "agent": lambda: agent_app(AgentSettings(
             db=tmp_path / "agent.sqlite", memory_url=urls["memory"], screen_url=urls["screen"],
