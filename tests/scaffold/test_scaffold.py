@@ -151,3 +151,37 @@ def test_a_given_trust_component_and_refusals(first, tmp_path):
     assert code == 2 and "shape (4, 4)" in output
     code, output = scaffold("--learner", "tcp://127.0.0.1:9559", "--out", str(tmp_path / "z"))
     assert code == 2 and "simulated robot" in output
+
+
+def test_the_trust_component_from_a_session_or_an_experiment_of_the_agent(tmp_path, monkeypatch):
+    import asyncio
+
+    from services.agent.schemas import ExperimentCreate
+    from trustlab.core import core_system
+
+    db = tmp_path / "agent.sqlite"
+
+    async def experiment() -> tuple[str, list[dict]]:
+        async with core_system(db=db) as (agent, _):
+            info = await agent.create_experiment(ExperimentCreate(instructors=["reliable", "random"], runs=2,
+                                                                  iterations=25, seed=5))
+            while (info := await agent.experiment(info.id)).status != "done":
+                assert info.status == "running", info
+                await asyncio.sleep(0.05)
+            return info.id, [await agent.record(s.id) for s in info.sessions]
+
+    experiment_id, records = asyncio.run(experiment())
+    reliable = [r for r in records if r["instructor"] == "reliable"]
+    best = max(reliable, key=lambda r: r["cumulative"][-1])
+    monkeypatch.setenv("TRUSTLAB_AGENT_DB", str(db))
+    for given in (experiment_id, best["meta"]["session"]):
+        out = tmp_path / f"from-{given}"
+        code, output = scaffold("--runs", "1", "--iterations", "10", "--conditions", "trust-transfer",
+                                "--trust", given, "--out", str(out))
+        assert code == 0, output
+        trust = json.loads((out / "summary.json").read_text())["trust"]
+        assert (trust["kind"], trust["id"], trust["final_reward"]) == ("session", best["meta"]["session"],
+                                                                      best["cumulative"][-1])
+    code, output = scaffold("--runs", "1", "--iterations", "10", "--trust", "no-such-session",
+                            "--out", str(tmp_path / "none"))
+    assert code == 2 and "no file, folder, session or experiment" in output
