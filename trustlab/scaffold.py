@@ -66,8 +66,18 @@ from trustlab.core import CoreSystem
 FORMAT = "trustlab.scaffold/1"
 TRUST_INSTRUCTOR = "reliable"
 CAREGIVER_ROBOT = "sim:pepper"
-#: where the study's recordings are looked for, to set beside the simulated runs
-RECORDED_DATA = Path("../shared/tcds2022/Data")
+#: the folder of the study's recordings (holding Data/), if not beside the repository
+RECORDED_ENV = "TRUSTLAB_TCDS_DATA"
+
+
+def recorded_data() -> Path | None:
+    """The study's Data folder, to set beside the simulated runs: ``$TRUSTLAB_TCDS_DATA/Data``, else
+    ``../shared/tcds2022/Data`` beside the repository or the current folder; None if none is there."""
+    import os
+
+    roots = [Path(os.environ[RECORDED_ENV])] if os.environ.get(RECORDED_ENV) else []
+    roots += [Path(__file__).resolve().parents[2] / "shared" / "tcds2022", Path("../shared/tcds2022")]
+    return next((root / "Data" for root in roots if (root / "Data").is_dir()), None)
 
 
 class ScaffoldError(Invalid):
@@ -87,7 +97,7 @@ class ScaffoldOptions:
     trust_runs: int = 10
     trust_iterations: int = 498
     params: LearnerParams = field(default_factory=LearnerParams)
-    recorded: Path | None = RECORDED_DATA  #: the study's Data folder (None or absent: its figures only)
+    recorded: Path | None = field(default_factory=recorded_data)  #: the study's Data (None: its figures only)
 
     def check(self) -> None:
         unknown = [c for c in self.conditions if c not in CONDITIONS]
@@ -115,11 +125,15 @@ class ScaffoldOptions:
     def command(self, out: Path) -> str:
         parts = ["trustlab", "scaffold"]
         defaults = ScaffoldOptions()
-        for name, flag in (("runs", "--runs"), ("iterations", "--iterations"), ("trust", "--trust"),
-                           ("learner", "--learner"), ("seed", "--seed"), ("scene", "--scene")):
+        given = [("runs", "--runs"), ("iterations", "--iterations"), ("trust", "--trust"), ("learner", "--learner"),
+                 ("scene", "--scene")]
+        if not self.trust:
+            given += [("trust_runs", "--trust-runs"), ("trust_iterations", "--trust-iterations")]
+        for name, flag in given:
             value = getattr(self, name)
             if value != getattr(defaults, name) and value is not None:
                 parts += [flag, str(value)]
+        parts += ["--seed", str(self.seed)]
         if tuple(self.conditions) != CONDITIONS:
             parts += ["--conditions", ",".join(self.conditions)]
         parts += ["--out", str(out)]
@@ -483,14 +497,14 @@ def _append_report(out: Path, summary: Mapping[str, Any], runs: Mapping[str, Seq
 
     report = out / "report.md"
     text = report.read_text(encoding="utf-8")
+    head, sep, rest = text.partition("## Final cumulative reward of the learner")
     src, trust = summary["source"], summary["trust"]
     conds = summary["conditions"]
     data = summary["recorded"].get("data", {}).get("conditions", {})
     where = (f"learnt here: the best of {trust['runs']} runs of {trust['iterations']} steps of a {trust['robot']} "
              f"with the reliable instructor (run {trust['run'] + 1}, final reward {trust['final_reward']:.0f})"
              if trust["kind"] == "learnt" else f"given: {trust}")
-    parts = [
-        "",
+    setup = [
         "## Setup",
         "",
         f"The learner is a simulated `{src['learner_robot']}`, the caregiver a simulated `{src['caregiver_robot']}`, each "
@@ -504,7 +518,9 @@ def _append_report(out: Path, summary: Mapping[str, Any], runs: Mapping[str, Seq
         "update on the learner's transition s → a → a' with that reward; the theory-of-mind caregiver suggests "
         "the best action of its matrix's row when that is positive, otherwise its own Q's best action.",
         "",
+        "",
     ]
+    parts = [""]
     if recorded:
         path = reward_curves(recorded, out / "figures" / "recorded_mean_cumulative_reward.png")
         parts += ["## The recorded runs", "", f"![the study's recorded runs: mean cumulative reward per condition]"
@@ -527,4 +543,5 @@ def _append_report(out: Path, summary: Mapping[str, Any], runs: Mapping[str, Seq
         rec = f"{data[c]['avg']:.1f} ± {data[c]['std']:.1f}" if c in data else "—"
         parts.append(table_row([f"{CONDITION_LABELS[c]} (`{c}`)", sim, fig, rec]))
     parts += ["", f"Command: `{src['command']}`", ""]
+    text = head + "\n".join(setup) + sep + rest if sep else text + "\n".join(setup)
     report.write_text(text.rstrip() + "\n" + "\n".join(parts), encoding="utf-8")

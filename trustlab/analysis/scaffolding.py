@@ -659,8 +659,10 @@ def print_summary(summary: Mapping[str, Any], out: Path, console: Any) -> None:
     console.print()
     console.print(f"[bold]best: {summary['best']}[/bold]")
     rec = summary.get("recorded", {})
+    runs_of = ("the trust sessions" if summary.get("source", {}).get("kind") == "scaffold"
+               else "instructors (first three folders)")
     for section, title in (("conditions", "final cumulative reward, mean ± std (ddof 1)"),
-                           ("instructors", "instructors (first three folders), mean ± std (ddof 1)")):  # fmt: skip
+                           ("instructors", f"{runs_of}, mean ± std (ddof 1)")):  # fmt: skip
         if not summary.get(section):
             continue
         console.print(f"{title}:")
