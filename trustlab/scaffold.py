@@ -46,9 +46,9 @@ from clients.pepper.profiles import is_simulated, profile
 from services.agent.manager import run_seed
 from services.agent.records import DataNotFound, RecordError, RunRecord, load_results, run_path
 from services.agent.sarsa import LearnerParams
-from services.agent.step import LearnerState, StepRecord, perceive, run_sync, step
+from services.agent.step import LearnerState, perceive, run_sync, step
 from services.common.errors import Invalid
-from services.instructors.caregiver import CAREGIVERS, Caregiver, CaregiverStep, caregiver_seed, check_trust, follow, look
+from services.instructors.caregiver import CAREGIVERS, Caregiver, caregiver_seed, check_trust, follow, look
 from trustlab.analysis.scaffolding import (
     CONDITIONS,
     RECORDED,
@@ -276,7 +276,8 @@ def load_trust(spec: str, n_states: int) -> tuple[np.ndarray, dict[str, Any]]:
         folder = path / "trust" if (path / "trust" / "runs").is_dir() else path
         runs = load_results(folder).get(TRUST_INSTRUCTOR)
         if not runs:
-            raise ScaffoldError(f"{spec}: no runs of the {TRUST_INSTRUCTOR} instructor to take the trust component from")
+            raise ScaffoldError(f"{spec}: no runs of the {TRUST_INSTRUCTOR} instructor to take the trust "
+                                "component from")
         best = best_run(runs)
         return check_trust(best.q, n_states), {"kind": "results", "path": str(path), "run": best.run,
                                                "final_reward": best.final_reward}
@@ -388,8 +389,9 @@ def _check_folder(out: Path, opts: ScaffoldOptions) -> None:
             raise ScaffoldError(f"{path}: unreadable ({exc}); remove the folder or choose another --out") from exc
         changed = sorted(k for k in ident if before.get(k) != ident[k])
         if changed:
-            raise ScaffoldError(f"{out} was begun with other options ({', '.join(f'{k}: {before.get(k)!r}' for k in changed)}"
-                                "); resume with the same options or choose another --out")
+            was = ", ".join(f"{k}: {before.get(k)!r}" for k in changed)
+            raise ScaffoldError(f"{out} was begun with other options ({was}); resume with the same options or "
+                                "choose another --out")
     else:
         out.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(ident, indent=2), encoding="utf-8")
@@ -507,7 +509,8 @@ def _append_report(out: Path, summary: Mapping[str, Any], runs: Mapping[str, Seq
     setup = [
         "## Setup",
         "",
-        f"The learner is a simulated `{src['learner_robot']}`, the caregiver a simulated `{src['caregiver_robot']}`, each "
+        f"The learner is a simulated `{src['learner_robot']}`, the caregiver a simulated "
+        f"`{src['caregiver_robot']}`, each "
         "with its own camera and memory, each learning with SARSA (ε 0.3, μ 0.7, γ 0.4); "
         f"{src['runs']} runs of {src['iterations']} steps per condition, the run k of every condition with the same "
         f"seed. The trust component was {where}.",

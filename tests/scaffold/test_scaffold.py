@@ -125,7 +125,8 @@ def test_a_partial_folder_resumes_to_the_same_result(first, tmp_path):
     assert (partial / "runs" / "caregiver-tom" / "run_0.json").stat().st_mtime_ns == kept
     assert json.loads((partial / "summary.json").read_text())["conditions"] == \
         json.loads((first / "summary.json").read_text())["conditions"]
-    assert (cut / "run_1.steps.jsonl").read_bytes() == (first / "runs" / "caregiver-base" / "run_1.steps.jsonl").read_bytes()
+    assert (cut / "run_1.steps.jsonl").read_bytes() == \
+        (first / "runs" / "caregiver-base" / "run_1.steps.jsonl").read_bytes()
 
 
 def test_a_given_trust_component_and_refusals(first, tmp_path):

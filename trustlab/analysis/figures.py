@@ -155,7 +155,8 @@ def stacked_runs(series: Sequence[np.ndarray]) -> np.ndarray:
 
 def cumulative_runs(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
     names = list(runs)
-    fig, axes, _ = panel_grid(len(names), (4.3, 3.0), top=0.7, gaps=(0.18, 0.0), left=0.95, bottom=0.55, per_row=len(names))
+    fig, axes, _ = panel_grid(len(names), (4.3, 3.0), top=0.7, gaps=(0.18, 0.0), left=0.95, bottom=0.55,
+                              per_row=len(names))
     for ax, name in zip(axes, names):
         c = colour(name, names)
         for r in runs[name]:
@@ -297,7 +298,8 @@ def energy_heatmaps(runs: Mapping[str, Sequence[RunRecord]], out_dir: Path, norm
 
     def frame(recs: Sequence[RunRecord]) -> _Sheet:
         rows, cols, w = recs[0].rows, recs[0].cols, 3.05
-        fig, axes, cax = panel_grid(len(recs), (w, w * rows / cols), top=0.8, gaps=(0.12, 0.4), right=0.9, colorbar=True)
+        fig, axes, cax = panel_grid(len(recs), (w, w * rows / cols), top=0.8, gaps=(0.12, 0.4), right=0.9,
+                                    colorbar=True)
         matrix_axes(axes, rows, cols)
         for ax in axes:
             _bare(ax)

@@ -632,7 +632,8 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
             tc = summary["trust_component"]
             parts += [
                 f"The trust component is the Q matrix of the reliable instructor's run {tc['run'] + 1} "
-                f"(`{tc.get('file') or 'q_mat_%d.pkl' % tc['run']}`), the highest final reward, {tc['final_reward']:.0f}.",
+                f"(`{tc.get('file') or 'q_mat_%d.pkl' % tc['run']}`), the highest final reward, "
+                f"{tc['final_reward']:.0f}.",
                 "",
             ]
     parts += [
@@ -650,7 +651,8 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
     if "tom" in figures:
         parts += [img(figures["tom"], "theory-of-mind matrix, mean over runs"), ""]
     if "instructors" in figures and ins:
-        parts += figure_sections(figures["instructors"], list(ins), out_dir, heading="## Figures of the instructors' runs")
+        parts += figure_sections(figures["instructors"], list(ins), out_dir,
+                                 heading="## Figures of the instructors' runs")
     return "\n".join(parts).rstrip() + "\n"
 
 
