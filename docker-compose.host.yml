@@ -49,6 +49,9 @@ services:
     command: ["serve", "instructors", "--host", "${TRUSTLAB_HOST:-127.0.0.1}", "--port", "8002", "--log-level", "warning"]
     environment:
       <<: *env
+      TRUSTLAB_INSTRUCTORS_CAREGIVER_DB: /data/caregivers.sqlite
+    volumes:
+      - instructors-data:/data
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8002/healthz', timeout=4)"]
@@ -101,3 +104,4 @@ services:
 
 volumes:
   agent-data:
+  instructors-data:

@@ -49,6 +49,9 @@ services:
     ports: ["8002:8002"]
     environment:
       <<: *env
+      TRUSTLAB_INSTRUCTORS_CAREGIVER_DB: /data/caregivers.sqlite
+    volumes:
+      - instructors-data:/data
     healthcheck:
       <<: *healthcheck
       test: ["CMD", "python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8002/healthz', timeout=4)"]
@@ -104,3 +107,4 @@ services:
 
 volumes:
   agent-data:
+  instructors-data:
