@@ -328,6 +328,13 @@ def _trust_from_agent(ident: str, n_states: int) -> tuple[np.ndarray, dict[str, 
                                            "instructor": best.instructor, "final_reward": best.final_reward}
 
 
+def _learnt(opts: ScaffoldOptions, best: RunRecord) -> dict[str, Any]:
+    """Where a trust component learnt here came from: the best of the folder's trust sessions."""
+    return {"kind": "learnt", "instructor": TRUST_INSTRUCTOR, "robot": CAREGIVER_ROBOT, "runs": opts.trust_runs,
+            "iterations": opts.trust_iterations, "run": best.run, "final_reward": best.final_reward,
+            "file": str(run_path(Path("trust"), TRUST_INSTRUCTOR, best.run))}
+
+
 def best_run(runs: Sequence[RunRecord]) -> RunRecord:
     """The run with the highest final reward (ties: the first)."""
     return max(sorted(runs, key=lambda r: r.run), key=lambda r: r.final_reward)
@@ -431,10 +438,7 @@ def run_scaffold(opts: ScaffoldOptions, console: Any = None, system: CoreSystem 
             trust_runs = load_results(trust_dir)[TRUST_INSTRUCTOR][: opts.trust_runs]
             best = best_run(trust_runs)
             trust = check_trust(best.q, n)
-            source = {"kind": "learnt", "instructor": TRUST_INSTRUCTOR, "robot": CAREGIVER_ROBOT,
-                      "runs": opts.trust_runs, "iterations": opts.trust_iterations, "run": best.run,
-                      "final_reward": best.final_reward,
-                      "file": str(run_path(Path("trust"), TRUST_INSTRUCTOR, best.run))}
+            source = _learnt(opts, best)
         for c, k in pending:
             if (c, k) in done:
                 bars.skip(opts.iterations)
@@ -548,3 +552,38 @@ def _append_report(out: Path, summary: Mapping[str, Any], runs: Mapping[str, Seq
     parts += ["", f"Command: `{src['command']}`", ""]
     text = head + "\n".join(setup) + sep + rest if sep else text + "\n".join(setup)
     report.write_text(text.rstrip() + "\n" + "\n".join(parts), encoding="utf-8")
+
+
+def is_scaffold_dir(path: str | Path) -> bool:
+    return (Path(path) / "scaffold.json").is_file()
+
+
+def analyze_scaffold(path: str | Path, out_dir: str | Path | None = None) -> dict[str, Any]:
+    """The summary, report and figures of a scaffold folder's finished runs, from its records alone
+    (``trustlab analyze DIR``): the same as the run's own, for a finished folder."""
+    path = Path(path)
+    try:
+        ident = json.loads((path / "scaffold.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ScaffoldError(f"{path / 'scaffold.json'}: unreadable ({exc})") from exc
+    opts = ScaffoldOptions(runs=ident["runs"], iterations=ident["iterations"], seed=ident["seed"],
+                           learner=ident["learner"], trust=ident.get("trust"), trust_runs=ident["trust_runs"],
+                           trust_iterations=ident["trust_iterations"], out=path,
+                           scene=Path(ident["scene"]) if ident.get("scene") else None,
+                           params=LearnerParams(**ident["params"]))
+    runs: dict[str, list[ScaffoldRun]] = {}
+    for c in CONDITIONS:
+        found = [r for k in range(opts.runs) if (r := load_run(path, c, k)) is not None]
+        if found:
+            runs[c] = found
+    if not runs:
+        raise DataNotFound(f"{path}: no finished runs (runs/<condition>/run_<k>.json)")
+    opts.conditions = tuple(runs)
+    n = next(iter(runs.values()))[0].learner.n_states
+    if opts.trust:
+        trust_runs: list[RunRecord] = []
+        _, source = load_trust(opts.trust, n)
+    else:
+        trust_runs = load_results(path / "trust")[TRUST_INSTRUCTOR][: opts.trust_runs]
+        source = _learnt(opts, best_run(trust_runs))
+    return write_scaffold(Path(out_dir or path), opts, runs, trust_runs, source)

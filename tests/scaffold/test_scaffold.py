@@ -186,3 +186,16 @@ def test_the_trust_component_from_a_session_or_an_experiment_of_the_agent(tmp_pa
     code, output = scaffold("--runs", "1", "--iterations", "10", "--trust", "no-such-session",
                             "--out", str(tmp_path / "none"))
     assert code == 2 and "no file, folder, session or experiment" in output
+
+
+def test_analyze_on_a_scaffold_folder_gives_its_summary_again(first, tmp_path):
+    from trustlab.cli import app as cli
+
+    result = CliRunner().invoke(cli, ["analyze", str(first), "--out", str(tmp_path / "again")])
+    assert result.exit_code == 0, result.output
+    assert "best: " in result.output
+    again = json.loads((tmp_path / "again" / "summary.json").read_text())
+    before = json.loads((first / "summary.json").read_text())
+    assert {k: again[k] for k in ("conditions", "best", "statistics", "trust")} == \
+        {k: before[k] for k in ("conditions", "best", "statistics", "trust")}
+    assert (tmp_path / "again" / "figures" / "tom_matrix.png").is_file()

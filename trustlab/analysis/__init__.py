@@ -71,13 +71,18 @@ def analyze(
     a results folder it holds ``against_study``: Table I beside the paper's and the
     statistics of :mod:`trustlab.analysis.against_study` beside those of the study's
     recordings (``study_data``, else found in the shared folder; left out when absent). On
-    its successor's, the summary is that of :func:`trustlab.analysis.scaffolding.summarize_conditions`.
+    its successor's (or a ``trustlab scaffold`` folder), the summary is that of
+    :func:`trustlab.analysis.scaffolding.summarize_conditions`.
     """
     # matplotlib only here: the CLI and the experiment import this package without drawing
     from trustlab.analysis.figures import render_all
     from trustlab.analysis.report import write_report
     from trustlab.analysis.scaffolding import analyze_scaffolding, find_scaffolding_dir
 
+    if (Path(path) / "scaffold.json").is_file():  # a `trustlab scaffold` folder: its conditions' summary
+        from trustlab.scaffold import analyze_scaffold
+
+        return analyze_scaffold(path, out_dir)
     scaffolding_dir = find_scaffolding_dir(path) if not is_results_dir(path) else None
     if scaffolding_dir is not None:
         return analyze_scaffolding(scaffolding_dir, out_dir, seed=seed)
