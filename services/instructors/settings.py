@@ -6,7 +6,10 @@ The screen service is found like every client finds it, through ``TRUSTLAB_SCREE
 
 from __future__ import annotations
 
-from pydantic import Field
+from pathlib import Path
+
+import platformdirs
+from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
 from services.common.serve import URL_ENV, default_url
@@ -29,6 +32,25 @@ class InstructorSettings(BaseSettings):
     human_timeout: float = Field(
         default=60.0, gt=0, description="seconds a human suggestion waits for a click in the console"
     )
+    memory_url: str = Field(
+        default=default_url("memory"),
+        validation_alias=URL_ENV["memory"],
+        description="where the memory service answers, for the caregivers' recalls (env TRUSTLAB_MEMORY_URL)",
+    )
+    caregiver_db: Path = Field(
+        None, validate_default=True,  # unset: filled in by _default_caregiver_db
+        description="SQLite file of the caregivers' sessions and steps (a restart rebuilds them from it); unset: "
+        "caregivers.sqlite in the user's data folder (~/.local/share/trustlab on Linux)",
+    )
+    trust_file: Path | None = Field(
+        default=None, description="the trust component the trust and theory-of-mind caregivers start from when "
+        "a session gives none: a Q matrix (.npy) or a run record of this system (run_<k>.json)",
+    )
     seed: int | None = Field(
         default=None, ge=0, description="seed of the unseeded advice's generator (fresh entropy when unset)"
     )
+
+    @field_validator("caregiver_db", mode="before")
+    @classmethod
+    def _default_caregiver_db(cls, value: object) -> object:
+        return platformdirs.user_data_path("trustlab") / "caregivers.sqlite" if value in (None, "") else value

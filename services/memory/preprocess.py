@@ -80,8 +80,8 @@ class Preprocessing:
     margin: fraction of the side trimmed on each edge inside a located screen (also
         when the located screen is the whole image), not inside ``region``.
     crop: (row0, row1, col0, col1): take ``image[row0:row1, col0:col1]`` as it is, no
-        search (the study's robot: rows 232:452, columns 238:464 of its 640x480 camera);
-        None: the screen found as above.
+        search (the study's robot: rows 232:452, columns 238:464 of its 640x480 camera),
+        given in a 640x480 image and scaled to the image's size; None: the screen found as above.
     resize: the reduction to size x size: ``area`` (area-averaged) or ``linear``
         (cv2.INTER_LINEAR, what the study's ``cv2.resize`` did by default: each output
         pixel interpolated between its nearest samples, grains kept; a found screen is
@@ -366,10 +366,19 @@ def _region(gray: np.ndarray, region: tuple[int, int, int, int]) -> np.ndarray:
     return roi
 
 
+#: the image size a fixed crop's rows and columns are given in (the study's 640x480 camera)
+CROP_FRAME = (640, 480)
+
+
 def _crop(gray: np.ndarray, crop: tuple[int, int, int, int]) -> np.ndarray:
+    """The fixed crop, given in a 640x480 image and scaled to another size (Nao's 320x240:
+    the same part of the view at half the pixels)."""
     r0, r1, c0, c1 = crop
     H, W = gray.shape
-    if r1 > H or c1 > W:
+    if (W, H) != CROP_FRAME:
+        sx, sy = W / CROP_FRAME[0], H / CROP_FRAME[1]
+        r0, r1, c0, c1 = round(r0 * sy), round(r1 * sy), round(c0 * sx), round(c1 * sx)
+    if r1 > H or c1 > W or r1 <= r0 or c1 <= c0:
         raise Invalid(f"crop rows {r0}:{r1}, columns {c0}:{c1} do not fit in the {W}x{H} image")
     return gray[r0:r1, c0:c1]
 

@@ -42,7 +42,7 @@ def test_a_point_of_the_space_is_a_camera_and_a_memory_setting():
     profile = Profile(parts["camera"], parts["memory"])  # validates the camera's fields
     assert profile.memory == {"perception": "study", "energy_window": round((500 + 6000) / 2)}
     assert profile.memory_env()["TRUSTLAB_MEMORY_PERCEPTION"] == "study"
-    assert parts["camera"]["max_yaw_deg"] == 1.5 and parts["camera"]["gain"][0] < parts["camera"]["gain"][1]
+    assert parts["camera"]["max_yaw_deg"] == point["pose_deg"] and parts["camera"]["gain"][0] < parts["camera"]["gain"][1]
 
 
 def test_a_bad_profile_file_is_refused_with_its_problem(tmp_path):

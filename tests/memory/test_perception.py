@@ -20,6 +20,7 @@ from servers import free_port, inprocess_client
 from services.memory.app import create_app
 from services.memory.bank import MemoryBank
 from services.memory.hopfield import HopfieldMemory
+from services.memory import preprocess
 from services.memory.preprocess import Preprocessing, pattern_vectors, to_bipolar
 from services.memory.settings import MemorySettings
 from trustlab.cli import app as cli
@@ -78,9 +79,15 @@ def test_bad_parts_are_refused(kwargs, words):
         Preprocessing(**kwargs)
 
 
-def test_a_crop_outside_the_image_is_refused_with_its_size():
-    with pytest.raises(Invalid, match="do not fit in the 320x240 image"):
-        to_bipolar(np.zeros((240, 320), np.uint8), STUDY)
+def test_a_fixed_crop_scales_to_the_image_and_one_outside_it_is_refused_with_its_size():
+    # given in 640x480, the study's crop takes the same part of a 320x240 (Nao) image
+    big = np.random.default_rng(0).integers(0, 256, (480, 640), dtype=np.uint8)
+    small = cv2.resize(big, (320, 240), interpolation=cv2.INTER_AREA)
+    assert np.array_equal(preprocess._crop(small, STUDY.crop), small[116:226, 119:232])
+    assert np.array_equal(preprocess._crop(big, STUDY.crop), big[232:452, 238:464])
+    assert to_bipolar(small, STUDY).shape == (1024,)
+    with pytest.raises(Invalid, match="do not fit in the 640x480 image"):
+        to_bipolar(big, Preprocessing(threshold=125, resize="linear", crop=(400, 500, 0, 10)))
 
 
 def test_clean_is_todays_pipeline_exactly():
@@ -123,9 +130,6 @@ async def test_the_service_runs_and_reports_the_study_profile():
         answer = (await http.post("/recall/image", content=encode_png(frame),
                                   headers={"content-type": "image/png"}, params={"seed": 2})).json()
         assert answer["energy"] == reference.recall(to_bipolar(frame, STUDY), seed=2).energy
-        small = (await http.post("/recall/image", content=encode_png(np.zeros((240, 320), np.uint8)),
-                                 headers={"content-type": "image/png"}))
-        assert small.status_code == 422 and "crop" in small.json()["detail"]
         # a new stored set keeps the profile
         body = {"patterns": [{"name": n, "pattern": v.tolist()} for n, v in zip(names[:3], vectors[:3])]}
         after = (await http.put("/memories", json=body)).json()
