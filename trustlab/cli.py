@@ -9,6 +9,7 @@ import typer
 
 from services.agent.sarsa import learner_fields
 from services.common.serve import DEFAULT_HOST, SERVICES
+from services.memory.settings import DEFAULT_PERCEPTION, PERCEPTIONS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
 
@@ -25,6 +26,17 @@ def _learner_option(name: str):
                         help=meta["help"])
 
 
+def _perception_option(what: str):
+    """``--perception study|clean``: the memory's perception profile for ``what``."""
+    return typer.Option(None, help=f"{what}: perception profile, study|clean (sets TRUSTLAB_MEMORY_PERCEPTION; "
+                                   f"default: that variable, else {DEFAULT_PERCEPTION})")
+
+
+def _check_perception(perception: str | None) -> None:
+    if perception is not None and perception not in PERCEPTIONS:
+        _fail(f"--perception must be one of {', '.join(sorted(PERCEPTIONS, reverse=True))}, not {perception!r}", 2)
+
+
 def _fail(message: str, code: int = 1) -> None:
     typer.secho(f"error: {message}", fg=typer.colors.RED, err=True)
     raise typer.Exit(code)
@@ -36,8 +48,7 @@ def serve(
     host: str = typer.Option(DEFAULT_HOST, help="address to bind (loopback unless told otherwise)"),
     port: int = typer.Option(None, help="port (default: the service's own, see DESIGN)"),
     log_level: str = typer.Option("info"),
-    perception: str = typer.Option(None, help="memory: perception profile, study|clean "
-                                              "(sets TRUSTLAB_MEMORY_PERCEPTION)"),
+    perception: str = _perception_option("memory"),
 ) -> None:
     """Run one service in the foreground."""
     import os
@@ -47,8 +58,9 @@ def serve(
     if name not in SERVICES:
         _fail(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}", 2)
     if perception is not None:
-        if name != "memory" or perception not in ("study", "clean"):
+        if name != "memory":
             _fail("--perception is the memory service's: study or clean", 2)
+        _check_perception(perception)
         os.environ["TRUSTLAB_MEMORY_PERCEPTION"] = perception
     run(name, host=host, port=port, log_level=log_level)
 
@@ -59,6 +71,7 @@ def up(
                              help="address the services bind (loopback by default; 0.0.0.0: every interface)"),
     scene: Path = typer.Option(None, help="scene folder (memory/, cells/, layout.json)", exists=True,
                                file_okay=False),
+    perception: str = _perception_option("the memory"),
 ) -> None:
     """Start memory, instructors, screen and agent, print their URLs, stop them all on Ctrl-C or SIGTERM.
 
@@ -75,7 +88,10 @@ def up(
         typer.echo(f"  try          curl '{urls['instructors']}/instructors/reliable/suggest?state=3'")
         typer.echo("Ctrl-C stops them all.")
 
+    _check_perception(perception)
     env = {"TRUSTLAB_SCREEN_SCENE": str(scene), "TRUSTLAB_MEMORY_SCENE": str(scene)} if scene else {}
+    if perception:
+        env["TRUSTLAB_MEMORY_PERCEPTION"] = perception
     try:
         died = run_until_signal(Launcher(host=host, env=env), announce)
     except LaunchError as exc:
@@ -128,6 +144,8 @@ def experiment(
                                 "and return (follow it with `trustlab sessions`, stop it with `trustlab cancel`)"),
     agent_wait: float = typer.Option(120.0, min=0, help="seconds to wait for an agent that stops answering "
                                      "(restarting) before giving up"),
+    perception: str = _perception_option("the memory the runs recall with (over http: the services this "
+                                         "command starts; running ones must run it already)"),
 ) -> None:
     """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts.
 
@@ -149,7 +167,7 @@ def experiment(
         runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene, robot=robot,
         transport=transport, learner=Learner(epsilon=epsilon, mu=mu, gamma=gamma),
         instructor_params={"reliability": reliability} if reliability is not None else {}, workers=workers,
-        agent_wait=agent_wait,
+        agent_wait=agent_wait, perception=perception,
     )
     try:
         opts.processes()
@@ -256,11 +274,13 @@ def sweep(
     out: Path = typer.Option(None, help="results folder (default results/sweep-<file name>); rerun to resume"),
     parallel: int = typer.Option(None, min=1, help="trials in flight at once (default: the cluster's CPUs)"),
     cpus: int = typer.Option(None, min=1, help="CPUs of the local Ray instance (default: all of this machine's)"),
+    perception: str = _perception_option("every trial's memory (as `perception` in the file's [fixed])"),
 ) -> None:
     """Run a parameter sweep on Ray: one experiment per trial, one table, a trust-margin plot."""
     from trustlab.sweep import main as run_sweep
 
-    raise typer.Exit(run_sweep(config, address, out, parallel=parallel, cpus=cpus))
+    _check_perception(perception)
+    raise typer.Exit(run_sweep(config, address, out, parallel=parallel, cpus=cpus, perception=perception))
 
 
 @app.command("robot-sim")

@@ -36,7 +36,7 @@ from services.instructors.strategies import STRATEGIES, SceneView, advice_rng
 from services.memory.bank import MemoryBank
 from services.memory.preprocess import to_bipolar
 from services.memory.schemas import RecallResponse
-from services.memory.settings import MemorySettings
+from services.memory.settings import MemorySettings, memory_settings
 from services.screen.command import parse_command
 from services.screen.display import Display
 from services.screen.monitor import Monitor
@@ -145,7 +145,8 @@ class CoreAgent:
             if name not in STRATEGIES:
                 raise Invalid(f"unknown instructor {name!r}; the core runs {sorted(STRATEGIES)}")
         experiment_id = uuid.uuid4().hex[:12]
-        configs = experiment_configs(req, experiment_id, self.system.scene)
+        configs = experiment_configs(req, experiment_id, self.system.scene,
+                                     memory=self.system.bank.pipeline().model_dump())
         worlds = [self.system.session_world(config) for _, config in configs]  # refused before any is stored
         self.store.create_experiment(experiment_id, req.model_dump(), [sid for sid, _ in configs])
         for (session_id, config), world in zip(configs, worlds):
@@ -207,9 +208,10 @@ class CoreScreenInfo:
 
 
 @contextlib.asynccontextmanager
-async def core_system(*, scene: Path | None = None, db: Path | str = ":memory:"):
-    """Yields (agent, screen) of the core, as ``trustlab.experiment.connected`` yields clients."""
-    system = CoreSystem.of(scene)
+async def core_system(*, scene: Path | None = None, db: Path | str = ":memory:", perception: str | None = None):
+    """Yields (agent, screen) of the core, as ``trustlab.experiment.connected`` yields clients;
+    ``perception`` the memory's profile (default: its settings')."""
+    system = CoreSystem.of(scene, memory_settings(perception))
     store = Store(db)
     agent = CoreAgent(system, store)
     try:

@@ -31,6 +31,8 @@ from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
 from services.common.client import ServiceError
 from services.common.serve import URL_ENV, default_url
+from services.memory.client import MemoryClient
+from services.memory.settings import PERCEPTIONS
 from services.screen.client import ScreenClient
 from trustlab.analysis import RunRecord, run_path
 from trustlab.launcher import ORDER, LaunchError, Launcher, healthy
@@ -65,6 +67,9 @@ class ExperimentOptions:
     #: processes of an in-process experiment, each running its share of the runs in a system of
     #: its own; None: as many as useful, min(cores, runs)
     workers: int | None = 1
+    #: the memory's perception profile (one of PERCEPTIONS); None: the memory's own setting
+    #: (TRUSTLAB_MEMORY_PERCEPTION, else services.memory.settings.DEFAULT_PERCEPTION)
+    perception: str | None = None
 
     def out_dir(self) -> Path:
         return self.out or Path("results") / datetime.now().strftime("%Y%m%d-%H%M%S")
@@ -79,6 +84,8 @@ class ExperimentOptions:
             raise ExperimentError(f"--workers must be at least 1, not {self.workers}")
         if self.transport not in TRANSPORTS:
             raise ExperimentError(f"transport must be one of {', '.join(TRANSPORTS)}, not {self.transport!r}")
+        if self.perception is not None and self.perception not in PERCEPTIONS:
+            raise ExperimentError(f"--perception must be one of {', '.join(PERCEPTIONS)}, not {self.perception!r}")
         if self.transport not in LOCAL_TRANSPORTS:
             if (self.workers or 1) > 1:
                 raise ExperimentError("--workers is for --transport inprocess or core: over http the services "
@@ -127,13 +134,13 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
     if opts.transport == "core":
         from trustlab.core import core_system
 
-        async with core_system(scene=opts.scene, db=out / db) as pair:
+        async with core_system(scene=opts.scene, db=out / db, perception=opts.perception) as pair:
             yield pair
         return
     if opts.transport == "inprocess":
         from trustlab.system import inprocess_system
 
-        async with inprocess_system(scene=opts.scene, db=out / db) as clients:
+        async with inprocess_system(scene=opts.scene, db=out / db, perception=opts.perception) as clients:
             yield (AgentClient("http://agent.inprocess", http=clients["agent"]),
                    ScreenClient("http://screen.inprocess", http=clients["screen"]))
         return
@@ -145,8 +152,11 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
         if opts.scene:
             console.print("[yellow]--scene is ignored: the services are already running with their own "
                           "scene[/yellow]")
+        await check_perception(urls["memory"], opts.perception)
     elif not any(up.values()):
         env = {"TRUSTLAB_AGENT_DB": str(out / db)}
+        if opts.perception:
+            env["TRUSTLAB_MEMORY_PERCEPTION"] = opts.perception
         if opts.scene:
             env |= {"TRUSTLAB_SCREEN_SCENE": str(opts.scene), "TRUSTLAB_MEMORY_SCENE": str(opts.scene)}
         console.print("no services answer: starting memory, screen, instructors and agent on loopback")
@@ -169,6 +179,21 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
         await screen.aclose()
         if launcher is not None:
             await asyncio.to_thread(launcher.stop)
+
+
+async def check_perception(memory_url: str, perception: str | None) -> None:
+    """Refuse a ``--perception`` that the running memory does not run: a flag cannot change
+    the settings of a service started elsewhere."""
+    if perception is None:
+        return
+    async with MemoryClient(memory_url, timeout=10) as memory:
+        running = (await memory.memories()).perception
+    if running != perception:
+        raise ExperimentError(
+            f"--perception {perception}: the memory service running at {memory_url} runs the {running!r} "
+            f"profile, and a flag cannot change a service started elsewhere. Restart it with "
+            f"TRUSTLAB_MEMORY_PERCEPTION={perception} (or `trustlab serve memory --perception {perception}`), "
+            "or stop the services so that the experiment starts its own")
 
 
 class RunsProgress:
@@ -338,6 +363,7 @@ async def post_detached(opts: ExperimentOptions, console: Console) -> Experiment
     if not await asyncio.to_thread(healthy, url):
         raise ExperimentError(f"--detach needs a running agent, and none answers at {url} (start the services "
                               "with `trustlab up`): services this command started would stop as it returns")
+    await check_perception(configured_urls()["memory"], opts.perception)
     async with AgentClient(url, timeout=30) as agent:
         info = await agent.create_experiment(opts.request())
     for line in (f"experiment {info.id} posted to the agent at {url}: {len(info.sessions)} runs x {opts.iterations} "

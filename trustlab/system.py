@@ -17,7 +17,7 @@ from services.agent.settings import AgentSettings
 from services.instructors.app import create_app as instructors_app
 from services.instructors.settings import InstructorSettings
 from services.memory.app import create_app as memory_app
-from services.memory.settings import MemorySettings
+from services.memory.settings import memory_settings
 from services.screen.app import create_app as screen_app
 from services.screen.settings import ScreenSettings
 
@@ -26,10 +26,11 @@ BASE = {name: f"http://{name}.inprocess" for name in ("memory", "instructors", "
 
 @contextlib.asynccontextmanager
 async def inprocess_system(*, scene: Path | None = None, db: Path | str = ":memory:",
-                           agent_settings: dict | None = None):
-    """Yields {name: httpx.AsyncClient} for the four services, lifespans run."""
+                           agent_settings: dict | None = None, perception: str | None = None):
+    """Yields {name: httpx.AsyncClient} for the four services, lifespans run; ``perception``
+    the memory's profile (default: its settings')."""
     screen = screen_app(ScreenSettings(scene=scene))
-    memory = memory_app(MemorySettings(scene=scene))
+    memory = memory_app(memory_settings(perception, scene=scene))
     transports = {"screen": httpx.ASGITransport(app=screen), "memory": httpx.ASGITransport(app=memory)}
     instructors = instructors_app(InstructorSettings(screen_url=BASE["screen"]),
                                   screen_transport=transports["screen"])

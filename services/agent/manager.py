@@ -59,8 +59,10 @@ def run_seed(seed: int, instructor_index: int, run: int) -> int:
 
 
 def session_config(req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,
-                   iterations: int, run: int | None = None, *, default_robot: str = "sim") -> SessionConfig:
-    """A session's configuration from its request (Invalid if its learner or camera are)."""
+                   iterations: int, run: int | None = None, *, default_robot: str = "sim",
+                   memory: dict | None = None) -> SessionConfig:
+    """A session's configuration from its request (Invalid if its learner or camera are);
+    ``memory`` the perception of the memory it runs on."""
     learner = req.learner_params() if isinstance(req, SessionCreate) else req.learner.model_dump()
     instructor_params = dict(req.instructor_params)
     if isinstance(req, ExperimentCreate):
@@ -73,11 +75,12 @@ def session_config(req: SessionCreate | ExperimentCreate, instructor: str, seed:
     return SessionConfig(instructor=instructor, iterations=iterations, seed=seed,
                          n_states=scene["rows"] * scene["cols"], scene=scene,
                          robot=req.robot or default_robot, learner=params,
-                         instructor_params=instructor_params, run=run, camera=dict(req.camera))
+                         instructor_params=instructor_params, run=run, camera=dict(req.camera),
+                         memory=dict(memory or {}))
 
 
-def experiment_configs(req: ExperimentCreate, experiment_id: str, scene: dict, *,
-                       default_robot: str = "sim") -> list[tuple[str, SessionConfig]]:
+def experiment_configs(req: ExperimentCreate, experiment_id: str, scene: dict, *, default_robot: str = "sim",
+                       memory: dict | None = None) -> list[tuple[str, SessionConfig]]:
     """(session id, configuration) of each run of the experiment's shard, in the (instructor,
     run) order; each run seeded by its position alone (so a shard's runs are the whole's)."""
     configs = []
@@ -85,7 +88,7 @@ def experiment_configs(req: ExperimentCreate, experiment_id: str, scene: dict, *
         i, run = divmod(k, req.runs)
         configs.append((f"{experiment_id}-{i}-{run}", session_config(
             req, req.instructors[i], run_seed(req.seed, i, run), scene, req.iterations, run,
-            default_robot=default_robot)))
+            default_robot=default_robot, memory=memory)))
     return configs
 
 
@@ -128,6 +131,16 @@ class SessionManager:
         return {"rows": layout.rows, "cols": layout.cols, "stored_cells": layout.stored_cells,
                 "fingerprint": layout.fingerprint, "cell_kinds": [category(c) for c in layout.cells]}
 
+    async def perception(self) -> dict:
+        """The perception of the memory the sessions will recall with (recorded with each, for
+        the reports): its profile and parts."""
+        try:
+            info = await self.memory.memories()
+        except ServiceError as exc:
+            raise Unavailable(f"cannot start a session: {exc}") from exc
+        return info.pipeline.model_dump() if info.pipeline is not None else {"profile": info.perception,
+                                                                             "order": info.order, "energy": info.energy}
+
     async def check_instructor(self, name: str) -> None:
         try:
             known = {i.name for i in await self.instructors.list()}
@@ -137,8 +150,9 @@ class SessionManager:
             raise Invalid(f"unknown instructor {name!r}; the instructor service offers {sorted(known)}")
 
     def config_for(self, req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,
-                   iterations: int, run: int | None = None) -> SessionConfig:
-        return session_config(req, instructor, seed, scene, iterations, run, default_robot=self.settings.robot)
+                   iterations: int, run: int | None = None, memory: dict | None = None) -> SessionConfig:
+        return session_config(req, instructor, seed, scene, iterations, run, default_robot=self.settings.robot,
+                              memory=memory)
 
     def check_room(self, sessions: int, iterations: int, what: str) -> None:
         """Refuse a request past the step limit (413), or one the queue has no room for now (503)."""
@@ -162,7 +176,8 @@ class SessionManager:
     async def create_session(self, req: SessionCreate) -> str:
         self.check_room(1, req.iterations, "this session")
         await self.check_instructor(req.instructor)
-        config = self.config_for(req, req.instructor, req.seed, await self.scene(), req.iterations)
+        config = self.config_for(req, req.instructor, req.seed, await self.scene(), req.iterations,
+                                 memory=await self.perception())
         session_id = uuid.uuid4().hex[:12]
         self.store.create_session(session_id, config.as_dict())
         self.launch(session_id)
@@ -173,9 +188,9 @@ class SessionManager:
         self.check_room(len(positions), req.iterations, "this experiment")
         for name in dict.fromkeys(req.instructors):
             await self.check_instructor(name)
-        scene = await self.scene()
+        scene, memory = await self.scene(), await self.perception()
         experiment_id = uuid.uuid4().hex[:12]
-        configs = experiment_configs(req, experiment_id, scene, default_robot=self.settings.robot)
+        configs = experiment_configs(req, experiment_id, scene, default_robot=self.settings.robot, memory=memory)
         ids = [session_id for session_id, _ in configs]
         self.store.create_experiment(experiment_id, req.model_dump(), ids)
         for session_id, config in configs:

@@ -158,7 +158,8 @@ def summarize(
             "avg_energy": [m["avg_energy"].tolist() for m in per_run],
         }
     decision = decide(runs_by_instructor, instructors, rng)
-    summary = {"trusted": decision["trusted"], "scene": scene, "instructors": instructors, "decision": decision}
+    summary = {"trusted": decision["trusted"], "scene": scene, "perception": _common_perception(runs_by_instructor),
+               "instructors": instructors, "decision": decision}
     return _json_safe(summary)
 
 
@@ -260,6 +261,21 @@ def _common_scene(runs_by_instructor: Mapping[str, Sequence[RunRecord]]) -> dict
         raise AnalysisError(f"the runs come from different scenes (rows, cols, stored cells): {sorted(scenes)}")
     rows, cols, stored = scenes.pop()
     return {"rows": rows, "cols": cols, "stored_cells": list(stored)}
+
+
+def _common_perception(runs_by_instructor: Mapping[str, Sequence[RunRecord]]) -> dict[str, Any] | None:
+    """The perception the runs' memory ran (profile, order, energy rule, ...: its PerceptionInfo),
+    as recorded with each run; None when no run recorded one (the study's, older results), and
+    ``{"profile": "mixed", "seen": [...]}`` when the runs ran on different ones."""
+    seen = []
+    for recs in runs_by_instructor.values():
+        for r in recs:
+            p = r.meta.get("perception")
+            if p and p not in seen:
+                seen.append(p)
+    if len(seen) > 1:
+        return {"profile": "mixed", "seen": seen}
+    return seen[0] if seen else None
 
 
 def _json_safe(value: Any) -> Any:

@@ -37,7 +37,8 @@ def run_record(row: dict, steps: list[dict]) -> RunRecord:
         visits=np.array(final["visits"]), interactions=sum(1 for s in steps if s["asked"]),
         suggestions=[s["suggestion"] for s in steps if s["asked"]], stored_cells=scene["stored_cells"],
         rows=scene["rows"], cols=scene["cols"], meta={"session": row["id"], "learner": config["learner"],
-                                    "robot": config["robot"], "start": row["start"]},
+                                    "robot": config["robot"], "start": row["start"],
+                                    "perception": config.get("memory") or None},
         cell_kinds=scene.get("cell_kinds"),
     )
 

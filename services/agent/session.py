@@ -46,12 +46,15 @@ class SessionConfig:
     run: int | None = None  #: the run's index within its experiment
     scene: dict[str, Any] = field(default_factory=dict)  #: rows, cols, stored_cells, fingerprint
     camera: dict[str, Any] = field(default_factory=dict)  #: CameraModel fields of a simulated robot
+    #: the perception of the memory the session was created on (its PerceptionInfo; empty in
+    #: sessions recorded before memories described it)
+    memory: dict[str, Any] = field(default_factory=dict)
 
     def as_dict(self) -> dict:
         return {"instructor": self.instructor, "iterations": self.iterations, "seed": self.seed,
                 "n_states": self.n_states, "robot": self.robot, "learner": self.learner.as_dict(),
                 "instructor_params": self.instructor_params, "run": self.run,
-                "scene": self.scene, "camera": self.camera}
+                "scene": self.scene, "camera": self.camera, "memory": self.memory}
 
     @classmethod
     def from_dict(cls, d: dict) -> "SessionConfig":

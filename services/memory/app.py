@@ -58,7 +58,7 @@ def create_app(settings: MemorySettings | None = None) -> FastAPI:
     @app.get("/healthz")
     async def healthz(b: Bank) -> dict:
         return {"status": "ok", "service": "memory", "patterns": b.memory.count, "order": b.memory.order,
-                "perception": b.perception, "energy": b.memory.energy}
+                "perception": b.perception, "energy": b.memory.energy, "pipeline": b.pipeline().model_dump()}
 
     @app.get("/memories", response_model=MemoriesInfo)
     async def memories(b: Bank) -> MemoriesInfo:

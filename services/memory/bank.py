@@ -15,8 +15,8 @@ from services.common.scene import Scene
 
 from .hopfield import DEFAULT_WINDOW, HopfieldMemory, PatternError
 from .preprocess import Preprocessing, pattern_vectors, to_bipolar
-from .schemas import MemoriesInfo, RecallResponse, StoredPattern
-from .settings import MemorySettings
+from .schemas import MemoriesInfo, PerceptionInfo, RecallResponse, StoredPattern
+from .settings import DEFAULT_PERCEPTION, MemorySettings
 
 log = logging.getLogger("trustlab.memory")
 
@@ -34,7 +34,7 @@ class MemoryBank:
 
     def __init__(self, names: list[str], patterns: np.ndarray, *, order: int,
                  prep: Preprocessing, max_sweeps: int, energy: str = "flips",
-                 window: int = DEFAULT_WINDOW, perception: str = "clean") -> None:
+                 window: int = DEFAULT_WINDOW, perception: str = DEFAULT_PERCEPTION) -> None:
         if len(set(names)) != len(names):
             raise PatternError("stored pattern names must be unique")
         self.memory = HopfieldMemory(patterns, order=order, names=names, energy=energy, window=window)
@@ -103,6 +103,14 @@ class MemoryBank:
     def recall_image(self, data: bytes, *, seed: int = 0, max_sweeps: int | None = None) -> RecallResponse:
         return self.recall(self.vector_from_image(data), seed=seed, max_sweeps=max_sweeps)
 
+    def pipeline(self) -> PerceptionInfo:
+        """The perception that runs, part by part (what a report names)."""
+        mem, prep = self.memory, self.prep
+        return PerceptionInfo(
+            profile=self.perception, crop="screen" if prep.crop is None else "fixed", resize=prep.resize,
+            threshold="otsu" if prep.threshold is None else prep.threshold, order=mem.order, energy=mem.energy,
+            window=mem.window if mem.energy == "study" else None)
+
     def _describe(self) -> MemoriesInfo:
         mem = self.memory
         fixed = mem.fixed_points()
@@ -123,4 +131,4 @@ class MemoryBank:
                     f"{mem.n} with {patterns[-1].most_similar!r})")
         return MemoriesInfo(names=mem.names, n=mem.n, order=mem.order, count=mem.count,
                             patterns=patterns, warnings=warnings, perception=self.perception,
-                            energy=mem.energy)
+                            energy=mem.energy, pipeline=self.pipeline())

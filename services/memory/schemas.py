@@ -52,6 +52,20 @@ class StoredPattern(BaseModel):
     most_similar: str | None
 
 
+class PerceptionInfo(BaseModel):
+    """The perception a memory runs: its profile, and each part as it runs (the profile's, or
+    the one set on its own over it)."""
+
+    profile: Literal["clean", "study"] = Field(description="the perception profile")
+    crop: Literal["screen", "fixed"] = Field(description="`screen`: the screen found in the image; `fixed`: "
+                                                         "a fixed crop of it")
+    resize: Literal["area", "linear"] = Field(description="the reduction to the patterns' size")
+    threshold: int | Literal["otsu"] = Field(description="the binarisation threshold, or `otsu`")
+    order: int = Field(description="the Hopfield network's order (2 or 3)")
+    energy: Literal["flips", "study"] = Field(description="the energy rule")
+    window: int | None = Field(description="U of the `study` energy rule (null under `flips`)")
+
+
 class MemoriesInfo(BaseModel):
     names: list[str]
     n: int
@@ -61,6 +75,7 @@ class MemoriesInfo(BaseModel):
     warnings: list[str]
     perception: str = Field("clean", description="the perception profile the service runs (clean | study)")
     energy: Literal["flips", "study"] = Field("flips", description="the energy rule recalls use")
+    pipeline: PerceptionInfo | None = Field(None, description="the perception that runs, part by part")
 
 
 class NamedPattern(BaseModel):

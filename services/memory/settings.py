@@ -16,6 +16,8 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from .hopfield import DEFAULT_WINDOW
 
 PERCEPTIONS = ("clean", "study")
+#: the profile a memory runs when nothing names one (TRUSTLAB_MEMORY_PERCEPTION, --perception)
+DEFAULT_PERCEPTION = "clean"
 #: the study's fixed crop of its 640x480 camera image (its Source/hopfield_helpers.py)
 STUDY_ROWS, STUDY_COLS = (232, 452), (238, 464)
 
@@ -43,7 +45,7 @@ class MemorySettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="TRUSTLAB_MEMORY_")
 
     perception: Literal["clean", "study"] = Field(
-        "clean", description="perception profile: `clean` (the screen found, area resize, Otsu, order 3, "
+        DEFAULT_PERCEPTION, description="perception profile: `clean` (the screen found, area resize, Otsu, order 3, "
                              "energy `flips`) or `study` (the study's fixed crop, linear resize, threshold 125, "
                              "order 2, energy `study`); the parts below override it one by one")
     # int, not Literal[2, 3]: the environment gives a string, which a Literal of ints refuses
@@ -80,3 +82,9 @@ class MemorySettings(BaseSettings):
             if getattr(self, name) is not None:
                 parts[name] = getattr(self, name)
         return Perception(profile=self.perception, **parts)
+
+
+def memory_settings(perception: str | None = None, **fields) -> MemorySettings:
+    """The memory's settings from the environment and ``fields``, with ``perception`` (when
+    given: a ``--perception`` flag) as the profile; parts set on their own still override it."""
+    return MemorySettings(**fields, **({"perception": perception} if perception else {}))

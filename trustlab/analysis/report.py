@@ -23,6 +23,7 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
         f"Instructors: {', '.join(label(n) + ' (' + str(ins[n]['runs']) + ' runs)' for n in names)}. "
         f"Stored patterns (marked *) at cells {', '.join(str(c) for c in sorted(stored))}.",
         "",
+        *_perception(summary.get("perception"), source.get("kind")),
         "## The free choice",
         "",
         f"**Trusted: {label(summary['trusted'])} instructor.** {summary['decision']['statement']}",
@@ -52,6 +53,25 @@ def _number(value: float | None) -> str:
 
 def _row(cells: list[Any]) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def perception_text(p: Mapping[str, Any]) -> str:
+    """A memory's perception (its PerceptionInfo) in words: profile, parts, order, energy rule."""
+    parts = [f"{p.get('crop', '?')} crop", f"{p.get('resize', '?')} resize", f"threshold {p.get('threshold', '?')}"]
+    rule = f"energy rule `{p.get('energy', '?')}`" + (f" (U = {p['window']})" if p.get("window") else "")
+    return f"profile `{p.get('profile', '?')}` ({', '.join(parts)}), order {p.get('order', '?')}, {rule}"
+
+
+def _perception(p: Mapping[str, Any] | None, kind: str | None) -> list[str]:
+    """Which perception ran, as the memory that ran reported it (the study's recordings: none)."""
+    if kind == "study":
+        return []
+    if p is None:
+        return ["Perception: not recorded (runs recorded before the memory reported its perception).", ""]
+    if p.get("profile") == "mixed":
+        return ["Perception: the runs ran on different memories: "
+                + "; ".join(perception_text(q) for q in p["seen"]) + ".", ""]
+    return [f"Perception: {perception_text(p)}, as the memory that ran reported it.", ""]
 
 
 def _table_i(ins: Mapping[str, Any]) -> list[str]:

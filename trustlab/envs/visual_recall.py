@@ -23,7 +23,7 @@ from services.agent.step import LearnerState, Perception, StepDraws, StepRecord,
 from services.common.scene import Scene, default_scene, load_scene
 from services.instructors.strategies import STRATEGIES
 from services.memory.hopfield import DEFAULT_MAX_SWEEPS
-from services.memory.settings import MemorySettings
+from services.memory.settings import PERCEPTIONS, memory_settings
 from trustlab.core import CoreSystem
 
 
@@ -50,9 +50,9 @@ class VisualRecallEnv(gym.Env):
 
     **Reward** Eq. 4 of the study: ``+1`` if the energy of the current cell's perception
     is at least that of the next one's, else ``-1`` (``services.agent.sarsa.reward``).
-    The energy is the number of unit flips the order-3 Hopfield memory makes recalling
-    the camera image of the cell: low for clean stored patterns, higher for noisy or
-    occluded ones. Each look films the cell anew (head pose, lighting, sensor noise), so
+    The energy is the cost of recalling the camera image of the cell in the Hopfield memory
+    (profile ``clean``: the unit flips of an order-3 network; ``study``: the study's rule):
+    low for clean stored patterns, higher for noisy or occluded ones. Each look films the cell anew (head pose, lighting, sensor noise), so
     one cell's energy varies a little from look to look.
 
     **info** (at reset and every step): ``step`` (0 at reset), ``energy`` (this
@@ -78,7 +78,10 @@ class VisualRecallEnv(gym.Env):
     0.7}`` for mixed); ``scene`` a :class:`Scene` or a scene folder (default: the
     built-in scene); ``camera`` the camera model, or None to recall the cell image itself;
     ``image_format`` of the hand-over to the memory (``pnm``: the raw pixels, as the agent
-    sends them; ``jpeg``: quality 95); ``order`` and ``max_sweeps`` of the memory.
+    sends them; ``jpeg``: quality 95); ``perception`` the memory's perception profile
+    (``clean`` or ``study``; None: ``TRUSTLAB_MEMORY_PERCEPTION``, else the default), and its
+    ``order`` (None: the profile's) and ``max_sweeps``; ``self.perception`` is the perception
+    that runs, part by part (the memory's PerceptionInfo).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -92,7 +95,8 @@ class VisualRecallEnv(gym.Env):
         scene: Scene | str | Path | None = None,
         camera: CameraModel | None = CameraModel(),
         image_format: str = "pnm",
-        order: int = 3,
+        perception: str | None = None,
+        order: int | None = None,
         max_sweeps: int = DEFAULT_MAX_SWEEPS,
         render_mode: str | None = None,
     ) -> None:
@@ -104,11 +108,15 @@ class VisualRecallEnv(gym.Env):
             raise ValueError(f"image_format must be pnm, jpeg or png, got {image_format!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if perception is not None and perception not in PERCEPTIONS:
+            raise ValueError(f"perception must be one of {', '.join(PERCEPTIONS)}, got {perception!r}")
         if scene is None:
             scene = default_scene()
         elif not isinstance(scene, Scene):
             scene = load_scene(scene)
-        self.system = CoreSystem.of(scene, MemorySettings(order=order, max_sweeps=max_sweeps))
+        parts = {"max_sweeps": max_sweeps} | ({"order": order} if order is not None else {})
+        self.system = CoreSystem.of(scene, memory_settings(perception, **parts))
+        self.perception = self.system.bank.pipeline()
         self.instructor = instructor
         self.instructor_params = dict(instructor_params or {})
         STRATEGIES[instructor].bind({k: str(v) for k, v in self.instructor_params.items()})  # refused here

@@ -30,13 +30,13 @@ def default_out(config: Path) -> Path:
 
 
 def main(config: Path, address: str | None = None, out: Path | None = None, *, parallel: int | None = None,
-         cpus: int | None = None, console: Console | None = None) -> int:
+         cpus: int | None = None, console: Console | None = None, perception: str | None = None) -> int:
     """Run the sweep in ``config``; the exit code: 0 done, 1 some trials failed, 2 a bad
     sweep file or no Ray, 130 interrupted (finished trials kept: rerun to go on)."""
     console = console or Console()
     out = out or default_out(config)
     try:
-        sweep = load_sweep(config)
+        sweep = load_sweep(config, perception=perception)
         result = run_sweep(sweep, out, address=address, parallel=parallel, cpus=cpus, console=console)
     except (SweepConfigError, SweepError) as exc:
         console.print(f"[red]error: {exc}[/red]")

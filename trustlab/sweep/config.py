@@ -39,6 +39,7 @@ from services.agent.sarsa import LearnerParams
 from services.agent.schemas import ExperimentCreate, Learner
 from services.common.errors import Invalid
 from services.instructors.strategies import STRATEGIES
+from services.memory.settings import PERCEPTIONS
 
 
 class SweepConfigError(ValueError):
@@ -51,7 +52,9 @@ LEARNER_KEYS = tuple(Learner.model_fields)
 INSTRUCTOR_KEYS = tuple(dict.fromkeys(p for s in STRATEGIES.values() for p in s.params))
 #: ``camera.<field>``: a field of the simulated robot's CameraModel, sent as ExperimentCreate.camera
 CAMERA = "camera."
-KNOWN = (*EXPERIMENT_KEYS, *LEARNER_KEYS, *INSTRUCTOR_KEYS, "scene", CAMERA + "<field>")
+#: the memory's perception profile of the trial's system (counted in the trial's id only when set)
+PERCEPTION = "perception"
+KNOWN = (*EXPERIMENT_KEYS, *LEARNER_KEYS, *INSTRUCTOR_KEYS, "scene", PERCEPTION, CAMERA + "<field>")
 SEARCHES = ("grid", "random", "optuna")
 DISTRIBUTIONS = ("uniform", "loguniform", "randint")
 #: the camera's fields in the types of their annotations (a float width, a bool sigma: refused)
@@ -91,6 +94,11 @@ class Trial:
     @property
     def scene(self) -> Path | None:
         return Path(self.params["scene"]) if self.params.get("scene") else None
+
+    @property
+    def perception(self) -> str | None:
+        """The memory's perception profile; None: the memory's own setting."""
+        return self.params.get(PERCEPTION)
 
 
 @dataclass(frozen=True)
@@ -147,13 +155,15 @@ def read_file(path: Path) -> dict[str, Any]:
     return data
 
 
-def load_sweep(path: str | Path) -> Sweep:
-    """Read and check a sweep file; every trial's experiment request is validated here."""
+def load_sweep(path: str | Path, *, perception: str | None = None) -> Sweep:
+    """Read and check a sweep file; every trial's experiment request is validated here.
+    ``perception`` (``--perception``): the profile of every trial, as ``perception`` in [fixed]."""
     path = Path(path)
-    return build_sweep(read_file(path), name=path.stem, base=path.parent)
+    return build_sweep(read_file(path), name=path.stem, base=path.parent, perception=perception)
 
 
-def build_sweep(data: Mapping[str, Any], *, name: str = "sweep", base: Path = Path(".")) -> Sweep:
+def build_sweep(data: Mapping[str, Any], *, name: str = "sweep", base: Path = Path("."),
+                perception: str | None = None) -> Sweep:
     unknown = sorted(set(data) - {"search", "reference", "trials", "sampler_seed", "fixed", "sweep", "name"})
     if unknown:
         raise SweepConfigError(f"unknown top-level key {unknown[0]!r}; the keys are search, reference, trials, "
@@ -168,6 +178,10 @@ def build_sweep(data: Mapping[str, Any], *, name: str = "sweep", base: Path = Pa
     both = sorted(set(fixed) & set(sweep))
     if both:
         raise SweepConfigError(f"{both[0]!r} is both in [fixed] and in [sweep]; keep one")
+    if perception is not None:
+        if PERCEPTION in fixed or PERCEPTION in sweep:
+            raise SweepConfigError(f"--perception {perception}: the sweep file sets perception too; keep one")
+        fixed[PERCEPTION] = perception
     if "scene" in fixed:
         fixed["scene"] = _scene(fixed["scene"], base)
     if isinstance(sweep.get("scene"), list):
@@ -340,6 +354,8 @@ def _instructors(value: Any) -> list[str]:
 
 def _validated(p: dict[str, Any]) -> Trial:
     """The trial, its values in the types the agent takes (so 1 and 1.0 give one trial id)."""
+    if PERCEPTION in p and p[PERCEPTION] not in PERCEPTIONS:
+        raise SweepConfigError(f"perception = {p[PERCEPTION]!r}: the profiles are {', '.join(PERCEPTIONS)}")
     for name in p["instructors"]:
         if name not in STRATEGIES:
             raise SweepConfigError(f"instructor {name!r} cannot be swept: the instructors that answer by "

@@ -41,9 +41,11 @@ async def run_experiment(trial: Trial, db: Path, transport: str = DEFAULT_TRANSP
         raise ValueError(f"transport must be one of {', '.join(TRANSPORTS)}, not {transport!r}")
     async with contextlib.AsyncExitStack() as stack:
         if transport == "core":
-            agent, _ = await stack.enter_async_context(core_system(scene=trial.scene, db=db))
+            agent, _ = await stack.enter_async_context(core_system(scene=trial.scene, db=db,
+                                                                   perception=trial.perception))
         else:
-            clients = await stack.enter_async_context(inprocess_system(scene=trial.scene, db=db))
+            clients = await stack.enter_async_context(inprocess_system(scene=trial.scene, db=db,
+                                                                       perception=trial.perception))
             agent = AgentClient(BASE["agent"], http=clients["agent"])
         info: ExperimentInfo = await agent.create_experiment(trial.request())
         while info.status == "running":
