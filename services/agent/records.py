@@ -43,7 +43,10 @@ class RecordError(AnalysisError):
 class RunRecord:
     """The end state and traces of one run: what every table and figure is computed from.
 
-    ``cumulative[i]`` and ``td_errors[i]`` belong to step ``i + 1``; ``q[s, a]`` is the
+    ``cumulative[i]`` and ``td_errors[i]`` belong to step ``i + 1``; ``td_errors`` is the TD
+    error before the update, ``td_errors_after`` the one after it, as the study recorded it
+    (None in records written before runs kept it; the study's recordings hold only that
+    one, so their ``td_errors`` hold it too); ``q[s, a]`` is the
     value of moving from state ``s`` to state ``a``; ``energy_total[s]`` is the recall
     energy spent on ``s`` over the run and ``visits[s]`` how often ``s`` was perceived;
     ``suggestions`` are the instructor's answers, one per interaction; ``cell_kinds``, when
@@ -66,6 +69,7 @@ class RunRecord:
     cols: int = 5
     meta: dict[str, Any] = field(default_factory=dict)
     cell_kinds: list[str] | None = None
+    td_errors_after: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         where = f"run {self.run} of {self.instructor!r}"
@@ -90,6 +94,11 @@ class RunRecord:
             raise RecordError(
                 f"{where}: td_errors has {self.td_errors.size} steps but cumulative has {self.cumulative.size}"
             )
+        if self.td_errors_after is not None:
+            self.td_errors_after = _array(self.td_errors_after, np.float64, where, "td_errors_after", (None,))
+            if self.td_errors_after.size != self.cumulative.size:
+                raise RecordError(f"{where}: td_errors_after has {self.td_errors_after.size} steps but cumulative "
+                                  f"has {self.cumulative.size}")
         if (self.visits < 0).any() or (self.energy_total < 0).any():
             raise RecordError(f"{where}: visits and energy_total must be >= 0")
         self.interactions = int(self.interactions)
@@ -130,6 +139,7 @@ class RunRecord:
             "stored_cells": self.stored_cells,
             "cumulative": self.cumulative.tolist(),
             "td_errors": self.td_errors.tolist(),
+            "td_errors_after": None if self.td_errors_after is None else self.td_errors_after.tolist(),
             "q": self.q.tolist(),
             "energy_total": self.energy_total.tolist(),
             "visits": self.visits.tolist(),
@@ -157,6 +167,7 @@ class RunRecord:
                 seed=data.get("seed"),
                 cumulative=data["cumulative"],
                 td_errors=data["td_errors"],
+                td_errors_after=data.get("td_errors_after"),
                 q=data["q"],
                 energy_total=data["energy_total"],
                 visits=data["visits"],

@@ -33,6 +33,7 @@ def run_record(row: dict, steps: list[dict]) -> RunRecord:
         instructor=config["instructor"], run=config.get("run") or 0, seed=config["seed"],
         cumulative=np.array([s["cumulative_reward"] for s in steps]),
         td_errors=np.array([s["td_error"] for s in steps]),
+        td_errors_after=np.array([s["td_error_after"] for s in steps]),
         q=np.array(final["q"]), energy_total=np.array(final["energy_total"]),
         visits=np.array(final["visits"]), interactions=sum(1 for s in steps if s["asked"]),
         suggestions=[s["suggestion"] for s in steps if s["asked"]], stored_cells=scene["stored_cells"],

@@ -73,6 +73,13 @@ def td_error(q: np.ndarray, s: int, a: int, r: float, s_next: int, a_next: int, 
     return float(r + gamma * q[s_next, a_next] - q[s, a])
 
 
+def td_error_after(td: float, same_pair: bool, params: LearnerParams) -> float:
+    """The TD error taken again after the update (what the study recorded), from the one before it:
+    ``(1 - mu) td`` when ``(s, a) != (s', a')``; on a self-loop the update moves both of its values,
+    ``(1 - mu (1 - gamma)) td``."""
+    return float(td * (1.0 - params.mu * (1.0 - params.gamma) if same_pair else 1.0 - params.mu))
+
+
 def sarsa_update(q: np.ndarray, s: int, a: int, r: float, s_next: int, a_next: int,
                  params: LearnerParams) -> float:
     """Eq. 3 in place on ``q``; returns the TD error."""

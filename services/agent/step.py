@@ -4,7 +4,7 @@ A step perceives the cell the learner chose (say "Open k", the screen opens k, t
 camera films the monitor, the memory recalls the film: its flips are the energy),
 rewards it against the current state's energy (Eq. 4), asks the instructor on a negative
 reward or else chooses epsilon-greedily, and returns a :class:`StepRecord` with the TD
-error before the update; :meth:`LearnerState.apply` then updates Q (Eq. 3). The world is
+error before the update (and after it, as the study recorded it); :meth:`LearnerState.apply` then updates Q (Eq. 3). The world is
 four plain interfaces (:class:`World`): over HTTP they are the services' clients
 (``services.agent.session``), in one process the services' core modules
 (``trustlab.core``); nothing here knows which.
@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
 
-from .sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error
+from .sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error, td_error_after
 
 if TYPE_CHECKING:
     from clients.pepper.robot import Robot
@@ -108,6 +108,8 @@ class StepRecord:
     reward: int  #: Eq. 4
     cumulative_reward: int
     td_error: float  #: r + gamma Q(s', a') - Q(s, a), before the update
+    #: the same taken after the update, as the study recorded it: (1 - mu) td_error when (s, a) != (s', a')
+    td_error_after: float
     asked: bool  #: the reward was negative: one interaction
     suggestion: int | None
     explored: bool
@@ -207,12 +209,13 @@ class LearnerState:
             a_next = suggestion = int(advice)
         else:
             a_next, explored = epsilon_greedy(self.q[a], self.params.epsilon, draws.explore, draws.random_action)
+        td = td_error(self.q, s, a, r, a, a_next, self.params.gamma)
         return StepRecord(
             step=self.steps_done + 1, state=s, action=a, next_state=a, next_action=a_next,
             energy_state=self.energy, energy_next=seen.energy, reward=r, cumulative_reward=self.cumulative + r,
-            td_error=td_error(self.q, s, a, r, a, a_next, self.params.gamma), asked=asked,
-            suggestion=suggestion, explored=explored, relation=seen.relation, recalled=seen.recalled,
-            overlap=seen.overlap, frame=seen.frame,
+            td_error=td, asked=asked, suggestion=suggestion, explored=explored, relation=seen.relation,
+            recalled=seen.recalled, overlap=seen.overlap, frame=seen.frame,
+            td_error_after=td_error_after(td, (s, a) == (a, a_next), self.params),
         )
 
     def apply(self, record: StepRecord) -> None:

@@ -16,6 +16,8 @@ from typing import Any
 
 from services.common.errors import Unavailable
 
+from .sarsa import LearnerParams, td_error_after
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
     id TEXT PRIMARY KEY,
@@ -46,6 +48,11 @@ CREATE TABLE IF NOT EXISTS experiments (
 """
 
 
+#: the shape of the stored records (SQLite's user_version); a database of an older shape is
+#: migrated when opened. 1: each step holds ``td_error_after``
+VERSION = 1
+
+
 class StoreError(Unavailable):
     """The database cannot be opened or written (a full or read-only disk); answered as a 503."""
 
@@ -63,6 +70,7 @@ class Store:
             self.db.execute("PRAGMA synchronous=NORMAL")
             self.db.execute("PRAGMA foreign_keys=ON")
             self.db.executescript(SCHEMA)
+            self._migrate()
         except (OSError, sqlite3.Error) as exc:  # OSError: its folder cannot be made
             raise StoreError(f"cannot open the agent's database {self.path}: {exc} "
                              "(TRUSTLAB_AGENT_DB must name a file in a writable folder)") from None
@@ -73,6 +81,25 @@ class Store:
 
     def close(self) -> None:
         self.db.close()
+
+    def _migrate(self) -> None:
+        """Bring a database written by an older agent to :data:`VERSION`, in one transaction."""
+        if self.db.execute("PRAGMA user_version").fetchone()[0] >= VERSION:
+            return
+        self.db.execute("BEGIN IMMEDIATE")
+        try:
+            learners = {sid: LearnerParams(**json.loads(config)["learner"])
+                        for sid, config in self.db.execute("SELECT id, config FROM sessions")}
+            for session_id, step, text in self.db.execute("SELECT session_id, step, record FROM steps").fetchall():
+                record = json.loads(text)
+                if "td_error_after" not in record:
+                    self.db.execute("UPDATE steps SET record = ? WHERE session_id = ? AND step = ?",
+                                    (json.dumps(with_td_error_after(record, learners[session_id])), session_id, step))
+            self.db.execute(f"PRAGMA user_version = {VERSION}")
+            self.db.execute("COMMIT")
+        except BaseException:
+            self.db.execute("ROLLBACK")
+            raise
 
     def _write(self, statements: list[tuple[str, tuple]]) -> None:
         with self._lock:
@@ -162,3 +189,15 @@ class Store:
         for key in ("config", "start", "final"):
             d[key] = json.loads(d[key]) if d[key] else None
         return d | self._unwritten.get(d["id"], {})
+
+
+def with_td_error_after(record: dict, params: LearnerParams) -> dict:
+    """A step recorded before steps held ``td_error_after``, with it (after ``td_error``): the
+    value follows from the TD error before the update and the learner's mu and gamma."""
+    same_pair = (record["state"], record["action"]) == (record["next_state"], record["next_action"])
+    out = {}
+    for key, value in record.items():
+        out[key] = value
+        if key == "td_error":
+            out["td_error_after"] = td_error_after(value, same_pair, params)
+    return out

@@ -58,7 +58,7 @@ def test_a_record_is_the_step_json_and_the_learner_replays_it():
     assert (record.step, record.reward, record.asked, record.suggestion, record.next_action) == (1, -1, True, 4, 4)
     as_json = record.as_dict()
     assert list(as_json) == ["step", "state", "action", "next_state", "next_action", "energy_state", "energy_next",
-                             "reward", "cumulative_reward", "td_error", "asked", "suggestion", "explored",
+                             "reward", "cumulative_reward", "td_error", "td_error_after", "asked", "suggestion", "explored",
                              "relation", "recalled", "overlap", "frame"]
     assert StepRecord.from_dict(as_json) == record
     replayed = LearnerState(LearnerParams(), 20, 9)

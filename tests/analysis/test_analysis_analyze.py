@@ -32,7 +32,7 @@ def test_analyze_results_folder_writes_summary_report_and_figures(analyzed):
     assert "Notes on the study's data" not in report
     assert "States never perceived (counted wrong): Random 3" in report
     links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", report)
-    assert len(links) == 3 + 3 * 3
+    assert len(links) == 4 + 3 * 3  # Fig. 5, 6, the runs' rewards, the TD error before the update; per instructor 3
     for link in links:
         png = (out / link).read_bytes()
         assert png.startswith(PNG), link

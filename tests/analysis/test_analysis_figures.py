@@ -78,7 +78,7 @@ def test_the_q_colour_scale_is_each_instructors_own(make_run, tmp_path):
 def test_the_pngs_are_whole_rgb_images(analyzed):
     _, out, _ = analyzed
     pngs = sorted((out / "figures").glob("*.png"))
-    assert len(pngs) == 12
+    assert len(pngs) == 13
     for png in pngs:
         with Image.open(png) as image:
             image.load()  # decodes every row: the checksums and the zlib stream are whole

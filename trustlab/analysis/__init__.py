@@ -96,6 +96,6 @@ def analyze(
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     scene_png = Path(path) / "scene.png" if source["kind"] == "results" else None
-    figures = render_all(runs, out_dir / "figures", scene_png=scene_png)
+    figures = render_all(runs, out_dir / "figures", scene_png=scene_png, td_before=source["kind"] == "results")
     write_report(summary, figures, out_dir)
     return summary

@@ -40,6 +40,8 @@ from services.agent.records import RunRecord
 from services.common.imaging import encode_png
 
 TD_WINDOW = 200
+#: the top of Fig. 6's axis in the study's plot (its ``plot_average_td_curve``: ylim 0 to 0.18)
+STUDY_TD_TOP = 0.18
 COLOURS = {"reliable": "tab:red", "less-reliable": "tab:green", "random": "tab:blue"}
 _OTHER_COLOURS = ("tab:purple", "tab:orange", "tab:brown", "tab:pink", "tab:olive", "tab:cyan")
 CYCLE_COLOURS = ("red", "darkorange", "magenta", "gold", "cyan")
@@ -63,9 +65,13 @@ def colour(name: str, names: Sequence[str]) -> str:
 
 
 def render_all(
-    runs: Mapping[str, Sequence[RunRecord]], out_dir: str | Path, *, scene_png: str | Path | None = None
+    runs: Mapping[str, Sequence[RunRecord]], out_dir: str | Path, *, scene_png: str | Path | None = None,
+    td_before: bool = True,
 ) -> dict[str, Any]:
-    """Write every figure into ``out_dir``; returns their paths by kind (and instructor)."""
+    """Write every figure into ``out_dir``; returns their paths by kind (and instructor).
+
+    ``td_before``: also the TD error before the update (``td_error_before``; the study's
+    recordings hold only the one after it, Fig. 6's)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     names = instructor_order(list(runs))
@@ -73,7 +79,8 @@ def render_all(
     return {
         "cumulative": cumulative_runs(runs, out_dir / "cumulative_reward_runs.png"),
         "mean_cumulative": mean_cumulative(runs, out_dir / "fig5_mean_cumulative_reward.png"),
-        "td_error": td_error(runs, out_dir / "fig6_td_error.png"),
+        "td_error": td_error_after(runs, out_dir / "fig6_td_error.png"),
+        **({"td_error_before": td_error(runs, out_dir / "td_error_before_update.png")} if td_before else {}),
         "energy": energy_heatmaps(runs, out_dir, _energy_norm(runs)),
         "q": q_heatmaps(runs, out_dir),
         "final_states": final_states(runs, out_dir, _read_scene(scene_png)),
@@ -194,7 +201,44 @@ def mean_cumulative(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path
     return _save(fig, path)
 
 
+def td_magnitude(records: Sequence[RunRecord], window: int = TD_WINDOW) -> np.ndarray | None:
+    """Fig. 6's curve as the study drew it: the magnitude of the mean over runs of the TD error
+    after the update, step by step, as a running mean over ``window`` steps (its length: the
+    steps less ``window - 1``). None when no run kept the TD error after the update."""
+    after = [r.td_errors_after for r in records if r.td_errors_after is not None]
+    if not after:
+        return None
+    return running_mean(np.abs(_common(after).mean(axis=0)), window)
+
+
+def td_error_after(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
+    """Fig. 6 on the study's scale: |mean TD error after the update|, running mean over 200 steps,
+    on the study's axis (0 to 0.18, higher only if a curve is), to lay beside the paper's."""
+    names = list(runs)
+    fig, ax = _line_figure()
+    top, missing, window = STUDY_TD_TOP, [], TD_WINDOW
+    for name in names:
+        curve = td_magnitude(runs[name])
+        if curve is None:
+            missing.append(label(name))
+            continue
+        steps = min(r.td_errors_after.size for r in runs[name] if r.td_errors_after is not None)
+        window = min(TD_WINDOW, steps)
+        ax.plot(np.arange(window, steps + 1), curve, color=colour(name, names), lw=2, label=label(name))
+        top = max(top, float(curve.max()) * 1.05)
+    ax.set_ylim(0.0, top)
+    ax.set_xlabel(f"iteration step (end of a {window}-step window)")
+    ax.set_ylabel("|TD error after the update|, mean over runs")
+    note = f"; not recorded for {', '.join(missing)}" if missing else ""
+    _title(ax, f"TD error as the study recorded it, running mean over {window} steps (Fig. 6){note}")
+    ax.grid(alpha=0.3)
+    if len(missing) < len(names):
+        ax.legend(title="instructor")
+    return _save(fig, path)
+
+
 def td_error(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
+    """The TD error before the update (signed), running mean over 200 steps."""
     names = list(runs)
     fig, ax = _line_figure()
     window = TD_WINDOW
@@ -205,8 +249,8 @@ def td_error(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
         ax.plot(np.arange(window, mean.size + 1), smooth, color=colour(name, names), lw=2, label=label(name))
     ax.axhline(0.0, color="black", lw=0.8, alpha=0.6)
     ax.set_xlabel(f"iteration step (end of a {window}-step window)")
-    ax.set_ylabel("TD error, mean over runs")
-    _title(ax, f"TD error per instructor, running mean over {window} steps (Fig. 6)")
+    ax.set_ylabel("TD error before the update, mean over runs")
+    _title(ax, f"TD error before the update per instructor, running mean over {window} steps")
     ax.grid(alpha=0.3)
     ax.legend(title="instructor")
     return _save(fig, path)

@@ -239,8 +239,14 @@ def _figures(
         "",
         "### TD error",
         "",
-        img(figures["td_error"], "TD error, running mean (Fig. 6)"),
+        "Fig. 6 as the study drew it: the magnitude of the mean over runs of the TD error taken after the "
+        "update (what the study recorded: (1 - mu) times the error before it), running mean over 200 steps, "
+        "on the study's axis.",
         "",
+        img(figures["td_error"], "TD error after the update, running mean (Fig. 6)"),
+        "",
+        *([img(figures["td_error_before"], "TD error before the update, running mean"), ""]
+          if "td_error_before" in figures else []),
     ]
     for n in names:
         lines += [

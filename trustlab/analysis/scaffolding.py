@@ -350,7 +350,7 @@ def render_figures(
     if tom:
         figures["tom"] = tom_heatmaps(tom, out_dir / "tom_matrix.png")
     if instructors:
-        figures["instructors"] = render_all(instructors, out_dir / "instructors")
+        figures["instructors"] = render_all(instructors, out_dir / "instructors", td_before=False)
     return figures
 
 

@@ -156,7 +156,9 @@ def load_instructor_runs(folder: Path, instructor: str, *, source: str = "icdl20
                     run=k,
                     seed=None,
                     cumulative=_numbers(raw["reward_trace"]),
+                    # the study took its TD error after the update: (1 - mu) delta
                     td_errors=_numbers(raw["td_error_trace"]),
+                    td_errors_after=_numbers(raw["td_error_trace"]),
                     q=raw["q_mat"],
                     energy_total=raw["st_energy"],
                     visits=raw["state_visits"],
