@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from services.agent.sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error
+from services.agent.sarsa import (
+    LearnerParams,
+    epsilon_greedy,
+    initial_q,
+    reward,
+    sarsa_update,
+    td_error,
+    td_error_after,
+)
 
 
 def test_reward_is_eq_4():
@@ -31,6 +39,18 @@ def test_sarsa_update_is_eq_3():
     assert td_error(q, 0, 1, -1, 1, 2, 0.4) == pytest.approx(-1 + 0.2 - q[0, 1])
     others = np.delete(q.ravel(), [1, 5])
     assert np.all(others == -0.45)
+
+
+@pytest.mark.parametrize("pair", [(1, 2, 2, 3), (2, 2, 2, 2)], ids=["another pair", "a self-loop"])
+def test_the_td_error_after_the_update_is_the_error_taken_again_on_the_updated_q(pair):
+    params = LearnerParams()
+    s, a, s2, a2 = pair
+    for r in (1, -1):
+        q = initial_q(4, params, np.random.default_rng(r + 7))
+        td = sarsa_update(q, s, a, r, s2, a2, params)
+        again = td_error(q, s, a, r, s2, a2, params.gamma)
+        assert td_error_after(td, (s, a) == (s2, a2), params) == pytest.approx(again, abs=1e-12)
+    assert td_error_after(1.0, False, params) == pytest.approx(1 - params.mu)  # the study's (1 - mu) delta
 
 
 def test_epsilon_greedy_explores_with_the_given_rate():

@@ -108,3 +108,22 @@ async def test_a_session_cancelled_and_resumed_is_the_uninterrupted_one():
     assert store.session("cut")["status"] == "done"
     assert strip(store.steps("cut")) == strip(store.steps("whole"))
     assert store.session("cut")["final"] == store.session("whole")["final"]
+
+
+def test_each_records_td_error_after_is_its_error_taken_again_once_the_learner_applied_it():
+    from services.agent.sarsa import td_error
+
+    params = LearnerParams()
+    learner = LearnerState(params, 3, 5)  # three cells: self-loops come often
+    rng = np.random.default_rng(5)
+    learner.begin(perception(learner.initial_state, 20, 0))
+    loops = 0
+    for k in range(1, 300):
+        seen = perception(learner.action, int(rng.integers(0, 40)), k)
+        record = learner.record(seen, learner.draws(k), int(rng.integers(3)))
+        learner.apply(record)
+        again = td_error(learner.q, record.state, record.action, record.reward, record.next_state,
+                         record.next_action, params.gamma)
+        assert record.td_error_after == pytest.approx(again, abs=1e-12), k
+        loops += (record.state, record.action) == (record.next_state, record.next_action)
+    assert loops > 5

@@ -153,3 +153,21 @@ async def test_the_study_learner_on_the_env_is_the_agents_session_of_that_seed()
     assert len(steps) == iterations and any(s["asked"] for s in steps) and any(s["explored"] for s in steps)
     assert records == steps
     assert [StepRecord.from_dict(s).as_dict() for s in steps] == steps  # the record type is the JSON's
+
+
+def test_perception_picks_the_memorys_profile_and_the_variable_sets_it(monkeypatch):
+    monkeypatch.delenv("TRUSTLAB_MEMORY_PERCEPTION", raising=False)
+    actions = [0, 5, 2, 9, 17, 13]
+    clean = gym.make(ENV_ID, max_steps=10).unwrapped
+    study = gym.make(ENV_ID, max_steps=10, perception="study").unwrapped
+    assert (clean.perception.profile, clean.perception.order, clean.perception.energy) == ("clean", 3, "flips")
+    assert (study.perception.profile, study.perception.order, study.perception.energy) == ("study", 2, "study")
+    study_energies = [e for _, _, e, _ in trajectory(study, 4, actions)]
+    assert study_energies != [e for _, _, e, _ in trajectory(clean, 4, actions)]
+    assert gym.make(ENV_ID, perception="study", order=3).unwrapped.perception.order == 3  # a part over its profile
+    monkeypatch.setenv("TRUSTLAB_MEMORY_PERCEPTION", "study")  # the environment, as a user's shell sets it
+    from_env = gym.make(ENV_ID, max_steps=10).unwrapped
+    assert from_env.perception == study.perception
+    assert [e for _, _, e, _ in trajectory(from_env, 4, actions)] == study_energies
+    with pytest.raises(ValueError, match="perception must be one of clean, study"):
+        gym.make(ENV_ID, perception="fuzzy")

@@ -194,3 +194,17 @@ def test_unreadable_files_are_refused(tmp_path):
         load_sweep(tmp_path / "list.yaml")
     with pytest.raises(SweepConfigError, match="cannot read"):
         load_sweep(tmp_path / "missing.toml")
+
+
+def test_perception_is_a_setting_of_the_file_or_of_the_command_line():
+    swept = build_sweep({"fixed": {"runs": 1}, "sweep": {"perception": ["clean", "study"]}})
+    assert [t.perception for t in swept.trials] == ["clean", "study"]
+    assert "perception" in swept.swept
+    given = build_sweep({"fixed": {"runs": 1}}, perception="study")
+    assert given.trials[0].perception == "study" and given.trials[0].params["perception"] == "study"
+    unset = build_sweep({"fixed": {"runs": 1}})
+    assert unset.trials[0].perception is None and "perception" not in unset.trials[0].params  # its id as before
+    with pytest.raises(SweepConfigError, match="--perception study: the sweep file sets perception too"):
+        build_sweep({"sweep": {"perception": ["clean"]}}, perception="study")
+    with pytest.raises(SweepConfigError, match="perception = 'fuzzy': the profiles are clean, study"):
+        build_sweep({"fixed": {"perception": "fuzzy"}})

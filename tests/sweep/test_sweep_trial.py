@@ -24,3 +24,14 @@ def test_a_trial_on_the_core_is_the_trial_over_the_apps(tmp_path):
 def test_an_unknown_transport_is_refused(tmp_path):
     with pytest.raises(ValueError, match="transport must be one of core, inprocess"):
         asyncio.run(run_experiment(resolve({"runs": 1, "iterations": 1}), tmp_path / "x.sqlite", "carrier-pigeon"))
+
+
+def test_a_trials_perception_reaches_its_memory_on_either_transport(tmp_path):
+    plain = resolve({"runs": 1, "iterations": 6, "seed": 2, "instructors": ["reliable", "random"]})
+    study = resolve({**plain.params, "perception": "study"})
+    assert "perception" not in plain.params and plain.id != study.id
+    for transport in TRANSPORTS:
+        summary = asyncio.run(run_experiment(study, tmp_path / f"{transport}.sqlite", transport))
+        assert summary["perception"]["profile"] == "study" and summary["perception"]["order"] == 2, transport
+    default = asyncio.run(run_experiment(plain, tmp_path / "plain.sqlite"))
+    assert default["perception"]["profile"] == "clean"

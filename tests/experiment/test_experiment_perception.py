@@ -1,0 +1,135 @@
+"""``--perception`` reaches the memory the runs recall with, whatever the transport, and the
+results name the perception that ran (as that memory reported it)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import httpx
+import pytest
+
+from servers import loopback_system
+from services.agent.sarsa import LearnerParams
+
+from test_experiment import assert_nothing_listens, services_on_free_ports
+
+RUN = ["--runs", "1", "--iterations", "8", "--instructors", "reliable", "--seed", "3"]
+STUDY = {"profile": "study", "crop": "fixed", "resize": "linear", "threshold": 125, "order": 2, "energy": "study"}
+CLEAN = {"profile": "clean", "crop": "screen", "resize": "area", "threshold": "otsu", "order": 3, "energy": "flips",
+         "window": None}
+#: the environment without a perception of its own (a developer's shell may set one)
+BARE = {k: v for k, v in os.environ.items() if not k.startswith("TRUSTLAB_MEMORY_")}
+
+
+def experiment(out, *args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "trustlab", "experiment", *RUN, "--out", str(out), *args],
+                          env=BARE if env is None else env, capture_output=True, text=True, timeout=300)
+
+
+def steps(out) -> list[dict]:
+    return [json.loads(line) for line in (out / "runs" / "reliable" / "run_0.steps.jsonl").read_text().splitlines()]
+
+
+def ran(out) -> dict:
+    """The perception summary.json names, checked against what report.md says."""
+    perception = json.loads((out / "summary.json").read_text())["perception"]
+    report = (out / "report.md").read_text()
+    assert f"Perception: profile `{perception['profile']}`" in report
+    assert f"order {perception['order']}, energy rule `{perception['energy']}`" in report
+    return perception
+
+
+def test_the_flag_and_the_variable_reach_the_memory_of_the_core_and_the_in_process_apps(tmp_path):
+    results = {}
+    for name, args, env in (
+        ("core study", ["--transport", "core", "--perception", "study"], None),
+        ("inprocess study", ["--transport", "inprocess", "--perception", "study"], None),
+        ("core default", ["--transport", "core"], None),
+        ("core variable", ["--transport", "core"], BARE | {"TRUSTLAB_MEMORY_PERCEPTION": "study"}),
+        ("core flag over variable", ["--transport", "core", "--perception", "clean"],
+         BARE | {"TRUSTLAB_MEMORY_PERCEPTION": "study"}),
+    ):
+        out = tmp_path / name.replace(" ", "-")
+        r = experiment(out, *args, env=env)
+        assert r.returncode == 0, (name, r.stdout + r.stderr)
+        results[name] = (ran(out), steps(out))
+    study, study_steps = results["core study"]
+    assert study.items() >= STUDY.items() and study["window"] >= 1
+    assert results["core default"][0] == CLEAN  # DEFAULT_PERCEPTION
+    # the profile changes the memory's answers: the same seed's energies differ
+    clean_steps = results["core default"][1]
+    assert [s["energy_next"] for s in study_steps] != [s["energy_next"] for s in clean_steps]
+    # the same records whichever way the profile was given, and on either transport
+    for name in ("inprocess study", "core variable"):
+        assert results[name] == (study, study_steps), name
+    assert results["core flag over variable"] == results["core default"]
+    # and each step holds its TD error after the update: (1 - mu) td_error off a self-loop
+    mu = LearnerParams().mu
+    for s in study_steps:
+        if (s["state"], s["action"]) != (s["next_state"], s["next_action"]):
+            assert s["td_error_after"] == pytest.approx((1 - mu) * s["td_error"])
+    run = json.loads((tmp_path / "core-study" / "runs" / "reliable" / "run_0.json").read_text())
+    assert run["td_errors_after"] == [s["td_error_after"] for s in study_steps]
+
+
+def test_over_http_the_services_it_starts_run_the_profile(tmp_path):
+    ports, env = services_on_free_ports()
+    out = tmp_path / "out"
+    r = experiment(out, "--perception", "study", env={k: v for k, v in env.items() if k in BARE or "_URL" in k})
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "starting memory, screen, instructors and agent" in r.stdout
+    assert ran(out).items() >= STUDY.items()
+    assert_nothing_listens(ports)
+
+
+def test_over_http_a_running_memory_of_another_profile_is_refused(tmp_path):
+    with loopback_system(db=tmp_path / "agent.sqlite") as urls:  # a memory of the default profile
+        env = BARE | {f"TRUSTLAB_{name.upper()}_URL": url for name, url in urls.items()}
+        for extra in ([], ["--detach"]):
+            r = experiment(tmp_path / "out", "--perception", "study", *extra, env=env)
+            assert r.returncode == 1, r.stdout + r.stderr
+            assert f"--perception study: the memory service running at {urls['memory']} runs the 'clean' profile" \
+                   in " ".join(r.stderr.split()), r.stderr
+            assert "TRUSTLAB_MEMORY_PERCEPTION=study" in r.stderr and "Traceback" not in r.stderr
+        assert not httpx.get(f"{urls['agent']}/sessions").json()  # nothing was posted
+        # the profile it does run is taken
+        r = experiment(tmp_path / "same", "--perception", "clean", env=env)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert ran(tmp_path / "same") == CLEAN
+
+
+def test_a_bad_profile_is_refused_before_anything_starts(tmp_path):
+    for command in (["experiment", "--transport", "core"], ["up"], ["serve", "memory"]):
+        r = subprocess.run([sys.executable, "-m", "trustlab", *command, "--perception", "fuzzy"], env=BARE,
+                           capture_output=True, text=True, timeout=60)
+        assert r.returncode == 2 and "--perception must be one of" in r.stderr and "'fuzzy'" in r.stderr, command
+
+
+def test_up_starts_the_memory_with_the_profile(tmp_path):
+    ports, env = services_on_free_ports()
+    env = {k: v for k, v in env.items() if k in BARE or "_URL" in k} | {"TRUSTLAB_AGENT_DB": str(tmp_path / "a.db")}
+    proc = subprocess.Popen([sys.executable, "-m", "trustlab", "up", "--perception", "study"], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        memory = f"http://127.0.0.1:{ports['memory']}"
+        deadline, health = time.monotonic() + 120, None
+        while time.monotonic() < deadline and proc.poll() is None:
+            try:
+                health = httpx.get(f"{memory}/healthz", timeout=1).json()
+                if httpx.get(f"http://127.0.0.1:{ports['agent']}/healthz", timeout=1).status_code == 200:
+                    break
+            except httpx.HTTPError:
+                time.sleep(0.2)
+        assert health is not None, proc.stdout.read() if proc.poll() is not None else "no answer"
+        assert health["perception"] == "study" and health["pipeline"].items() >= STUDY.items()
+        info = httpx.get(f"{memory}/memories", timeout=5).json()
+        assert info["perception"] == "study" and info["pipeline"] == health["pipeline"]
+    finally:
+        proc.send_signal(signal.SIGINT)
+        proc.communicate(timeout=60)
+    assert_nothing_listens(ports)
