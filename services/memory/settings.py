@@ -47,7 +47,8 @@ class MemorySettings(BaseSettings):
     perception: Literal["clean", "study"] = Field(
         DEFAULT_PERCEPTION, description="perception profile: `clean` (the screen found, area resize, Otsu, order 3, "
                              "energy `flips`) or `study` (the study's fixed crop, linear resize, threshold 125, "
-                             "order 2, energy `study`); the parts below override it one by one")
+                             "order 2, energy `study`); the parts below override it one by one; `--perception` of "
+                             "`up`, `serve memory`, `experiment` and `sweep` sets it")
     # int, not Literal[2, 3]: the environment gives a string, which a Literal of ints refuses
     order: int | None = Field(None, ge=2, le=3, description="order of the Hopfield network (3: the study's "
                                                             "Eq. 1-2, 2: its code); unset: the profile's")
