@@ -34,7 +34,7 @@ def _perception_option(what: str):
 
 def _check_perception(perception: str | None) -> None:
     if perception is not None and perception not in PERCEPTIONS:
-        _fail(f"--perception must be one of {', '.join(sorted(PERCEPTIONS, reverse=True))}, not {perception!r}", 2)
+        _fail(f"--perception must be {' or '.join(reversed(PERCEPTIONS))}, not {perception!r}", 2)
 
 
 def _fail(message: str, code: int = 1) -> None:
@@ -160,6 +160,7 @@ def experiment(
 
     if transport not in TRANSPORTS:
         _fail(f"--transport must be one of {', '.join(TRANSPORTS)}, not {transport!r}", 2)
+    _check_perception(perception)
     names = tuple(n.strip() for n in instructors.split(",") if n.strip())
     if not names:
         _fail("--instructors names no instructor", 2)

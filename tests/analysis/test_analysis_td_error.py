@@ -48,3 +48,19 @@ def test_fig_6_is_drawn_from_the_error_after_the_update(make_run, tmp_path):
     expected = np.convolve(np.abs(np.mean([r.td_errors_after for r in runs["reliable"]], axis=0)),
                            np.ones(200) / 200, mode="valid")  # the study's own running average
     assert np.allclose(td_magnitude(runs["reliable"]), expected)
+
+
+def test_runs_recorded_before_the_error_after_the_update_and_the_perception_still_analyse(make_run, tmp_path):
+    from trustlab.analysis import analyze, run_path
+
+    for name in ("reliable", "random"):
+        for k in range(2):
+            run = make_run(name, k, seed=k, p_up=0.6)
+            run.td_errors_after = None  # a run file of an older agent: neither was recorded
+            run.save(run_path(tmp_path / "results", name, k))
+    summary = analyze(tmp_path / "results", tmp_path / "out")
+    assert summary["perception"] is None
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "Perception: not recorded" in report
+    assert (tmp_path / "out" / "figures" / "fig6_td_error.png").stat().st_size > 1000
+    assert "td_error_before_update.png" in report

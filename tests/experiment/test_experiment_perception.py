@@ -68,6 +68,14 @@ def test_the_flag_and_the_variable_reach_the_memory_of_the_core_and_the_in_proce
     for name in ("inprocess study", "core variable"):
         assert results[name] == (study, study_steps), name
     assert results["core flag over variable"] == results["core default"]
+    # worker processes build their memories with the profile too
+    out = tmp_path / "workers"
+    r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "8",
+                        "--instructors", "reliable,random", "--seed", "3", "--out", str(out), "--transport", "core",
+                        "--workers", "2", "--perception", "study"], env=BARE, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert ran(out) == study and steps(out) == study_steps
     # and each step holds its TD error after the update: (1 - mu) td_error off a self-loop
     mu = LearnerParams().mu
     for s in study_steps:
@@ -107,7 +115,7 @@ def test_a_bad_profile_is_refused_before_anything_starts(tmp_path):
     for command in (["experiment", "--transport", "core"], ["up"], ["serve", "memory"]):
         r = subprocess.run([sys.executable, "-m", "trustlab", *command, "--perception", "fuzzy"], env=BARE,
                            capture_output=True, text=True, timeout=60)
-        assert r.returncode == 2 and "--perception must be one of" in r.stderr and "'fuzzy'" in r.stderr, command
+        assert r.returncode == 2 and "--perception must be" in r.stderr and "'fuzzy'" in r.stderr, command
 
 
 def test_up_starts_the_memory_with_the_profile(tmp_path):
