@@ -138,8 +138,9 @@ class SessionManager:
             info = await self.memory.memories()
         except ServiceError as exc:
             raise Unavailable(f"cannot start a session: {exc}") from exc
-        return info.pipeline.model_dump() if info.pipeline is not None else {"profile": info.perception,
-                                                                             "order": info.order, "energy": info.energy}
+        if info.pipeline is None:  # a memory service that does not describe its parts yet
+            return {"profile": info.perception, "order": info.order, "energy": info.energy}
+        return info.pipeline.model_dump()
 
     async def check_instructor(self, name: str) -> None:
         try:

@@ -4,10 +4,10 @@ A step perceives the cell the learner chose (say "Open k", the screen opens k, t
 camera films the monitor, the memory recalls the film: its flips are the energy),
 rewards it against the current state's energy (Eq. 4), asks the instructor on a negative
 reward or else chooses epsilon-greedily, and returns a :class:`StepRecord` with the TD
-error before the update (and after it, as the study recorded it); :meth:`LearnerState.apply` then updates Q (Eq. 3). The world is
-four plain interfaces (:class:`World`): over HTTP they are the services' clients
-(``services.agent.session``), in one process the services' core modules
-(``trustlab.core``); nothing here knows which.
+error before the update (and after it, as the study recorded it); :meth:`LearnerState.apply`
+then updates Q (Eq. 3). The world is four plain interfaces (:class:`World`): over HTTP
+they are the services' clients (``services.agent.session``), in one process the services'
+core modules (``trustlab.core``); nothing here knows which.
 
 **The seed tree.** A run's seed is the root of one ``numpy.random.SeedSequence``; step
 ``k`` (0: the start) is its child ``SeedSequence(seed, spawn_key=(k,))``, and each kind

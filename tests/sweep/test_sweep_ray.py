@@ -256,3 +256,21 @@ def test_an_address_where_no_cluster_listens_is_refused_at_once(tmp_path):
     out = io.StringIO()
     assert main(config, address=address, out=tmp_path / "out", console=Console(file=out, width=200)) == 2
     assert f"no Ray cluster answers at {address}" in out.getvalue()
+
+
+def test_perception_reaches_each_trials_memory_from_the_file_or_the_command_line(tmp_path, local_ray):
+    config = tmp_path / "perception.toml"
+    config.write_text('[fixed]\nruns = 1\niterations = 10\ninstructors = ["reliable", "random"]\n'
+                      '[sweep]\nperception = ["clean", "study"]\n')
+    result = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())
+    assert result.failed == {} and [row["perception"] for row in result.rows] == ["clean", "study"]
+    ran = [result.summaries[row["trial"]]["perception"] for row in result.rows]
+    assert [(p["profile"], p["order"], p["energy"]) for p in ran] == [("clean", 3, "flips"), ("study", 2, "study")]
+    plain = tmp_path / "plain.toml"
+    plain.write_text('[fixed]\nruns = 1\niterations = 10\ninstructors = ["reliable", "random"]\n')
+    out = io.StringIO()
+    assert main(plain, out=tmp_path / "flag", perception="study", console=Console(file=out, width=200)) == 0
+    rows = read_csv(tmp_path / "flag" / "results.csv")
+    assert [r["perception"] for r in rows] == ["study"]
+    assert main(config, out=tmp_path / "both", perception="study", console=Console(file=out, width=200)) == 2
+    assert "--perception study: the sweep file sets perception too" in out.getvalue()
