@@ -228,7 +228,7 @@ def td_error_after(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
         top = max(top, float(curve.max()) * 1.05)
     ax.set_ylim(0.0, top)
     ax.set_xlabel(f"iteration step (end of a {window}-step window)")
-    ax.set_ylabel("|TD error after the update|, mean over runs")
+    ax.set_ylabel("|TD error after the update, mean over runs|")
     note = f"; not recorded for {', '.join(missing)}" if missing else ""
     _title(ax, f"TD error as the study recorded it, running mean over {window} steps (Fig. 6){note}")
     ax.grid(alpha=0.3)

@@ -57,9 +57,16 @@ def _row(cells: list[Any]) -> str:
 
 def perception_text(p: Mapping[str, Any]) -> str:
     """A memory's perception (its PerceptionInfo) in words: profile, parts, order, energy rule."""
-    parts = [f"{p.get('crop', '?')} crop", f"{p.get('resize', '?')} resize", f"threshold {p.get('threshold', '?')}"]
+    parts = []
+    if "crop" in p:
+        parts.append({"screen": "the screen found", "fixed": "a fixed crop"}.get(p["crop"], f"crop {p['crop']}"))
+    if "resize" in p:
+        parts.append(f"{p['resize']} resize")
+    if "threshold" in p:
+        parts.append("Otsu's threshold" if p["threshold"] == "otsu" else f"threshold {p['threshold']}")
     rule = f"energy rule `{p.get('energy', '?')}`" + (f" (U = {p['window']})" if p.get("window") else "")
-    return f"profile `{p.get('profile', '?')}` ({', '.join(parts)}), order {p.get('order', '?')}, {rule}"
+    shown = f" ({', '.join(parts)})" if parts else ""
+    return f"profile `{p.get('profile', '?')}`{shown}, order {p.get('order', '?')}, {rule}"
 
 
 def _perception(p: Mapping[str, Any] | None, kind: str | None) -> list[str]:
