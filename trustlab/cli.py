@@ -84,6 +84,7 @@ def up(
         for name, url in urls.items():
             typer.echo(f"  {name:<12} {url}   (API docs {url}/docs)")
         typer.echo(f"  kiosk page   {urls['screen']}/")
+        typer.echo(f"  perception   {_memory_perception(urls['memory'])}")
         typer.echo(f"  agent data   {_agent_data(urls['agent'])}")
         typer.echo(f"  try          curl '{urls['instructors']}/instructors/reliable/suggest?state=3'")
         typer.echo("Ctrl-C stops them all.")
@@ -99,6 +100,17 @@ def up(
     if died:
         _fail(died)
     typer.echo("stopped.")
+
+
+def _memory_perception(url: str) -> str:
+    """The perception the memory launched by `up` runs, as it reports it."""
+    import httpx
+
+    try:
+        p = httpx.get(f"{url}/healthz", timeout=5).json()["pipeline"]
+    except (httpx.HTTPError, ValueError, KeyError, TypeError):
+        return "(see GET /memories)"
+    return f"{p['profile']} (order {p['order']}, energy rule {p['energy']}; GET /memories has every part)"
 
 
 def _agent_data(url: str) -> str:

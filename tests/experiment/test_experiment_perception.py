@@ -121,23 +121,22 @@ def test_a_bad_profile_is_refused_before_anything_starts(tmp_path):
 def test_up_starts_the_memory_with_the_profile(tmp_path):
     ports, env = services_on_free_ports()
     env = {k: v for k, v in env.items() if k in BARE or "_URL" in k} | {"TRUSTLAB_AGENT_DB": str(tmp_path / "a.db")}
-    proc = subprocess.Popen([sys.executable, "-m", "trustlab", "up", "--perception", "study"], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    log = tmp_path / "up.log"
+    with log.open("w") as out:
+        proc = subprocess.Popen([sys.executable, "-m", "trustlab", "up", "--perception", "study"], env=env,
+                                stdout=out, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
+        deadline = time.monotonic() + 120
+        while "Ctrl-C stops them all" not in log.read_text():  # up has announced the services
+            assert proc.poll() is None and time.monotonic() < deadline, log.read_text()
+            time.sleep(0.2)
         memory = f"http://127.0.0.1:{ports['memory']}"
-        deadline, health = time.monotonic() + 120, None
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                health = httpx.get(f"{memory}/healthz", timeout=1).json()
-                if httpx.get(f"http://127.0.0.1:{ports['agent']}/healthz", timeout=1).status_code == 200:
-                    break
-            except httpx.HTTPError:
-                time.sleep(0.2)
-        assert health is not None, proc.stdout.read() if proc.poll() is not None else "no answer"
+        health = httpx.get(f"{memory}/healthz", timeout=5).json()
         assert health["perception"] == "study" and health["pipeline"].items() >= STUDY.items()
         info = httpx.get(f"{memory}/memories", timeout=5).json()
         assert info["perception"] == "study" and info["pipeline"] == health["pipeline"]
+        assert "perception   study (order 2, energy rule study;" in log.read_text()
     finally:
         proc.send_signal(signal.SIGINT)
-        proc.communicate(timeout=60)
+        proc.wait(timeout=60)
     assert_nothing_listens(ports)
