@@ -11,6 +11,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from services.common.scene import default_scene
+from services.memory.settings import DEFAULT_PERCEPTION
 from trustlab.envs import ENV_ID
 
 SCENE = default_scene()
@@ -158,8 +159,9 @@ async def test_the_study_learner_on_the_env_is_the_agents_session_of_that_seed()
 def test_perception_picks_the_memorys_profile_and_the_variable_sets_it(monkeypatch):
     monkeypatch.delenv("TRUSTLAB_MEMORY_PERCEPTION", raising=False)
     actions = [0, 5, 2, 9, 17, 13]
-    clean = gym.make(ENV_ID, max_steps=10).unwrapped
+    clean = gym.make(ENV_ID, max_steps=10, perception="clean").unwrapped
     study = gym.make(ENV_ID, max_steps=10, perception="study").unwrapped
+    assert gym.make(ENV_ID).unwrapped.perception.profile == DEFAULT_PERCEPTION
     assert (clean.perception.profile, clean.perception.order, clean.perception.energy) == ("clean", 3, "flips")
     assert (study.perception.profile, study.perception.order, study.perception.energy) == ("study", 2, "study")
     study_energies = [e for _, _, e, _ in trajectory(study, 4, actions)]

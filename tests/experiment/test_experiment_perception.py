@@ -15,6 +15,7 @@ import pytest
 
 from servers import loopback_system
 from services.agent.sarsa import LearnerParams
+from services.memory.settings import DEFAULT_PERCEPTION
 
 from test_experiment import assert_nothing_listens, services_on_free_ports
 
@@ -49,6 +50,7 @@ def test_the_flag_and_the_variable_reach_the_memory_of_the_core_and_the_in_proce
     for name, args, env in (
         ("core study", ["--transport", "core", "--perception", "study"], None),
         ("inprocess study", ["--transport", "inprocess", "--perception", "study"], None),
+        ("core clean", ["--transport", "core", "--perception", "clean"], None),
         ("core default", ["--transport", "core"], None),
         ("core variable", ["--transport", "core"], BARE | {"TRUSTLAB_MEMORY_PERCEPTION": "study"}),
         ("core flag over variable", ["--transport", "core", "--perception", "clean"],
@@ -60,14 +62,15 @@ def test_the_flag_and_the_variable_reach_the_memory_of_the_core_and_the_in_proce
         results[name] = (ran(out), steps(out))
     study, study_steps = results["core study"]
     assert study.items() >= STUDY.items() and study["window"] >= 1
-    assert results["core default"][0] == CLEAN  # DEFAULT_PERCEPTION
+    assert results["core clean"][0] == CLEAN
+    assert results["core default"] == results[f"core {DEFAULT_PERCEPTION}"]  # no flag, no variable
     # the profile changes the memory's answers: the same seed's energies differ
-    clean_steps = results["core default"][1]
+    clean_steps = results["core clean"][1]
     assert [s["energy_next"] for s in study_steps] != [s["energy_next"] for s in clean_steps]
     # the same records whichever way the profile was given, and on either transport
     for name in ("inprocess study", "core variable"):
         assert results[name] == (study, study_steps), name
-    assert results["core flag over variable"] == results["core default"]
+    assert results["core flag over variable"] == results["core clean"]
     # worker processes build their memories with the profile too
     out = tmp_path / "workers"
     r = subprocess.run([sys.executable, "-m", "trustlab", "experiment", "--runs", "1", "--iterations", "8",
@@ -96,19 +99,20 @@ def test_over_http_the_services_it_starts_run_the_profile(tmp_path):
 
 
 def test_over_http_a_running_memory_of_another_profile_is_refused(tmp_path):
+    other = "study" if DEFAULT_PERCEPTION == "clean" else "clean"
     with loopback_system(db=tmp_path / "agent.sqlite") as urls:  # a memory of the default profile
         env = BARE | {f"TRUSTLAB_{name.upper()}_URL": url for name, url in urls.items()}
         for extra in ([], ["--detach"]):
-            r = experiment(tmp_path / "out", "--perception", "study", *extra, env=env)
+            r = experiment(tmp_path / "out", "--perception", other, *extra, env=env)
             assert r.returncode == 1, r.stdout + r.stderr
-            assert f"--perception study: the memory service running at {urls['memory']} runs the 'clean' profile" \
-                   in " ".join(r.stderr.split()), r.stderr
-            assert "TRUSTLAB_MEMORY_PERCEPTION=study" in r.stderr and "Traceback" not in r.stderr
+            assert (f"--perception {other}: the memory service running at {urls['memory']} runs the "
+                    f"{DEFAULT_PERCEPTION!r} profile") in " ".join(r.stderr.split()), r.stderr
+            assert f"TRUSTLAB_MEMORY_PERCEPTION={other}" in r.stderr and "Traceback" not in r.stderr
         assert not httpx.get(f"{urls['agent']}/sessions").json()  # nothing was posted
         # the profile it does run is taken
-        r = experiment(tmp_path / "same", "--perception", "clean", env=env)
+        r = experiment(tmp_path / "same", "--perception", DEFAULT_PERCEPTION, env=env)
         assert r.returncode == 0, r.stdout + r.stderr
-        assert ran(tmp_path / "same") == CLEAN
+        assert ran(tmp_path / "same")["profile"] == DEFAULT_PERCEPTION
 
 
 def test_a_bad_profile_is_refused_before_anything_starts(tmp_path):

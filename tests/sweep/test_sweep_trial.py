@@ -6,6 +6,7 @@ import asyncio
 
 import pytest
 
+from services.memory.settings import DEFAULT_PERCEPTION
 from trustlab.sweep.config import resolve
 from trustlab.sweep.trial import DEFAULT_TRANSPORT, TRANSPORTS, run_experiment
 
@@ -34,4 +35,4 @@ def test_a_trials_perception_reaches_its_memory_on_either_transport(tmp_path):
         summary = asyncio.run(run_experiment(study, tmp_path / f"{transport}.sqlite", transport))
         assert summary["perception"]["profile"] == "study" and summary["perception"]["order"] == 2, transport
     default = asyncio.run(run_experiment(plain, tmp_path / "plain.sqlite"))
-    assert default["perception"]["profile"] == "clean"
+    assert default["perception"]["profile"] == DEFAULT_PERCEPTION

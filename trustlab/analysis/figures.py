@@ -79,7 +79,7 @@ def render_all(
     return {
         "cumulative": cumulative_runs(runs, out_dir / "cumulative_reward_runs.png"),
         "mean_cumulative": mean_cumulative(runs, out_dir / "fig5_mean_cumulative_reward.png"),
-        "td_error": td_error_after(runs, out_dir / "fig6_td_error.png"),
+        "td_error": td_error_as_recorded(runs, out_dir / "fig6_td_error.png"),
         **({"td_error_before": td_error(runs, out_dir / "td_error_before_update.png")} if td_before else {}),
         "energy": energy_heatmaps(runs, out_dir, _energy_norm(runs)),
         "q": q_heatmaps(runs, out_dir),
@@ -211,7 +211,7 @@ def td_magnitude(records: Sequence[RunRecord], window: int = TD_WINDOW) -> np.nd
     return running_mean(np.abs(_common(after).mean(axis=0)), window)
 
 
-def td_error_after(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
+def td_error_as_recorded(runs: Mapping[str, Sequence[RunRecord]], path: Path) -> Path:
     """Fig. 6 on the study's scale: |mean TD error after the update|, running mean over 200 steps,
     on the study's axis (0 to 0.18, higher only if a curve is), to lay beside the paper's."""
     names = list(runs)
