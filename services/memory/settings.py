@@ -16,6 +16,8 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from .hopfield import DEFAULT_WINDOW
 
 PERCEPTIONS = ("clean", "study")
+#: the profile a memory runs when nothing names one (TRUSTLAB_MEMORY_PERCEPTION, --perception)
+DEFAULT_PERCEPTION = "clean"
 #: the study's fixed crop of its 640x480 camera image (its Source/hopfield_helpers.py)
 STUDY_ROWS, STUDY_COLS = (232, 452), (238, 464)
 
@@ -47,9 +49,10 @@ class MemorySettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="TRUSTLAB_MEMORY_")
 
     perception: Literal["clean", "study"] = Field(
-        "clean", description="perception profile: `clean` (the screen found, area resize, Otsu, order 3, "
+        DEFAULT_PERCEPTION, description="perception profile: `clean` (the screen found, area resize, Otsu, order 3, "
                              "energy `flips`) or `study` (the study's fixed crop, linear resize, threshold 125, "
-                             "order 2, energy `study`); the parts below override it one by one")
+                             "order 2, energy `study`); the parts below override it one by one; `--perception` of "
+                             "`up`, `serve memory`, `experiment` and `sweep` sets it")
     # int, not Literal[2, 3]: the environment gives a string, which a Literal of ints refuses
     order: int | None = Field(None, ge=2, le=3, description="order of the Hopfield network (3: the study's "
                                                             "Eq. 1-2, 2: its code); unset: the profile's")
@@ -84,3 +87,9 @@ class MemorySettings(BaseSettings):
             if getattr(self, name) is not None:
                 parts[name] = getattr(self, name)
         return Perception(profile=self.perception, **parts)
+
+
+def memory_settings(perception: str | None = None, **fields) -> MemorySettings:
+    """The memory's settings from the environment and ``fields``, with ``perception`` (when
+    given: a ``--perception`` flag) as the profile; parts set on their own still override it."""
+    return MemorySettings(**fields, **({"perception": perception} if perception else {}))

@@ -64,6 +64,8 @@ COMPOSE: dict[str, tuple[str, str]] = {
 #: a value for each variable whose default is no value a shell could set (unset, a tuple):
 #: what a user would write, used by the test that sets every variable in a real environment
 EXAMPLES: dict[str, str] = {
+    "TRUSTLAB_INSTRUCTORS_CAREGIVER_DB": "caregivers.sqlite",
+    "TRUSTLAB_INSTRUCTORS_TRUST_FILE": "trust/q_mat_3.npy",
     "TRUSTLAB_MEMORY_ORDER": "2",
     "TRUSTLAB_MEMORY_THRESHOLD": "125",
     "TRUSTLAB_MEMORY_CROP": "fixed",

@@ -23,6 +23,7 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
         f"Instructors: {', '.join(label(n) + ' (' + str(ins[n]['runs']) + ' runs)' for n in names)}. "
         f"Stored patterns (marked *) at cells {', '.join(str(c) for c in sorted(stored))}.",
         "",
+        *_perception(summary.get("perception"), source.get("kind")),
         "## The free choice",
         "",
         f"**Trusted: {label(summary['trusted'])} instructor.** {summary['decision']['statement']}",
@@ -52,6 +53,32 @@ def _number(value: float | None) -> str:
 
 def table_row(cells: list[Any]) -> str:
     return "| " + " | ".join(str(c) for c in cells) + " |"
+
+
+def perception_text(p: Mapping[str, Any]) -> str:
+    """A memory's perception (its PerceptionInfo) in words: profile, parts, order, energy rule."""
+    parts = []
+    if "crop" in p:
+        parts.append({"screen": "the screen found", "fixed": "a fixed crop"}.get(p["crop"], f"crop {p['crop']}"))
+    if "resize" in p:
+        parts.append(f"{p['resize']} resize")
+    if "threshold" in p:
+        parts.append("Otsu's threshold" if p["threshold"] == "otsu" else f"threshold {p['threshold']}")
+    rule = f"energy rule `{p.get('energy', '?')}`" + (f" (U = {p['window']})" if p.get("window") else "")
+    shown = f" ({', '.join(parts)})" if parts else ""
+    return f"profile `{p.get('profile', '?')}`{shown}, order {p.get('order', '?')}, {rule}"
+
+
+def _perception(p: Mapping[str, Any] | None, kind: str | None) -> list[str]:
+    """Which perception ran, as the memory that ran reported it (the study's recordings: none)."""
+    if kind == "study":
+        return []
+    if p is None:
+        return ["Perception: not recorded (runs recorded before the memory reported its perception).", ""]
+    if p.get("profile") == "mixed":
+        return ["Perception: the runs ran on different memories: "
+                + "; ".join(perception_text(q) for q in p["seen"]) + ".", ""]
+    return [f"Perception: {perception_text(p)}, as the memory that ran reported it.", ""]
 
 
 def table_i(ins: Mapping[str, Any]) -> list[str]:
@@ -219,8 +246,14 @@ def figure_sections(
         "",
         "### TD error",
         "",
-        img(figures["td_error"], "TD error, running mean (Fig. 6)"),
+        "Fig. 6 as the study drew it: the magnitude of the mean over runs of the TD error taken after the "
+        "update (what the study recorded: (1 - mu) times the error before it), running mean over 200 steps, "
+        "on the study's axis.",
         "",
+        img(figures["td_error"], "TD error after the update, running mean (Fig. 6)"),
+        "",
+        *([img(figures["td_error_before"], "TD error before the update, running mean"), ""]
+          if "td_error_before" in figures else []),
     ]
     for n in names:
         lines += [

@@ -22,7 +22,7 @@ from services.agent.records import RunRecord
 from trustlab.analysis.against_study import statistics
 from trustlab.analysis.published import TABLE_I
 
-from .simulate import INSTRUCTORS, simulate
+from .simulate import simulate
 
 
 @dataclass(frozen=True)
