@@ -21,7 +21,7 @@ import numpy as np
 
 from services.common.errors import Invalid
 
-from .kernels import BAD_VALUE, LANES, recall2, recall3, study_energy
+from .kernels import BAD_VALUE, CLASS_PATTERNS, LANES, recall2, recall3, recall3_classes, study_energy
 from .permutation import MASK64
 
 ORDERS = (2, 3)
@@ -123,6 +123,11 @@ class HopfieldMemory:
         self._xi[:, :p_count] = xi.T
         self._xi_pn = np.ascontiguousarray(xi, dtype=dtype)  # (P, N)
         self._kernel = recall3 if order == 3 else recall2
+        # order 3 with few patterns: the units' classes (kernels.recall3_classes), whose
+        # float32 sums are exact while P * N^2 < 2^24
+        self._classes = None
+        if order == 3 and p_count <= CLASS_PATTERNS and p_count * n**2 < 2**24:
+            self._classes, self._signs, self._steps = _class_tables(xi)
         self._study = energy == "study"
         self._shape = (n,)
         self._count = p_count
@@ -147,6 +152,10 @@ class HopfieldMemory:
             final, overlaps, flips, iterations, converged = study_energy(
                 self._xi, self._xi_pn, final, seed64, self.order, self.window, int(max_sweeps) * n)
             sweeps = -(-iterations // n)
+        elif self._classes is not None:
+            overlaps = np.empty(self._count, dtype=np.int64)
+            flips, sweeps, converged = recall3_classes(
+                self._classes, self._signs, self._steps, self._xi_pn, final, seed64, int(max_sweeps), overlaps)
         else:
             overlaps = np.empty(self._count, dtype=np.int64)
             flips, sweeps, converged = self._kernel(
@@ -172,6 +181,36 @@ class HopfieldMemory:
                 h = xi.T @ m[q] - self.count * s
             out[q] = np.array_equal(np.where(h >= 0, 1, -1), s)
         return out
+
+
+def _class_signs_and_steps() -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The classes' pattern values (+-1, (CLASS_PATTERNS, 32)) and, for each pattern count,
+    what a flip into each key adds to the overlaps ((64, CLASS_PATTERNS), 0 past the count)."""
+    bits = (np.arange(32)[None, :] >> np.arange(CLASS_PATTERNS)[:, None]) & 1  # (patterns, classes)
+    signs = np.where(bits == 1, 1.0, -1.0).astype(np.float32)
+    keys = np.arange(64)
+    new = np.where(keys & 32, 2.0, -2.0)  # 2 s_new: a key's state is +1 from 32 on
+    full = (new[:, None] * signs[:, keys & 31].T).astype(np.float32)  # (keys, patterns)
+    steps = []
+    for p_count in range(CLASS_PATTERNS + 1):
+        step = full.copy()
+        step[:, p_count:] = 0.0
+        step.flags.writeable = False
+        steps.append(step)
+    signs.flags.writeable = False
+    return signs, tuple(steps)
+
+
+_CLASS_SIGNS, _CLASS_STEPS = _class_signs_and_steps()
+
+
+def _class_tables(xi: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For ``kernels.recall3_classes``: each unit's class (bit p set where xi^p = +1), the
+    classes' pattern values and what a flip into each key adds to the overlaps."""
+    p_count = xi.shape[0]
+    weights = (1 << np.arange(p_count, dtype=np.uint8))[:, None]
+    classes = ((xi > 0).astype(np.uint8) * weights).sum(axis=0, dtype=np.uint8)
+    return classes, _CLASS_SIGNS, _CLASS_STEPS[p_count]
 
 
 def recall(patterns, state, *, order: int = 3, seed: int = 0,

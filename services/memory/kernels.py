@@ -18,7 +18,9 @@ with zeros; no permutation drawn for an input that is already a fixed point; and
 each permuted sweep a vectorised check of whether the state is already a fixed point.
 A sweep that flips nothing does not depend on the order the units are visited in, so
 the check gives the very same result as running that last sweep unit by unit, at a
-fraction of the cost.
+fraction of the cost. Order 3 with at most 5 patterns (the built-in scene's) runs
+:func:`recall3_classes`: a unit's flip read from a table of its pattern column's class,
+remade after each flip, instead of a dot product per unit visited.
 """
 
 from __future__ import annotations
@@ -200,6 +202,97 @@ def recall3(xi_by_unit, xi_by_pattern, state, seed, max_sweeps, overlaps):
                 flips += 1
     _copy_overlaps(m, overlaps)
     return flips, sweeps, False
+
+
+#: the most patterns :func:`recall3_classes` takes: their columns fall in 2^5 = 32 classes
+CLASS_PATTERNS = 5
+
+
+@njit(cache=True, nogil=True)
+def recall3_classes(classes, signs, steps, xi_by_pattern, state, seed, max_sweeps, overlaps):
+    """:func:`recall3` for P <= CLASS_PATTERNS patterns, the same result at about 3/4 of its cost.
+
+    With P <= 5 a unit's pattern column xi_i is one of 32 sign combinations (its class
+    c_i, bit p set where xi_i^p = +1), and its field sum_p xi_i^p m_p^2 is that of its
+    class. So a unit's *key* (its class, plus 32 when its state is +1) says whether it
+    flips: ``flips[key]``, a table of 64 made from the 32 classes' fields after each flip
+    (the overlaps and their squares kept in registers), instead of a dot product per unit
+    visited. ``counts`` of units per key make the fixed-point test a look at 64 entries.
+    The arithmetic is float32 and exact: every value is an integer below P * N^2 < 2^24
+    (the caller checks).
+
+    classes: uint8 (N,) the units' classes; signs: float32 (CLASS_PATTERNS, 32), +-1 the
+    classes' pattern values; steps: float32 (64, CLASS_PATTERNS), what a flip into each key
+    adds to the overlaps (2 s_new xi^p, 0 past P); xi_by_pattern: int32 (P, N) as for
+    :func:`recall3`. The rest as :func:`recall3`.
+    """
+    n = classes.shape[0]
+    start = np.empty(LANES, dtype=xi_by_pattern.dtype)
+    if not _start(xi_by_pattern, state, start):
+        return BAD_VALUE, 0, False
+    m0, m1, m2 = np.float32(start[0]), np.float32(start[1]), np.float32(start[2])
+    m3, m4 = np.float32(start[3]), np.float32(start[4])
+    keys = np.empty(n, dtype=np.uint8)
+    for i in range(n):
+        keys[i] = classes[i] | ((state[i] > 0) << 5)
+    counts = np.zeros(64, dtype=np.int32)
+    for i in range(n):
+        counts[keys[i]] += 1
+    flip = np.empty(64, dtype=np.bool_)
+    _class_flips(signs, m0 * m0, m1 * m1, m2 * m2, m3 * m3, m4 * m4, flip)
+    order_buf = np.empty(0, dtype=np.int64)
+    flips = 0
+    sweeps = 0
+    converged = False
+    s = splitmix64(uint64(seed))
+    while sweeps < max_sweeps:
+        sweeps += 1
+        if _no_key_flips(flip, counts):
+            converged = True
+            break
+        if order_buf.shape[0] == 0:
+            order_buf = np.arange(n)
+        s = _shuffle(order_buf, s)
+        for k in range(n):
+            i = order_buf[k]
+            key = keys[i]
+            if flip[key]:
+                new_key = key ^ 32
+                keys[i] = new_key
+                counts[key] -= 1
+                counts[new_key] += 1
+                step = steps[new_key]
+                m0 += step[0]
+                m1 += step[1]
+                m2 += step[2]
+                m3 += step[3]
+                m4 += step[4]
+                _class_flips(signs, m0 * m0, m1 * m1, m2 * m2, m3 * m3, m4 * m4, flip)
+                flips += 1
+    for i in range(n):
+        state[i] = 1 if keys[i] & 32 else -1
+    m = (m0, m1, m2, m3, m4)
+    for p in range(overlaps.shape[0]):
+        overlaps[p] = np.int64(m[p])
+    return flips, sweeps, converged
+
+
+@njit(cache=True, inline="always")
+def _class_flips(signs, w0, w1, w2, w3, w4, flip):
+    """flip[key]: whether a unit of that key flips, its class's field sum_p xi^p w_p."""
+    for c in range(32):
+        h = (signs[0, c] * w0 + signs[1, c] * w1) + (signs[2, c] * w2 + signs[3, c] * w3) + signs[4, c] * w4
+        flip[c] = h >= 0  # a unit at -1 goes to +1 (sgn 0 = +1)
+        flip[32 + c] = h < 0  # a unit at +1 goes to -1
+
+
+@njit(cache=True, inline="always")
+def _no_key_flips(flip, counts):
+    """Whether no unit would flip: no key that flips holds a unit. Branch-free."""
+    any_flip = False
+    for key in range(64):
+        any_flip |= flip[key] & (counts[key] > 0)
+    return not any_flip
 
 
 @njit(cache=True, nogil=True)
