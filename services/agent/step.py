@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass
+from functools import cached_property
 from typing import TYPE_CHECKING, Any, Protocol, TypeVar
 
 import numpy as np
@@ -51,30 +52,57 @@ def _word(seed: int, step: int, what: str) -> int:
     return int(draw_seed(seed, step, what).generate_state(1, np.uint64)[0])
 
 
-@dataclass(frozen=True)
 class StepDraws:
-    """Everything random in one step, each from its child of the step's SeedSequence."""
+    """Everything random in one step, each from its child of the step's SeedSequence.
 
-    explore: float  #: uniform in [0, 1): below epsilon, the learner explores
-    random_action: int  #: the action it explores with, uniform over the states
-    instructor_seed: int  #: the seed of the instructor's advice (``seed`` of ``/suggest``), < 2**63
-    recall_seed: int  #: the seed of the recall's visiting order (``seed`` of ``/recall``), < 2**63
-    camera: np.random.SeedSequence  #: the film's draws (pose, blur, light, noise window)
+    Each is drawn when first read (a SeedSequence and its word cost ~9 us): a step that
+    asks the instructor never draws its exploration, one that does not ask never draws the
+    instructor's seed, and the random action is drawn only when the learner explores.
+    Drawn or not, each has its one value: a draw a step leaves out shifts no other.
+    """
+
+    def __init__(self, seed: int, step: int, n_states: int) -> None:
+        self.seed, self.step, self.n_states = seed, step, int(n_states)
 
     @classmethod
     def of(cls, seed: int, step: int, n_states: int) -> StepDraws:
-        return cls(
-            explore=(_word(seed, step, "explore") >> 11) * 2.0**-53,
-            # 64 uniform bits modulo a few dozen states: a bias below 1e-17
-            random_action=_word(seed, step, "random_action") % int(n_states),
-            instructor_seed=_word(seed, step, "instructor") >> 1,
-            recall_seed=_word(seed, step, "recall") >> 1,
-            camera=draw_seed(seed, step, "camera"),
-        )
+        return cls(seed, step, n_states)
+
+    @cached_property
+    def explore(self) -> float:
+        """Uniform in [0, 1): below epsilon, the learner explores."""
+        return (_word(self.seed, self.step, "explore") >> 11) * 2.0**-53
+
+    @cached_property
+    def random_action(self) -> int:
+        """The action it explores with, uniform over the states (64 uniform bits modulo a
+        few dozen states: a bias below 1e-17)."""
+        return _word(self.seed, self.step, "random_action") % self.n_states
+
+    @cached_property
+    def instructor_seed(self) -> int:
+        """The seed of the instructor's advice (``seed`` of ``/suggest``), < 2**63."""
+        return _word(self.seed, self.step, "instructor") >> 1
+
+    @cached_property
+    def recall_seed(self) -> int:
+        """The seed of the recall's visiting order (``seed`` of ``/recall``), < 2**63."""
+        return _word(self.seed, self.step, "recall") >> 1
+
+    @cached_property
+    def camera(self) -> np.random.SeedSequence:
+        """The film's draws (pose, blur, light, noise window)."""
+        return draw_seed(self.seed, self.step, "camera")
 
     def camera_rng(self) -> np.random.Generator:
         """A fresh generator of the film's draws (the robot's ``capture`` takes it)."""
         return np.random.Generator(np.random.PCG64(self.camera))
+
+    def action(self, q_row: np.ndarray, epsilon: float) -> tuple[int, bool]:
+        """(action, explored): ``sarsa.epsilon_greedy`` on ``q_row`` with this step's draws,
+        the random action drawn only when it explores (-1 stands in for it otherwise)."""
+        explores = self.explore < epsilon
+        return epsilon_greedy(q_row, epsilon, self.explore, self.random_action if explores else -1)
 
 
 def initial_state(seed: int, n_states: int) -> int:
@@ -187,7 +215,7 @@ class LearnerState:
         self._perceived(first.cell, first.energy)
         self.energy = first.energy
         draws = self.draws(0)
-        self.action, _ = epsilon_greedy(self.q[self.state], self.params.epsilon, draws.explore, draws.random_action)
+        self.action, _ = draws.action(self.q[self.state], self.params.epsilon)
 
     def _perceived(self, cell: int, energy: int) -> None:
         self.energy_total[cell] += energy
@@ -206,7 +234,7 @@ class LearnerState:
                 raise BadAdvice(f"instructor suggested {advice}, outside 0..{self.n_states - 1}")
             a_next = suggestion = int(advice)
         else:
-            a_next, explored = epsilon_greedy(self.q[a], self.params.epsilon, draws.explore, draws.random_action)
+            a_next, explored = draws.action(self.q[a], self.params.epsilon)
         return StepRecord(
             step=self.steps_done + 1, state=s, action=a, next_state=a, next_action=a_next,
             energy_state=self.energy, energy_next=seen.energy, reward=r, cumulative_reward=self.cumulative + r,
