@@ -3,6 +3,11 @@
 WAL mode and one transaction per step: a crash loses at most the step in flight,
 and a session resumes from its last recorded step. Steps are keyed by
 (session, step), so a step can never be recorded twice.
+
+The WAL is copied into the database (checkpointed) by a thread of the store's own, on a
+connection of its own, every :data:`CHECKPOINT_EVERY` seconds, not by the commit that
+happens to fill it: a checkpoint waits for the disk twice (its fsyncs), which in a step's
+commit held up the event loop and every session on it.
 """
 
 from __future__ import annotations
@@ -15,6 +20,9 @@ from pathlib import Path
 from typing import Any
 
 from services.common.errors import Unavailable
+
+#: seconds between two checkpoints of a file database's WAL
+CHECKPOINT_EVERY = 0.5
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (
@@ -68,11 +76,17 @@ class Store:
                              "(TRUSTLAB_AGENT_DB must name a file in a writable folder)") from None
         self.db.row_factory = sqlite3.Row
         self._lock = threading.Lock()
+        self._checkpointer = None
+        if self.path != ":memory:":
+            self.db.execute("PRAGMA wal_autocheckpoint=0")  # the checkpointer's work
+            self._checkpointer = _Checkpointer(self.path)
         # statuses that could not be written (the disk is full): reported until they can be
         self._unwritten: dict[str, dict] = {}
 
     def close(self) -> None:
-        self.db.close()
+        if self._checkpointer is not None:
+            self._checkpointer.stop()
+        self.db.close()  # the last connection to close checkpoints what is left
 
     def _write(self, statements: list[tuple[str, tuple]]) -> None:
         with self._lock:
@@ -162,3 +176,28 @@ class Store:
         for key in ("config", "start", "final"):
             d[key] = json.loads(d[key]) if d[key] else None
         return d | self._unwritten.get(d["id"], {})
+
+
+class _Checkpointer(threading.Thread):
+    """Checkpoints a WAL database every CHECKPOINT_EVERY seconds (passive: it never waits
+    for the writer), off the writer's thread; sqlite releases the GIL meanwhile."""
+
+    def __init__(self, path: str) -> None:
+        super().__init__(name=f"checkpoint {path}", daemon=True)
+        self.db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
+        self._stopping = threading.Event()
+        self.start()
+
+    def run(self) -> None:
+        try:
+            while not self._stopping.wait(CHECKPOINT_EVERY):
+                try:
+                    self.db.execute("PRAGMA wal_checkpoint(PASSIVE)")
+                except sqlite3.Error:  # busy or a full disk: the WAL keeps the commits, try again
+                    pass
+        finally:
+            self.db.close()
+
+    def stop(self) -> None:
+        self._stopping.set()
+        self.join()
