@@ -187,25 +187,25 @@ def _masks(gray: np.ndarray) -> Iterator[np.ndarray]:
             yield cv2.threshold(gray, level, 255, cv2.THRESH_BINARY)[1]
 
 
-def _join_pieces(boxes: np.ndarray) -> tuple[list[int], list[int]]:
-    """Indices of the bright pieces that make up one screen, grown from the largest, and
-    their joint box (x0, y0, x1, y1)."""
+def _join_pieces(boxes: list[tuple[int, int, int, int]]) -> tuple[list[int], list[int]]:
+    """Indices of the bright pieces (boxes x0, y0, x1, y1) that make up one screen, grown
+    from the largest, and their joint box. Plain Python: a dozen boxes cost numpy more in
+    calls than in work."""
     if len(boxes) == 1:
-        return [0], boxes[0].tolist()
-    areas = (boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1])
-    x0, y0, x1, y1 = boxes[int(np.argmax(areas))]
-    members = np.zeros(len(boxes), dtype=bool)
+        return [0], list(boxes[0])
+    areas = [(bx1 - bx0) * (by1 - by0) for bx0, by0, bx1, by1 in boxes]
+    x0, y0, x1, y1 = boxes[areas.index(max(areas))]
+    members = [False] * len(boxes)
     while True:
         tol = _JOIN * max(x1 - x0, y1 - y0)
-        near = (
-            (boxes[:, 0] <= x1 + tol) & (boxes[:, 2] >= x0 - tol)
-            & (boxes[:, 1] <= y1 + tol) & (boxes[:, 3] >= y0 - tol)
-        )
-        if np.array_equal(near, members):
-            return np.flatnonzero(members).tolist(), [x0, y0, x1, y1]
+        near = [bx0 <= x1 + tol and bx1 >= x0 - tol and by0 <= y1 + tol and by1 >= y0 - tol
+                for bx0, by0, bx1, by1 in boxes]
+        if near == members:
+            return [i for i, member in enumerate(members) if member], [x0, y0, x1, y1]
         members = near
-        x0, y0 = boxes[members, 0].min(), boxes[members, 1].min()
-        x1, y1 = boxes[members, 2].max(), boxes[members, 3].max()
+        joined = [box for box, member in zip(boxes, members) if member]
+        x0, y0 = min(box[0] for box in joined), min(box[1] for box in joined)
+        x1, y1 = max(box[2] for box in joined), max(box[3] for box in joined)
 
 
 def _intersect(p1: Point, p2: Point, p3: Point, p4: Point) -> Point | None:
@@ -255,8 +255,7 @@ def _locate(gray: np.ndarray) -> np.ndarray | None:
         contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
         if not contours:
             continue
-        boxes = np.array([cv2.boundingRect(c) for c in contours])
-        boxes[:, 2:] += boxes[:, :2]  # x0, y0, x1, y1 (exclusive)
+        boxes = [(x, y, x + bw, y + bh) for x, y, bw, bh in map(cv2.boundingRect, contours)]  # x1, y1 exclusive
         members, (x0, y0, x1, y1) = _join_pieces(boxes)
         if x0 <= 1 and y0 <= 1 and x1 >= w - 1 and y1 >= h - 1:
             spans_frame = True
