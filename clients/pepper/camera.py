@@ -289,7 +289,7 @@ def _blur_around(image: np.ndarray, polygon: np.ndarray, sigma: float) -> None:
     if x1 > x0 and y1 > y0:
         roi = image[y0:y1, x0:x1]
         kernel = cv2.getGaussianKernel(size, sigma)
-        roi[...] = cv2.sepFilter2D(roi, -1, kernel, kernel)
+        cv2.sepFilter2D(roi, -1, kernel, kernel, dst=roi)  # in place: the same pixels, no copy back
 
 
 def _expose(image: np.ndarray, gains: list[float], offset: float, noise: list[np.ndarray]) -> np.ndarray:
