@@ -53,13 +53,16 @@ def timed(fn, repeat, offset=0):
 
 
 def side_by_side(paths, repeats, rounds):
-    """Median seconds per call of each path, timed in interleaved rounds."""
+    """Median seconds per call of each path, timed in interleaved rounds. Round r of every
+    path starts at seed r * max(repeats): the reference's one recall of the round has the
+    seed (the visiting orders) of the fast paths' first."""
     for fn, _ in zip(paths, repeats):
         fn(0)
     samples = [[] for _ in paths]
+    stride = max(repeats)
     for r in range(rounds):
         for i, (fn, repeat) in enumerate(zip(paths, repeats)):
-            samples[i].append(timed(fn, repeat, offset=r * repeat))
+            samples[i].append(timed(fn, repeat, offset=r * stride))
     return [float(np.median(s)) for s in samples]
 
 
