@@ -155,7 +155,7 @@ class HopfieldMemory:
         elif self._classes is not None:
             overlaps = np.empty(self._count, dtype=np.int64)
             flips, sweeps, converged = recall3_classes(
-                self._classes, self._signs, self._steps, self._xi_pn, final, seed64, int(max_sweeps), overlaps)
+                self._classes, self._signs, self._steps, self.patterns, final, seed64, int(max_sweeps), overlaps)
         else:
             overlaps = np.empty(self._count, dtype=np.int64)
             flips, sweeps, converged = self._kernel(

@@ -223,11 +223,12 @@ def recall3_classes(classes, signs, steps, xi_by_pattern, state, seed, max_sweep
 
     classes: uint8 (N,) the units' classes; signs: float32 (CLASS_PATTERNS, 32), +-1 the
     classes' pattern values; steps: float32 (64, CLASS_PATTERNS), what a flip into each key
-    adds to the overlaps (2 s_new xi^p, 0 past P); xi_by_pattern: int32 (P, N) as for
-    :func:`recall3`. The rest as :func:`recall3`.
+    adds to the overlaps (2 s_new xi^p, 0 past P); xi_by_pattern: the patterns (P, N), int8
+    (the overlaps' start reads a quarter of the bytes of int32: ~0.3 us less). The rest as
+    :func:`recall3`.
     """
     n = classes.shape[0]
-    start = np.empty(LANES, dtype=xi_by_pattern.dtype)
+    start = np.empty(LANES, dtype=np.int32)
     if not _start(xi_by_pattern, state, start):
         return BAD_VALUE, 0, False
     m0, m1, m2 = np.float32(start[0]), np.float32(start[1]), np.float32(start[2])

@@ -46,5 +46,5 @@ def test_class_path_refuses_values_other_than_plus_minus_one():
     state[5] = 0
     overlaps = np.empty(5, dtype=np.int64)
     memory = HopfieldMemory(xi, order=3)
-    assert kernels.recall3_classes(memory._classes, memory._signs, memory._steps, memory._xi_pn, state, 0, 100,
+    assert kernels.recall3_classes(memory._classes, memory._signs, memory._steps, memory.patterns, state, 0, 100,
                                    overlaps)[0] == kernels.BAD_VALUE
