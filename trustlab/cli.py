@@ -274,7 +274,7 @@ def calibrate(
                               exists=True, file_okay=False),
     out: Path = typer.Option(Path("results/calibration"), help="where the profile and the report go"),
     seed: int = typer.Option(0, min=0, help="seed of the search and of every trial's protocol"),
-    trials: int = typer.Option(120, min=1, help="trials of the search (each one full protocol on the core)"),
+    trials: int = typer.Option(200, min=1, help="trials of the search (each one full protocol on the core)"),
     workers: int = typer.Option(2, min=1, help="trials run at once, each in a process of its own"),
     runs: int = typer.Option(5, min=1, help="runs per instructor in a trial (the study's 5)"),
     iterations: int = typer.Option(500, min=1, help="steps per run in a trial (the study's 500)"),

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from clients.pepper.profiles import is_simulated, profile
-from services.agent.manager import run_seed
+from services.agent.manager import run_camera, run_seed
 from services.agent.records import DataNotFound, RecordError, RunRecord, load_results, run_path
 from services.agent.sarsa import LearnerParams
 from services.agent.step import LearnerState, perceive, run_sync, step
@@ -178,18 +178,24 @@ def run_session(system: CoreSystem, condition: str, run: int, seed: int, iterati
                 on_step: Progress | None = None) -> RunOutput:
     """One run of ``condition`` (or of an instructor of the first study, e.g. ``reliable``)."""
     n = system.view.n_cells
+
+    def cameras(machine: str, run: int):  # each robot films as an agent's session would
+        return run_camera({}, machine, system.bank.perception, run)
+
     caregiver = None
     if condition in CAREGIVERS:
         kind = CAREGIVERS[condition]
         caregiver = Caregiver(kind, n, caregiver_seed(seed), trust=None if kind == "base" else trust, params=params)
-        world = system.robot_world(caregiver, robot=robot)
-        caregiver_world = system.robot_world(None, robot=CAREGIVER_ROBOT)
+        world = system.robot_world(caregiver, robot=robot, camera=cameras(robot, seed))
+        caregiver_world = system.robot_world(None, robot=CAREGIVER_ROBOT,
+                                             camera=cameras(CAREGIVER_ROBOT, caregiver_seed(seed)))
     elif condition == "trust-transfer":
-        world = system.robot_world(None, robot=robot)
+        world = system.robot_world(None, robot=robot, camera=cameras(robot, seed))
     else:
         from trustlab.core import CoreInstructor
 
-        world = system.robot_world(CoreInstructor(system.view, condition, {}), robot=robot)
+        world = system.robot_world(CoreInstructor(system.view, condition, {}), robot=robot,
+                                   camera=cameras(robot, seed))
     learner = LearnerState(params, n, seed)
     if condition == "trust-transfer":
         learner.q = check_trust(trust, n).copy()

@@ -9,6 +9,12 @@ whatever the colour, so one seed gives one film, and a gray and a BGR film of th
 draws show the same picture. The noise makes repeated perceptions of one cell differ a
 little, as on the robot.
 
+The defaults are the camera ``trustlab calibrate`` fitted to the study's recorded
+sessions (``trustlab/calibration/study-profile.json``): the robot sees the screen low and
+to the right, where the study's fixed crop takes it, holds its head almost still, and the
+room's light changes from run to run (:meth:`CameraModel.for_run`) and a little from look
+to look. :data:`CLEAN_CAMERA` is the camera the ``clean`` perception was made with.
+
 ``color="gray"`` films the luma channel only, as NAOqi's kYuvColorSpace (0) gives it:
 one lighting curve whose gain is the white balance and tint weighed as a luma
 conversion weighs B, G and R. ``color="bgr"`` films kBGR: one curve per channel.
@@ -63,6 +69,15 @@ _MIN_BLUR = 0.05
 _SCREENS_KEPT = 64
 
 
+#: the camera the ``clean`` perception was made with (the model's defaults before the study's
+#: calibration set them): a centred screen, strong pose jitter, fixed room light
+CLEAN_CAMERA = {
+    "screen_fraction": 0.55, "screen_center": (0.5, 0.5), "max_yaw_deg": 4.0, "max_pitch_deg": 3.0,
+    "max_roll_deg": 3.0, "max_scale_jitter": 0.08, "gain": (0.8, 1.1), "offset": (-12.0, 12.0),
+    "run_gain": (1.0, 1.0), "run_offset": (0.0, 0.0), "noise_sigma": 4.0,
+}
+
+
 @dataclasses.dataclass(frozen=True)
 class CameraModel:
     """How the simulated camera films the monitor; every jitter is drawn uniformly in +-max."""
@@ -73,27 +88,27 @@ class CameraModel:
     hfov_deg: float = HFOV_DEG
     vfov_deg: float = VFOV_DEG
     #: height of the screen in the image at the nominal distance, as a fraction of the image height
-    screen_fraction: float = 0.55
+    screen_fraction: float = 0.4985
     #: where the screen's centre sits in the unrotated image, as fractions (x, y) of its width
     #: and height (0.5, 0.5: straight ahead; the study's robot saw it low and to the right)
-    screen_center: tuple[float, float] = (0.5, 0.5)
+    screen_center: tuple[float, float] = (0.5484375, 0.7125)
     #: bezel width as a fraction of the screen height
     bezel_fraction: float = 0.06
-    max_yaw_deg: float = 4.0
-    max_pitch_deg: float = 3.0
-    max_roll_deg: float = 3.0
+    max_yaw_deg: float = 0.037
+    max_pitch_deg: float = 0.037
+    max_roll_deg: float = 0.037
     #: relative distance jitter (0.08: the screen appears 8 % smaller or larger)
-    max_scale_jitter: float = 0.08
+    max_scale_jitter: float = 0.0018
     blur_sigma: tuple[float, float] = (0.4, 1.2)
     #: multiplicative lighting change; each channel also gets a small white-balance tint
-    gain: tuple[float, float] = (0.8, 1.1)
+    gain: tuple[float, float] = (0.7946, 0.8433)
     max_tint: float = 0.04
-    offset: tuple[float, float] = (-12.0, 12.0)
+    offset: tuple[float, float] = (-13.96, 13.96)
     #: the room's lighting of one run (a session), drawn once by :meth:`for_run`: it scales
     #: ``gain`` and shifts ``offset``, which then vary look by look around it
-    run_gain: tuple[float, float] = (1.0, 1.0)
-    run_offset: tuple[float, float] = (0.0, 0.0)
-    noise_sigma: float = 4.0
+    run_gain: tuple[float, float] = (0.9541, 1.0459)
+    run_offset: tuple[float, float] = (-9.6, 9.6)
+    noise_sigma: float = 6.53
     #: None: raw frames; an int 1-100: JPEG-compress each film at that quality
     jpeg_quality: int | None = None
     #: "gray": uint8 (H, W), the Y of kYuvColorSpace; "bgr": uint8 (H, W, 3), kBGRColorSpace

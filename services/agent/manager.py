@@ -13,7 +13,7 @@ import httpx
 import numpy as np
 from pydantic import TypeAdapter, ValidationError
 
-from clients.pepper.camera import CameraModel
+from clients.pepper.camera import CLEAN_CAMERA, CameraModel
 from clients.pepper.factory import make_robot
 from clients.pepper.profiles import is_simulated, profile
 from services.common.client import ServiceError
@@ -34,10 +34,12 @@ from .store import Store, StoreError
 log = logging.getLogger("trustlab.agent")
 
 
-def camera_model(fields: dict, robot: str = "sim") -> CameraModel:
+def camera_model(fields: dict, robot: str = "sim", perception: str | None = None) -> CameraModel:
     """The simulated camera of a session, its fields checked against the model's own types
     (JSON lists become its (low, high) ranges), as the OpenAPI document declares them; the
-    fields not given are those of the robot's profile (``sim:nao``'s camera, ...)."""
+    fields not given are those of the robot's profile (``sim:nao``'s camera, ...), with the
+    ``clean`` perception's camera (:data:`~clients.pepper.camera.CLEAN_CAMERA`) under a
+    memory of that perception."""
     unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
     if unknown:
         raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
@@ -49,16 +51,24 @@ def camera_model(fields: dict, robot: str = "sim") -> CameraModel:
             f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc
     if not is_simulated(robot):
         return given
-    return dataclasses.replace(profile(robot).camera, **{k: getattr(given, k) for k in fields})
+    base = profile(robot).camera
+    if perception == "clean":
+        base = dataclasses.replace(base, **CLEAN_CAMERA)
+    return dataclasses.replace(base, **{k: getattr(given, k) for k in fields})
 
 
 _CAMERA = TypeAdapter(CameraModel)
 
 
+def run_camera(fields: dict, robot: str, perception: str | None, seed: int) -> CameraModel:
+    """A simulated robot's camera in one run's room: :func:`camera_model`, its lighting drawn
+    once from the seed tree of ``seed`` (:meth:`CameraModel.for_run`)."""
+    return camera_model(fields, robot, perception).for_run(draw_rng(seed, 0, "lighting"))
+
+
 def session_camera(config: SessionConfig) -> CameraModel:
-    """The simulated camera of a session in its run's room: the lighting drawn once from
-    the run's seed tree (:meth:`CameraModel.for_run`)."""
-    return camera_model(config.camera, config.robot).for_run(draw_rng(config.seed, 0, "lighting"))
+    """The simulated camera of a session, under the perception of the memory it was created on."""
+    return run_camera(config.camera, config.robot, config.memory.get("profile"), config.seed)
 
 
 #: the statuses of a session the agent resumes when it starts

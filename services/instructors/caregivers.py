@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from clients.pepper.factory import make_robot
+from services.agent.manager import run_camera
 from services.agent.sarsa import LearnerParams
 from services.agent.step import Perception, World
 from clients.pepper.robot import RobotError
@@ -138,6 +139,7 @@ class Caregivers:
         self.default_trust, self.params = default_trust, params or LearnerParams()
         self._live: dict[tuple[str, str], tuple[Caregiver, World]] = {}
         self._locks: dict[tuple[str, str], asyncio.Lock] = {}
+        self._perception: str | None = None  #: the memory's profile, asked once
 
     @property
     def store(self) -> CaregiverStore:
@@ -146,9 +148,14 @@ class Caregivers:
             self._store = CaregiverStore(self.db)
         return self._store
 
-    def _world(self, n_cells: int) -> World:
+    async def _world(self, n_cells: int, seed: int) -> World:
+        """The caregiver's robot, filming as an agent's session would: its profile's camera under
+        the memory's perception, in the light of its own run (its seed tree's)."""
+        if self._perception is None:
+            self._perception = (await self.memory.memories()).perception
         screen = CellScreen(self.screen, n_cells)
-        robot = make_robot(ROBOT, frames=screen.frame_png, where=f"{self.screen.base_url}/cells")
+        camera = run_camera({}, ROBOT, self._perception, caregiver_seed(seed))
+        robot = make_robot(ROBOT, frames=screen.frame_png, camera=camera, where=f"{self.screen.base_url}/cells")
         return World(robot, screen, ServiceMemory(self.memory), None)
 
     def _lock(self, key: tuple[str, str]) -> asyncio.Lock:
@@ -190,7 +197,7 @@ class Caregivers:
             if trust is not None:
                 trust = check_trust(trust, n_states).tolist()
             caregiver = self._make(name, n_states, seed, trust)
-            world = self._world(n_states)
+            world = await self._world(n_states, seed)
             first = await _seeing(look(world, caregiver, state, 0))
             caregiver.begin(first)
             self.store.create(name, session, seed, state, n_states, trust, first.__dict__)
@@ -213,7 +220,7 @@ class Caregivers:
         caregiver.begin(Perception(**known["start"]))
         for record in self.store.steps(*key):
             caregiver.apply(record)
-        world = self._world(known["n_states"])
+        world = await self._world(known["n_states"], known["seed"])
         world.screen.frame = caregiver.steps_done + 1  # one frame a look: the first, then one a step
         self._live[key] = (caregiver, world)
         return caregiver

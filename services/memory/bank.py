@@ -42,8 +42,10 @@ class MemoryBank:
         self.max_sweeps = max_sweeps
         self.perception = perception
         self.info = self._describe()
+        # under the study's order 2, stored icons that are no fixed points are what its robot had
+        level = logging.INFO if energy == "study" else logging.WARNING
         for warning in self.info.warnings:
-            log.warning(warning)
+            log.log(level, warning)
 
     @classmethod
     def from_scene(cls, scene: Scene, *, prep: Preprocessing, **options) -> "MemoryBank":

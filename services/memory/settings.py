@@ -17,7 +17,7 @@ from .hopfield import DEFAULT_WINDOW
 
 PERCEPTIONS = ("clean", "study")
 #: the profile a memory runs when nothing names one (TRUSTLAB_MEMORY_PERCEPTION, --perception)
-DEFAULT_PERCEPTION = "clean"
+DEFAULT_PERCEPTION = "study"
 #: the study's fixed crop of its 640x480 camera image (its Source/hopfield_helpers.py)
 STUDY_ROWS, STUDY_COLS = (232, 452), (238, 464)
 
@@ -41,7 +41,7 @@ PROFILES: dict[str, dict] = {
               "energy_window": DEFAULT_WINDOW},
     # U: the calibration's (trustlab/calibration/study-profile.json)
     "study": {"crop": "fixed", "resize": "linear", "threshold": 125, "order": 2, "energy": "study",
-              "energy_window": DEFAULT_WINDOW},
+              "energy_window": 2584},
 }
 
 

@@ -72,7 +72,7 @@ def test_reward_is_eq4_on_the_energies_in_info():
 
 
 def test_clean_cells_cost_less_than_their_variants():
-    env = gym.make(ENV_ID)
+    env = gym.make(ENV_ID, perception="clean")
     env.reset(seed=2)
     energy: dict[bool, list[int]] = {True: [], False: []}
     for cell in list(range(20)) * 3:
@@ -86,7 +86,7 @@ def test_clean_cells_cost_less_than_their_variants():
 
 
 def test_without_camera_stored_cells_cost_nothing():
-    env = gym.make(ENV_ID, camera=None)
+    env = gym.make(ENV_ID, camera=None, perception="clean")
     env.reset(seed=0)
     energies = {cell: env.step(cell)[4]["energy"] for cell in range(20)}
     assert all(energies[c] == 0 for c in STORED)  # each stored pattern is a fixed point

@@ -19,7 +19,7 @@ def _trust(rng: np.random.Generator) -> np.ndarray:
 
 def _learner_step(k: int, s: int, a: int, a2: int, r: int, cumulative: int, asked: bool) -> StepRecord:
     return StepRecord(step=k, state=s, action=a, next_state=a, next_action=a2, energy_state=10, energy_next=12,
-                      reward=r, cumulative_reward=cumulative, td_error=0.0, asked=asked,
+                      reward=r, cumulative_reward=cumulative, td_error=0.0, td_error_after=0.0, asked=asked,
                       suggestion=a2 if asked else None, explored=False, relation="stored", recalled="p0",
                       overlap=1.0, frame=k)
 

@@ -22,7 +22,7 @@ from services.memory.bank import MemoryBank
 from services.memory.hopfield import HopfieldMemory
 from services.memory import preprocess
 from services.memory.preprocess import Preprocessing, pattern_vectors, to_bipolar
-from services.memory.settings import MemorySettings
+from services.memory.settings import PROFILES, MemorySettings
 from trustlab.cli import app as cli
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -91,7 +91,7 @@ def test_a_fixed_crop_scales_to_the_image_and_one_outside_it_is_refused_with_its
 
 
 def test_clean_is_todays_pipeline_exactly():
-    bank = MemoryBank.from_settings(default_scene(), MemorySettings())
+    bank = MemoryBank.from_settings(default_scene(), MemorySettings(perception="clean"))
     assert bank.prep == Preprocessing() and bank.memory.order == 3 and bank.memory.energy == "flips"
     assert bank.perception == "clean"
     names, vectors = pattern_vectors(default_scene())
@@ -102,7 +102,7 @@ def test_study_bank_keeps_stored_patterns_whole():
     scene = default_scene()
     bank = MemoryBank.from_settings(scene, MemorySettings(perception="study"))
     assert bank.prep == STUDY and bank.memory.order == 2 and bank.memory.energy == "study"
-    assert bank.memory.window == 2000
+    assert bank.memory.window == PROFILES["study"]["energy_window"]  # the calibrated U
     whole = Preprocessing(threshold=125, resize="linear")
     for name, stored in zip(bank.memory.names, bank.memory.patterns):
         assert np.array_equal(stored, to_bipolar(scene.memory[name], whole))

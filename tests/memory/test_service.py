@@ -18,7 +18,7 @@ from services.common.client import ServiceError
 
 @pytest.fixture(scope="module")
 def server():
-    with running_server(create_app(MemorySettings(max_body_bytes=2 * 1024 * 1024))) as url:
+    with running_server(create_app(MemorySettings(perception="clean", max_body_bytes=2 * 1024 * 1024))) as url:
         yield url
 
 

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from services.memory.settings import PROFILES, MemorySettings
+from services.memory.settings import DEFAULT_PERCEPTION, PROFILES, MemorySettings
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests/deploy"))
@@ -62,6 +62,8 @@ def test_profiles_set_every_part_and_parts_override_them(monkeypatch):
     for var in list(os.environ):
         if var.startswith("TRUSTLAB_MEMORY_"):
             monkeypatch.delenv(var)
+    assert MemorySettings().resolved().profile == DEFAULT_PERCEPTION == "study"
+    monkeypatch.setenv("TRUSTLAB_MEMORY_PERCEPTION", "clean")
     clean = MemorySettings().resolved()
     assert (clean.profile, clean.crop, clean.resize, clean.threshold, clean.order, clean.energy) == (
         "clean", "screen", "area", "otsu", 3, "flips")
@@ -78,7 +80,8 @@ def test_profiles_set_every_part_and_parts_override_them(monkeypatch):
                                      ("ENERGY", "flips", "energy", "flips")]:
         monkeypatch.setenv(f"TRUSTLAB_MEMORY_{var}", value)
         assert getattr(MemorySettings().resolved(), part) == parsed
-    assert MemorySettings().resolved() == clean.__class__(profile="study", **PROFILES["clean"])
+    assert MemorySettings().resolved() == clean.__class__(
+        profile="study", **PROFILES["clean"] | {"energy_window": PROFILES["study"]["energy_window"]})
 
 
 @pytest.mark.parametrize("var,value", [("PERCEPTION", "noisy"), ("ORDER", "4"), ("THRESHOLD", "256"),

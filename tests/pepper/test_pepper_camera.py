@@ -4,13 +4,15 @@ import cv2
 import numpy as np
 import pytest
 
-from clients.pepper.camera import CameraModel
+from clients.pepper.camera import CLEAN_CAMERA, CameraModel
 from services.common.scene import default_scene
 from services.memory.preprocess import find_screen, to_bipolar
 
 SCENE = default_scene()
-CAMERA = CameraModel()
-BGR = CameraModel(color="bgr")
+# the clean perception's camera: a centred screen, strong pose jitter (the defaults are the
+# study's calibrated camera: the screen low and to the right, where the study's crop takes it)
+CAMERA = CameraModel(**CLEAN_CAMERA)
+BGR = CameraModel(color="bgr", **CLEAN_CAMERA)
 
 
 def films(frame, n, seed=0, camera=CAMERA):
@@ -60,7 +62,7 @@ def test_a_film_draws_twelve_numbers_whatever_its_colour():
 def test_gray_is_the_luma_of_the_bgr_film_of_the_same_draws():
     for seed, cell in enumerate((0, 4, 9, 13, 19)):
         frame = SCENE.images[cell]
-        quiet = dict(noise_sigma=0.0)
+        quiet = CLEAN_CAMERA | dict(noise_sigma=0.0)
         gray = CameraModel(**quiet).film(frame, np.random.default_rng(seed))
         bgr = CameraModel(color="bgr", **quiet).film(frame, np.random.default_rng(seed))
         luma = cv2.cvtColor(bgr, cv2.COLOR_BGR2GRAY).astype(int)

@@ -13,6 +13,8 @@ import threading
 import cv2
 import httpx
 import numpy as np
+
+from clients.pepper.camera import CameraModel
 import pytest
 import qi
 
@@ -130,7 +132,8 @@ async def test_kyuv_is_the_luma_of_the_kbgr_film_of_the_same_draws(start_robot_s
         await bgr.close()
     assert y.shape == (480, 640) and image.shape == (480, 640, 3)
     luma = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY).astype(int)
-    assert np.abs(y.astype(int) - luma).mean() < 5  # the sensor noise is drawn per channel
+    # the sensor noise is drawn per channel: the difference grows with its sigma
+    assert np.abs(y.astype(int) - luma).mean() < 1.25 * max(CameraModel().noise_sigma, 4.0)
     assert int((to_bipolar(y) != to_bipolar(image)).sum()) <= 16
     with qi_session(gray_sim.url) as session:  # and on the wire: one layer for kYuv, three for kBGR
         video = session.service("ALVideoDevice")

@@ -38,9 +38,9 @@ class Param:
 
 #: what a calibration fits: the camera's jitter, noise and lighting, and the rule's U
 SPACE: tuple[Param, ...] = (
-    Param("pose_deg", 0.0, 2.0, help="head pose jitter per look: max yaw, pitch and roll (degrees)"),
-    Param("scale_jitter", 0.0, 0.03, help="distance jitter per look (relative size of the screen)"),
-    Param("screen_fraction", 0.44, 0.62, help="screen height in the image (fraction): how close the robot stands"),
+    Param("pose_deg", 0.0, 0.5, help="head pose jitter per look: max yaw, pitch and roll (degrees)"),
+    Param("scale_jitter", 0.0, 0.01, help="distance jitter per look (relative size of the screen)"),
+    Param("screen_fraction", 0.46, 0.56, help="screen height in the image (fraction): how close the robot stands"),
     Param("noise_sigma", 0.0, 16.0, help="sensor noise per pixel (gray levels)"),
     Param("gain", 0.8, 1.15, help="the room's mean light (gain of the panel's levels)"),
     Param("look_gain", 0.0, 0.15, help="light change per look: gain in gain*(1 +- this)"),
@@ -141,17 +141,31 @@ def evaluate(point: Mapping[str, float], seed: int, runs: int, iterations: int) 
     return fit_statistics(records)
 
 
+#: how many of the search's best trials are run again on other seeds, and on how many
+FINALISTS, RECHECK_SEEDS = 4, 3
+
+
+def recheck_seeds(seed: int, count: int = RECHECK_SEEDS) -> list[int]:
+    """The seeds the finalists run again on: apart from the search's and from the 1-5 that
+    ``bench/bench_study.py`` judges the defaults on."""
+    return [seed + 10 + i for i in range(count)]
+
+
 @dataclass
 class Fit:
     best_point: dict[str, float]
-    best_value: float
-    best_statistics: dict[str, Any]
+    best_value: float  #: the chosen finalist's mean objective over its seeds
+    best_statistics: dict[str, Any]  #: its statistics on the search's seed
     history: list[dict[str, Any]]
+    finalists: list[dict[str, Any]]  #: trial, params, objective per seed and their mean
 
 
 def fit(target: Mapping[str, Any], *, seed: int, trials: int, workers: int = 2, runs: int = 5,
-        iterations: int = 500, progress: Callable[[int, float, float], None] | None = None) -> Fit:
-    """Search :data:`SPACE` with ``trials`` trials; the best point and every trial's figures."""
+        iterations: int = 500, finalists: int = FINALISTS, rechecks: int = RECHECK_SEEDS,
+        progress: Callable[[int, float, float], None] | None = None) -> Fit:
+    """Search :data:`SPACE` with ``trials`` trials, all on ``seed``; then run the best
+    ``finalists`` again on ``rechecks`` other seeds and keep the one whose mean objective is
+    lowest, so that the choice is not one seed's luck. Returns it and every trial's figures."""
     import optuna
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -173,5 +187,14 @@ def fit(target: Mapping[str, Any], *, seed: int, trials: int, workers: int = 2, 
                 done += 1
                 if progress:
                     progress(done, value, study.best_value)
-    best = min(history, key=lambda h: h["value"])
-    return Fit(dict(best["params"]), best["value"], best["statistics"], history)
+        chosen = sorted(history, key=lambda h: h["value"])[:finalists]
+        seeds = recheck_seeds(seed, rechecks)
+        futures = [[pool.submit(evaluate, h["params"], s, runs, iterations) for s in seeds] for h in chosen]
+        rows = []
+        for h, runs_of in zip(chosen, futures):
+            values = [h["value"]] + [objective(f.result(), target) for f in runs_of]
+            rows.append({"trial": h["trial"], "params": h["params"], "seeds": [seed, *seeds], "values": values,
+                         "mean": float(np.mean(values))})
+    best = min(rows, key=lambda r: r["mean"])
+    statistics_of = next(h["statistics"] for h in history if h["trial"] == best["trial"])
+    return Fit(dict(best["params"]), best["mean"], statistics_of, history, rows)

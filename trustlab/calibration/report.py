@@ -151,12 +151,23 @@ def write_report(out: Path, profile: Profile, simulated_runs: Mapping[str, Seque
         f"{elapsed / 60:.1f} minutes. Recorded sessions: `{cal['data']}`.",
         "",
         f"The profile: `{out / 'profile.json'}` (load it with `trustlab experiment --camera FILE`). "
-        f"Objective {cal['objective']:.4f} (weighted squared relative gaps; weights "
+        f"Objective {cal['objective']:.4f} (its mean over the seeds it ran on; weighted squared relative gaps; weights "
         + ", ".join(f"{k} {v:g}" for k, v in WEIGHTS.items()) + ").",
         "",
         "## Each statistic beside its target",
         "",
         *statistics_table(cal["statistics"], cal["targets"]),
+        "",
+        "## The finalists, run again on other seeds",
+        "",
+        "The search ran every trial on seed " + str(cal["seed"]) + "; its best "
+        + str(len(cal["finalists"])) + " ran again on other seeds, and the one with the lowest mean "
+        "objective is the profile (the statistics above are its run on the search's seed).",
+        "",
+        "| Trial | Objective per seed | Mean |",
+        "| ---: | --- | ---: |",
+        *(f"| {f['trial']} | " + ", ".join(f"{s}: {v:.3f}" for s, v in zip(f["seeds"], f["values"]))
+          + f" | {f['mean']:.3f}{' (chosen)' if f['params'] == best else ''} |" for f in cal["finalists"]),
         "",
         "## The fitted parameters",
         "",

@@ -16,7 +16,7 @@ from .report import write_report
 from .simulate import simulate
 
 
-def calibrate(out: Path, *, data: Path | None = None, seed: int = 0, trials: int = 120, workers: int = 2,
+def calibrate(out: Path, *, data: Path | None = None, seed: int = 0, trials: int = 200, workers: int = 2,
               runs: int = 5, iterations: int = 500,
               progress: Callable[[int, float, float], None] | None = None) -> Profile:
     """Fit the study profile to the recordings at ``data`` (default: the shared folder's);
@@ -39,7 +39,7 @@ def calibrate(out: Path, *, data: Path | None = None, seed: int = 0, trials: int
     profile = Profile(parts["camera"], parts["memory"], {
         "seed": seed, "trials": trials, "runs": runs, "iterations": iterations, "data": str(found),
         "objective": result.best_value, "point": result.best_point, "statistics": result.best_statistics,
-        "targets": target,
+        "targets": target, "finalists": result.finalists,
     })
     profile.save(out / "profile.json")
     simulated = simulate(profile.memory, profile.camera, seed=seed, runs=runs, iterations=iterations)

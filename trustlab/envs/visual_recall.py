@@ -19,7 +19,9 @@ from gymnasium import spaces
 
 from clients.pepper.camera import CameraModel
 from services.agent.sarsa import LearnerParams, reward
-from services.agent.step import LearnerState, Perception, StepDraws, StepRecord, initial_state, perceive, run_sync
+from services.agent.manager import camera_model
+from services.agent.step import (LearnerState, Perception, StepDraws, StepRecord, draw_rng, initial_state, perceive,
+                                 run_sync)
 from services.common.scene import Scene, default_scene, load_scene
 from services.instructors.strategies import STRATEGIES
 from services.memory.hopfield import DEFAULT_MAX_SWEEPS
@@ -76,7 +78,9 @@ class VisualRecallEnv(gym.Env):
     Arguments: ``instructor`` one of ``reliable``, ``less-reliable``, ``random``,
     ``mixed``, ``adversarial`` with its ``instructor_params`` (e.g. ``{"reliability":
     0.7}`` for mixed); ``scene`` a :class:`Scene` or a scene folder (default: the
-    built-in scene); ``camera`` the camera model, or None to recall the cell image itself;
+    built-in scene); ``camera`` the camera model (default ``"session"``: the one an agent's session films with,
+    the perception's camera), or None to recall the cell image itself; a model films in the run's light
+    (:meth:`CameraModel.for_run`);
     ``image_format`` of the hand-over to the memory (``pnm``: the raw pixels, as the agent
     sends them; ``jpeg``: quality 95); ``perception`` the memory's perception profile
     (``clean`` or ``study``; None: ``TRUSTLAB_MEMORY_PERCEPTION``, else the default), and its
@@ -93,7 +97,7 @@ class VisualRecallEnv(gym.Env):
         instructor_params: Mapping[str, float] | None = None,
         max_steps: int = 500,
         scene: Scene | str | Path | None = None,
-        camera: CameraModel | None = CameraModel(),
+        camera: CameraModel | None | str = "session",
         image_format: str = "pnm",
         perception: str | None = None,
         order: int | None = None,
@@ -141,7 +145,12 @@ class VisualRecallEnv(gym.Env):
             start = initial_state(self.run_seed, self.n_cells)
         elif not self.observation_space.contains(start):
             raise ValueError(f"options['start'] must be a cell 0..{self.n_cells - 1}, got {start!r}")
-        self._world = self.system.world(self.instructor, self.instructor_params, camera=self.camera,
+        camera = self.camera
+        if camera == "session":  # the agent's: the perception's camera
+            camera = camera_model({}, "sim", self.perception.profile)
+        if camera is not None:  # in the run's room, as an agent's session films
+            camera = camera.for_run(draw_rng(self.run_seed, 0, "lighting"))
+        self._world = self.system.world(self.instructor, self.instructor_params, camera=camera,
                                         image_format=self.image_format)
         self._robot = self._world.robot = _Filming(self._world.robot)
         self._cell, self._steps = int(start), 0
