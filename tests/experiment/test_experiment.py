@@ -34,7 +34,10 @@ def assert_nothing_listens(ports: dict[str, int]) -> None:
 
 @pytest.mark.parametrize("seed", [1, 2, 3])
 async def test_the_robot_trusts_the_reliable_instructor_across_seeds(seed, tmp_path):
-    opts = ExperimentOptions(runs=3, iterations=150, seed=seed, transport="inprocess", out=tmp_path)
+    # under the clean perception a short protocol already separates the instructors; under the
+    # study's, as on its robot, 5 runs of 500 steps are needed (bench/bench_study.py checks it)
+    opts = ExperimentOptions(runs=3, iterations=150, seed=seed, transport="inprocess", out=tmp_path,
+                             perception="clean")
     summary = await run_experiment(opts, Console(quiet=True))
     ins = summary["instructors"]
     assert summary["trusted"] == "reliable", {n: v["avg"] for n, v in ins.items()}

@@ -162,7 +162,8 @@ class Fit:
 
 def fit(target: Mapping[str, Any], *, seed: int, trials: int, workers: int = 2, runs: int = 5,
         iterations: int = 500, finalists: int = FINALISTS, rechecks: int = RECHECK_SEEDS,
-        progress: Callable[[int, float, float], None] | None = None) -> Fit:
+        progress: Callable[[int, float, float], None] | None = None,
+        on_trial: Callable[[dict[str, Any]], None] | None = None) -> Fit:
     """Search :data:`SPACE` with ``trials`` trials, all on ``seed``; then run the best
     ``finalists`` again on ``rechecks`` other seeds and keep the one whose mean objective is
     lowest, so that the choice is not one seed's luck. Returns it and every trial's figures."""
@@ -184,6 +185,8 @@ def fit(target: Mapping[str, Any], *, seed: int, trials: int, workers: int = 2, 
                 study.tell(trial, value)
                 history.append({"trial": trial.number, "params": trial.params, "value": value,
                                 "statistics": stats})
+                if on_trial:
+                    on_trial(history[-1])
                 done += 1
                 if progress:
                     progress(done, value, study.best_value)

@@ -30,11 +30,14 @@ def calibrate(out: Path, *, data: Path | None = None, seed: int = 0, trials: int
     target = targets(recorded)
     out.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    result = fit(target, seed=seed, trials=trials, workers=workers, runs=runs, iterations=iterations,
-                 progress=progress)
-    with (out / "trials.jsonl").open("w") as f:
-        for h in result.history:
-            f.write(json.dumps(h) + "\n")
+    with (out / "trials.jsonl").open("w") as log:  # each trial as it ends: a stopped search keeps them
+
+        def keep(trial: dict) -> None:
+            log.write(json.dumps(trial) + "\n")
+            log.flush()
+
+        result = fit(target, seed=seed, trials=trials, workers=workers, runs=runs, iterations=iterations,
+                     progress=progress, on_trial=keep)
     parts = profile_of(result.best_point)
     profile = Profile(parts["camera"], parts["memory"], {
         "seed": seed, "trials": trials, "runs": runs, "iterations": iterations, "data": str(found),

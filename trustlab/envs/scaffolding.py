@@ -25,6 +25,7 @@ import numpy as np
 from gymnasium import spaces
 
 from clients.pepper.profiles import is_simulated
+from services.agent.manager import run_camera
 from services.agent.sarsa import reward
 from services.agent.step import StepDraws, initial_state, perceive, run_sync
 from services.common.scene import Scene, default_scene, load_scene
@@ -113,7 +114,8 @@ class ScaffoldingEnv(ParallelEnv):
             start = initial_state(self.run_seed, self.n_cells)
         elif not 0 <= int(start) < self.n_cells:
             raise ValueError(f"options['start'] must be a cell 0..{self.n_cells - 1}, got {start!r}")
-        self._worlds = {a: self.system.robot_world(None, robot=self.robots[a]) for a in AGENTS}
+        self._worlds = {a: self.system.robot_world(None, robot=self.robots[a], camera=run_camera(
+            {}, self.robots[a], self.system.bank.perception, self._seeds[a])) for a in AGENTS}
         self.agents = list(AGENTS)
         self._cell, self._steps, self._learner_reward = int(start), 0, 1
         seen = {a: self._look(a, self._cell) for a in AGENTS}
