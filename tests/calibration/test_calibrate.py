@@ -91,3 +91,23 @@ def test_calibrate_writes_its_profile_and_report_and_reproduces_them_by_seed(tmp
     assert r.returncode == 0, r.stderr
     run = json.loads((tmp_path / "run" / "runs" / "reliable" / "run_0.json").read_text())
     assert run["cell_kinds"][0] == "stored"
+
+
+def test_the_defaults_are_the_shipped_calibration():
+    """The shipped profile file, CameraModel's defaults and the study perception's U agree."""
+    import dataclasses
+
+    from clients.pepper.camera import CameraModel
+    from services.memory.settings import DEFAULT_PERCEPTION, PROFILES
+    from trustlab.calibration.profile import SHIPPED
+
+    shipped = Profile.load(SHIPPED)
+    defaults = CameraModel()
+    for name, value in shipped.camera.items():
+        have = getattr(defaults, name)
+        assert (list(have) if isinstance(have, tuple) else have) == value, name
+    assert shipped.memory == {"perception": "study", "energy_window": PROFILES["study"]["energy_window"]}
+    assert DEFAULT_PERCEPTION == "study"
+    cal = shipped.calibration
+    assert (cal["seed"], cal["runs"], cal["iterations"]) == (0, 5, 500) and cal["trials"] >= 100
+    assert set(dataclasses.asdict(defaults)) >= set(shipped.camera)
