@@ -88,27 +88,27 @@ class CameraModel:
     hfov_deg: float = HFOV_DEG
     vfov_deg: float = VFOV_DEG
     #: height of the screen in the image at the nominal distance, as a fraction of the image height
-    screen_fraction: float = 0.5
+    screen_fraction: float = 0.5059
     #: where the screen's centre sits in the unrotated image, as fractions (x, y) of its width
     #: and height (0.5, 0.5: straight ahead; the study's robot saw it low and to the right)
     screen_center: tuple[float, float] = (0.5484375, 0.7125)
     #: bezel width as a fraction of the screen height
     bezel_fraction: float = 0.06
-    max_yaw_deg: float = 0.068
-    max_pitch_deg: float = 0.068
-    max_roll_deg: float = 0.068
+    max_yaw_deg: float = 0.007
+    max_pitch_deg: float = 0.007
+    max_roll_deg: float = 0.007
     #: relative distance jitter (0.08: the screen appears 8 % smaller or larger)
-    max_scale_jitter: float = 0.0035
+    max_scale_jitter: float = 0.0054
     blur_sigma: tuple[float, float] = (0.4, 1.2)
     #: multiplicative lighting change; each channel also gets a small white-balance tint
-    gain: tuple[float, float] = (0.831, 0.8833)
+    gain: tuple[float, float] = (0.8598, 0.9053)
     max_tint: float = 0.04
-    offset: tuple[float, float] = (-5.11, 5.11)
+    offset: tuple[float, float] = (-3.71, 3.71)
     #: the room's lighting of one run (a session), drawn once by :meth:`for_run`: it scales
     #: ``gain`` and shifts ``offset``, which then vary look by look around it
-    run_gain: tuple[float, float] = (0.8482, 1.1518)
-    run_offset: tuple[float, float] = (-13.05, 13.05)
-    noise_sigma: float = 11.33
+    run_gain: tuple[float, float] = (0.9792, 1.0208)
+    run_offset: tuple[float, float] = (-18.79, 18.79)
+    noise_sigma: float = 15.96
     #: None: raw frames; an int 1-100: JPEG-compress each film at that quality
     jpeg_quality: int | None = None
     #: "gray": uint8 (H, W), the Y of kYuvColorSpace; "bgr": uint8 (H, W, 3), kBGRColorSpace

@@ -41,7 +41,7 @@ PROFILES: dict[str, dict] = {
               "energy_window": DEFAULT_WINDOW},
     # U: the calibration's (trustlab/calibration/study-profile.json)
     "study": {"crop": "fixed", "resize": "linear", "threshold": 125, "order": 2, "energy": "study",
-              "energy_window": 4490},
+              "energy_window": 5593},
 }
 
 

@@ -54,7 +54,7 @@ SPACE: tuple[Param, ...] = (
 STUDY_SCREEN_CENTER = ((238 + 464) / 2 / 640, (232 + 452) / 2 / 480)
 
 #: how much each group of statistics weighs in the objective (squared relative gaps)
-WEIGHTS = {"kind_ratios": 2.0, "negative_share": 4.0, "plus_after_asking": 1.0, "final_reward": 2.0,
+WEIGHTS = {"kind_ratios": 2.0, "negative_share": 4.0, "plus_after_asking": 1.0, "final_reward": 3.0,
            "interactions": 2.0, "cell_spread": 0.5}
 
 
@@ -142,7 +142,7 @@ def evaluate(point: Mapping[str, float], seed: int, runs: int, iterations: int) 
 
 
 #: how many of the search's best trials are run again on other seeds, and on how many
-FINALISTS, RECHECK_SEEDS = 4, 3
+FINALISTS, RECHECK_SEEDS = 6, 4
 
 
 def recheck_seeds(seed: int, count: int = RECHECK_SEEDS) -> list[int]:
