@@ -8,12 +8,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from services.agent.metrics import instructor_order
 from services.agent.records import RunRecord
 from trustlab.analysis.against_study import KINDS
+from trustlab.analysis.figures import save_figure
 
 from .fit import SPACE, WEIGHTS, residuals
 from .profile import Profile
@@ -26,12 +26,6 @@ _LABELS = {
     "interactions": "interactions over the runs (Table I), {}",
     "cell_spread": "spread of a cell's mean energy across runs (mean CV)",
 }
-
-
-def _save(fig: Figure, path: Path) -> Path:
-    FigureCanvasAgg(fig)
-    fig.savefig(path, dpi=100)
-    return path
 
 
 def relative_energies(runs: Mapping[str, Sequence[RunRecord]]) -> dict[str, np.ndarray]:
@@ -71,7 +65,7 @@ def energy_figure(simulated: Mapping[str, Sequence[RunRecord]], recorded: Mappin
     ax.grid(alpha=0.3, axis="y")
     ax.legend()
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def reward_figure(simulated: Mapping[str, Sequence[RunRecord]], recorded: Mapping[str, Sequence[RunRecord]],
@@ -92,7 +86,7 @@ def reward_figure(simulated: Mapping[str, Sequence[RunRecord]], recorded: Mappin
     np.atleast_1d(axes)[0].set_ylabel("cumulative reward")
     np.atleast_1d(axes)[0].legend()
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def search_figure(history: Sequence[Mapping[str, Any]], path: Path) -> Path:
@@ -108,7 +102,7 @@ def search_figure(history: Sequence[Mapping[str, Any]], path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    return _save(fig, path)
+    return save_figure(fig, path)
 
 
 def _fmt(value: Any) -> str:
