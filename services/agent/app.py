@@ -91,7 +91,7 @@ def create_app(settings: AgentSettings | None = None,
                         limit: Annotated[int | None, Query(ge=1, le=1_000_000)] = None) -> list[dict]:
         return m.store.steps(row["id"], offset=offset, limit=limit)
 
-    @app.get("/sessions/{session_id}/record", responses=errors(404))
+    @app.get("/sessions/{session_id}/record", responses=errors(404, 409))
     async def get_record(row: Session, m: Manager) -> dict:
         """The finished session as a run record: what `trustlab analyze` reads."""
         return run_record(row, m.store.steps(row["id"])).to_dict()

@@ -6,7 +6,7 @@ import numpy as np
 
 from services.agent.metrics import summarize
 from services.agent.records import RunRecord
-from services.common.errors import NotFound
+from services.common.errors import Conflict, NotFound
 
 from .schemas import STATUSES, ExperimentInfo, SessionInfo
 from .store import Store
@@ -28,7 +28,8 @@ def run_record(row: dict, steps: list[dict]) -> RunRecord:
     config, final = row["config"], row["final"]
     scene = config["scene"]
     if final is None:
-        raise NotFound(f"session {row['id']} has not finished ({row['status']}, {row['steps_done']} steps)")
+        raise Conflict(f"session {row['id']} has not finished ({row['status']}, {row['steps_done']} steps): "
+                       "its record is made when it is done")
     return RunRecord(
         instructor=config["instructor"], run=config.get("run") or 0, seed=config["seed"],
         cumulative=np.array([s["cumulative_reward"] for s in steps]),

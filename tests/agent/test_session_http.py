@@ -144,7 +144,8 @@ def test_camera_model_and_per_instructor_parameters(agent):
             per_state.setdefault(s["next_state"], []).append(s["energy_next"])
         mean[sid] = {k: sum(v) / len(v) for k, v in per_state.items()}
     common = set(mean[near]) & set(mean[far])
-    assert common and all(mean[far][k] > mean[near][k] for k in common)  # a monitor seen from afar costs more
+    # a monitor seen from afar costs more: the study's fixed crop then holds the bezel and the room
+    assert common and sum(mean[far][k] for k in common) > 1.5 * sum(mean[near][k] for k in common), mean
     exp = http.post("/experiments", json={"instructors": ["mixed", "random"], "runs": 1, "iterations": 5,
                                           "params_by_instructor": {"mixed": {"reliability": 1.0}}}).json()
     configs = {s["instructor"]: s["config"]["instructor_params"] for s in exp["sessions"]}

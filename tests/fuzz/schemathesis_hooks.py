@@ -50,6 +50,9 @@ BEYOND_THE_DOCUMENT: dict[str, tuple[frozenset[str], re.Pattern]] = {
     "patterns stored together have one length, and distinct names: JSON Schema compares no two items": (
         frozenset({"PUT /memories"}),
         re.compile(r"all stored patterns must have the same length|stored pattern names must be unique")),
+    "the study's energy rule needs two units or more, and the rule runs is the service's setting": (
+        frozenset({"PUT /memories"}),
+        re.compile(r"the study rule draws from units 0\.\.N-2: it needs N >= 2")),
     "a pattern recalled has the stored patterns' length, which PUT /memories sets: not fixed in a document": (
         frozenset({"POST /recall", "POST /recall/image"}),
         re.compile(r"pattern has \d+ values; the memory holds patterns of \d+")),

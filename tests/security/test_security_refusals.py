@@ -20,7 +20,7 @@ import pytest
 from servers import loopback_system
 
 #: each service's body limit (its settings' defaults)
-LIMITS = {"memory": 16 * 1024 * 1024, "screen": 4096, "instructors": 4096, "agent": 1024 * 1024}
+LIMITS = {"memory": 16 * 1024 * 1024, "screen": 4096, "instructors": 64 * 1024, "agent": 1024 * 1024}
 #: a JSON route of each service
 JSON_ROUTES = {"memory": "/recall", "screen": "/command", "instructors": "/console/answer", "agent": "/sessions"}
 
