@@ -55,7 +55,7 @@ def test_the_routes_document_what_they_answer(monkeypatch):
     """The refusals the issue found undocumented, each on its route."""
     expected = {
         "agent": {"GET /sessions/{session_id}": {"404", "422"}, "GET /sessions/{session_id}/steps": {"404", "422"},
-                  "GET /sessions/{session_id}/record": {"404", "422"},
+                  "GET /sessions/{session_id}/record": {"404", "409", "422"},
                   "POST /sessions/{session_id}/resume": {"401", "404", "409", "422", "503"},
                   "GET /experiments/{experiment_id}": {"404", "422"},
                   "POST /sessions": {"401", "413", "422", "503"}, "POST /experiments": {"401", "413", "422", "503"}},
