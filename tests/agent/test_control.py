@@ -52,6 +52,11 @@ def test_queued_sessions_show_their_place_and_a_full_queue_refuses_new_work(agen
     assert agent.get(f"/sessions/{b['id']}").json()["queue_position"] == 1
     assert agent.get(f"/sessions/{c['id']}").json()["queue_position"] == 2
     assert agent.get(f"/sessions/{a}").json()["queue_position"] is None
+    # a session that exists but is not done has no record yet (409), one that does not exist 404
+    for session_id, status in ((a, "running"), (b["id"], "queued")):
+        early = agent.get(f"/sessions/{session_id}/record")
+        assert early.status_code == 409 and f"has not finished ({status}" in early.json()["detail"], early.text
+    assert agent.get("/sessions/nope/record").status_code == 404
     health = agent.get("/healthz").json()
     assert (health["sessions_running"], health["sessions_queued"]) == (1, 2)
 
