@@ -252,7 +252,7 @@ def create_app(settings: InstructorSettings | None = None,
             response.status_code = 200
         return _caregiver_info(name, body.session, caregiver)
 
-    @app.get("/instructors/{name}/sessions/{session}", responses=errors(404))
+    @app.get("/instructors/{name}/sessions/{session}", responses=errors(404, 502, 503))
     async def caregiver_state(name: str, session: str, caregivers: CaregiversDep) -> CaregiverInfo:
         return _caregiver_info(name, session, await caregivers.get(name, session))
 

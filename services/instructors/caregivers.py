@@ -152,7 +152,7 @@ class Caregivers:
         """The caregiver's robot, filming as an agent's session would: its profile's camera under
         the memory's perception, in the light of its own run (its seed tree's)."""
         if self._perception is None:
-            self._perception = (await self.memory.memories()).perception
+            self._perception = (await _seeing(self.memory.memories())).perception
         screen = CellScreen(self.screen, n_cells)
         camera = run_camera({}, ROBOT, self._perception, caregiver_seed(seed))
         robot = make_robot(ROBOT, frames=screen.frame_png, camera=camera, where=f"{self.screen.base_url}/cells")

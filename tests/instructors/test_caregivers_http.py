@@ -14,7 +14,7 @@ import httpx
 import numpy as np
 import pytest
 
-from servers import running_server
+from servers import free_port, running_server
 from services.agent.sarsa import LearnerParams
 from services.instructors.app import create_app
 from services.instructors.settings import InstructorSettings
@@ -125,3 +125,22 @@ def test_bad_input_gets_a_4xx_naming_the_problem(screen_url, memory_url, tmp_pat
     # the service's trust file is the default trust component
     with instructors(screen_url, memory_url, tmp_path / "db2.sqlite", trust_file=trust_file) as http:
         assert _create(http, name="caregiver-trust").status_code == 201
+
+
+def test_a_caregiver_whose_memory_is_down_answers_503_and_the_service_keeps_serving(screen_url, memory_url,
+                                                                                    tmp_path):
+    db = tmp_path / "db.sqlite"
+    with instructors(screen_url, memory_url, db) as http:
+        assert _create(http, name="caregiver-base").status_code == 201
+    down = f"http://127.0.0.1:{free_port()}"
+    with instructors(screen_url, down, tmp_path / "fresh.sqlite") as http:
+        made = _create(http, name="caregiver-base")
+        assert made.status_code == 503 and "memory service" in made.json()["detail"], made.text
+    # a caregiver rebuilt from the database needs its robot's memory too: 503, not a crash
+    with instructors(screen_url, down, db) as http:
+        for answer in (http.get("/instructors/caregiver-base/sessions/s1"),
+                       http.get("/instructors/caregiver-base/suggest", params={"state": 3, "session": "s1"})):
+            assert answer.status_code == 503 and "unreachable" in answer.json()["detail"], answer.text
+        assert http.get("/healthz").status_code == 200
+    with instructors(screen_url, memory_url, db) as http:  # the memory back: the same caregiver
+        assert http.get("/instructors/caregiver-base/sessions/s1").json()["steps"] == 0
