@@ -28,8 +28,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from types import ModuleType
 
-from trustlab.analysis import analyze
 from trustlab.analysis import figures as current
+from trustlab.analysis.folder import analyze
 
 ROOT = Path(__file__).resolve().parent.parent
 MODULE = "trustlab/analysis/figures.py"

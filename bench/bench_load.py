@@ -27,8 +27,8 @@ from dataclasses import dataclass, field
 
 import httpx
 import numpy as np
-
 from workload import IMAGE_TYPE, free_port, recall_workload  # bench/ is on the path when run as a script
+
 from trustlab.launcher import ORDER, Launcher
 
 INSTRUCTORS = ("reliable", "less-reliable", "random")

@@ -14,8 +14,8 @@ import time
 
 import httpx
 import numpy as np
-
 from workload import IMAGE_TYPE, free_port, recall_workload  # bench/ is on the path when run as a script
+
 from trustlab.launcher import Launcher
 
 

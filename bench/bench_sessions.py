@@ -19,11 +19,11 @@ from pathlib import Path
 
 import httpx
 from rich.console import Console
+from workload import free_port  # bench/ is on the path when run as a script
 
 from trustlab.experiment import ExperimentOptions
 from trustlab.launcher import ORDER, Launcher
 from trustlab.protocol import run_experiment
-from workload import free_port  # bench/ is on the path when run as a script
 
 
 def wait(http: httpx.Client, path: str) -> dict:

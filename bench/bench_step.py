@@ -1,6 +1,6 @@
 """Where one learning step's time goes, in-process, over loopback HTTP and on the core, side by side.
 
-Replays what a session does each step (services/agent/step.py: `perceive`, and the
+Replays what a session does each step (domain/step.py: `perceive`, and the
 instructor on a negative reward) with one session, timing each part of the step's world:
 the voice command to the screen, the robot fetching the monitor's frame, the simulated
 film, the recall (over HTTP: the image's encoding, the request, the screen search, 32x32,
@@ -27,17 +27,17 @@ from collections import defaultdict
 
 import httpx
 import numpy as np
+from workload import free_port  # bench/ is on the path when run as a script
 
 from clients.pepper.sim import SimulatedPepper
+from domain.step import LearnerState, StepDraws, World, perceive, step
 from services.agent.session import SessionConfig, client_world, encode_camera_image
-from services.agent.step import LearnerState, StepDraws, World, perceive, step
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
 from trustlab.core import CoreSystem
 from trustlab.launcher import Launcher
 from trustlab.system import BASE, inprocess_system
-from workload import free_port  # bench/ is on the path when run as a script
 
 PARTS = ("command", "frame", "film", "recall", "suggest", "whole step")
 CONFIG = SessionConfig(instructor="reliable", iterations=1, seed=1, n_states=20)

@@ -8,7 +8,7 @@ has the seed of run ``k`` of ``trustlab experiment --seed S`` (so the sarsa rows
 experiment's sessions) and draws from its seed tree, so the learners differ only in how
 they learn.
 
-- ``sarsa``: the study's learner, the agent's own step (``services.agent.step``; mu 0.7,
+- ``sarsa``: the study's learner, the agent's own step (``domain.step``; mu 0.7,
   gamma 0.4, Q in [-0.5, -0.4)), on-policy target ``Q(s', a')``;
 - ``q-learning``: the same with the off-policy target ``max_a Q(s', a)``;
 - ``bandit``: no state at all, a sample-average value per next cell.
@@ -27,9 +27,8 @@ import gymnasium as gym
 import numpy as np
 
 import trustlab.envs  # noqa: F401  (registers the env)
-from services.agent.manager import run_seed
-from services.agent.sarsa import LearnerParams, epsilon_greedy, initial_q
-from services.agent.step import StepDraws, draw_rng
+from domain.sarsa import LearnerParams, epsilon_greedy, initial_q
+from domain.step import StepDraws, draw_rng, run_seed
 from trustlab.envs.visual_recall import study_learner
 
 INSTRUCTORS = ("reliable", "less-reliable", "random")

@@ -8,7 +8,7 @@ import socket
 import numpy as np
 
 from clients.pepper.camera import CameraModel
-from services.common.imaging import PNM_TYPES, encode_pnm
+from domain.imaging import PNM_TYPES, encode_pnm
 from services.common.scene import default_scene
 from services.memory.preprocess import pattern_vectors
 

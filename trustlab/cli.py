@@ -7,7 +7,7 @@ from pathlib import Path
 
 import typer
 
-from services.agent.sarsa import learner_fields
+from domain.sarsa import learner_fields
 from services.common.serve import DEFAULT_HOST, SERVICES
 from services.memory.settings import DEFAULT_PERCEPTION, PERCEPTIONS
 
@@ -77,7 +77,7 @@ def up(
 
     Each runs on its DESIGN port, or on the one its TRUSTLAB_<NAME>_URL names.
     """
-    from trustlab.launcher import LaunchError, Launcher, run_until_signal
+    from trustlab.launcher import Launcher, LaunchError, run_until_signal
 
     def announce(urls: dict[str, str]) -> None:
         typer.echo("TrustLab is up:")
@@ -169,8 +169,8 @@ def experiment(
     """
     from rich.console import Console
 
+    from domain.records import AnalysisError
     from services.agent.schemas import Learner
-    from trustlab.analysis import AnalysisError
     from trustlab.experiment import TRANSPORTS, ExperimentError, ExperimentOptions, print_decision
     from trustlab.protocol import run_experiment
 
@@ -256,7 +256,8 @@ def cancel(
 
     A cancelled session stops at a step boundary and is never resumed.
     """
-    from trustlab.control import ControlError, cancel as cancel_ids
+    from trustlab.control import ControlError
+    from trustlab.control import cancel as cancel_ids
 
     try:
         done, refused = asyncio.run(cancel_ids(ids))
@@ -286,7 +287,7 @@ def calibrate(
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from services.agent.records import DataNotFound
+    from domain.records import DataNotFound
     from trustlab.calibration.run import calibrate as run
 
     with Progress(TextColumn("calibrating"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
@@ -314,8 +315,8 @@ def analyze(
     """The summary, report and figures from recorded sessions."""
     from rich.console import Console
 
-    from services.agent.records import is_results_dir
-    from trustlab.analysis import AnalysisError, analyze as run_analysis
+    from domain.records import AnalysisError, is_results_dir
+    from trustlab.analysis.folder import analyze as run_analysis
     from trustlab.experiment import print_decision
 
     out = out or (path if is_results_dir(path) else Path("results") / f"analysis-{path.resolve().name}")
@@ -349,7 +350,7 @@ def scaffold(
     trust_iterations: int = typer.Option(498, min=1, help="steps of each of those runs"),
 ) -> None:
     """The successor study's robot-robot scaffolding ablation (caregivers and trust transfer), on the core."""
-    from services.common.errors import DomainError
+    from domain.errors import DomainError
     from trustlab.analysis.scaffolding import print_summary
     from trustlab.scaffold import ScaffoldOptions, run_scaffold
 

@@ -5,7 +5,7 @@ the Gymnasium env steps on: the screen's :class:`~services.screen.display.Displa
 :class:`~services.screen.monitor.Monitor` per session, the simulated Pepper filming that
 monitor's frames through its camera model, the memory's :class:`~services.memory.bank.MemoryBank`
 and the instructors' strategies, called directly: no ASGI, no sockets. The step
-(services/agent/step.py), its seed tree and the agent's session loop and store are those
+(domain/step.py), its seed tree and the agent's session loop and store are those
 of the agent, each part configured as its service would be by its settings (so
 ``TRUSTLAB_MEMORY_*`` apply), so the same seed gives the same records as over HTTP.
 """
@@ -25,20 +25,20 @@ import numpy as np
 from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
 from clients.pepper.profiles import is_simulated
+from domain.command import parse_command
+from domain.errors import Invalid, NotFound
+from domain.step import Instructor, World
 from services.agent.manager import UNFINISHED, experiment_configs, session_camera
 from services.agent.results import experiment_info, run_record
 from services.agent.schemas import ExperimentCreate, ExperimentInfo
 from services.agent.session import SessionConfig, SessionRunner, encode_camera_image
-from services.agent.step import Instructor, World
 from services.agent.store import Store
-from services.common.errors import Invalid, NotFound
 from services.common.scene import Scene, default_scene, load_scene, session_scene
 from services.instructors.strategies import STRATEGIES, SceneView, advice_rng
 from services.memory.bank import MemoryBank
 from services.memory.preprocess import to_bipolar
 from services.memory.schemas import RecallResponse
 from services.memory.settings import MemorySettings, memory_settings
-from services.screen.command import parse_command
 from services.screen.display import Display
 from services.screen.monitor import Monitor
 from services.screen.settings import ScreenSettings
@@ -126,7 +126,7 @@ class CoreSystem:
     def robot_world(self, instructor: Instructor | None, *, robot: str = "sim", camera: Any = "profile",
                     image_format: str = "pnm") -> World:
         """A world of the simulated robot ``robot`` (``sim``, ``sim:nao``, ...) on a monitor of its own,
-        advised by ``instructor`` (any :class:`~services.agent.step.Instructor`, e.g. a caregiver;
+        advised by ``instructor`` (any :class:`~domain.step.Instructor`, e.g. a caregiver;
         None: alone). ``camera``: a CameraModel, None (no camera), or the profile's."""
         screen = CoreScreen(self.display)
         cameras = {} if camera == "profile" else {"camera": camera}

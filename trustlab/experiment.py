@@ -28,6 +28,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from clients.pepper.profiles import is_simulated
+from domain.records import RunRecord, run_path
 from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
 from services.common.client import ServiceError
@@ -35,8 +36,7 @@ from services.common.serve import URL_ENV, default_url
 from services.memory.client import MemoryClient
 from services.memory.settings import PERCEPTIONS
 from services.screen.client import ScreenClient
-from trustlab.analysis import RunRecord, run_path
-from trustlab.launcher import ORDER, LaunchError, Launcher, healthy
+from trustlab.launcher import ORDER, Launcher, LaunchError, healthy
 
 STUDY_INSTRUCTORS = ("reliable", "less-reliable", "random")
 #: how the sessions reach the services: over HTTP (loopback or remote), in this process through

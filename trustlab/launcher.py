@@ -224,7 +224,7 @@ class Launcher:
         self.processes.clear()
         self._pumps.clear()
 
-    def __enter__(self) -> "Launcher":
+    def __enter__(self) -> Launcher:
         return self
 
     def __exit__(self, *exc) -> None:

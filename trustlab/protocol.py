@@ -11,7 +11,7 @@ import asyncio
 
 from rich.console import Console
 
-from trustlab.analysis import analyze
+from trustlab.analysis.folder import analyze
 from trustlab.experiment import ExperimentError, ExperimentOptions, run_here
 from trustlab.workers import run_in_workers
 

@@ -8,7 +8,7 @@ Q matrix such as ``../shared/tcds2022/Data/reliable_bot/q_mat_3.pkl``). Then eac
 condition's runs, the Nao learner (``sim:nao``) on the core transport:
 
 - ``caregiver-tom``, ``caregiver-trust``, ``caregiver-base``: a caregiver Pepper of that
-  kind (``services.instructors.caregiver``) suggests when the learner's reward is
+  kind (``domain.caregiver``) suggests when the learner's reward is
   negative and learns alongside, looking at the same cells with its own camera and memory;
 - ``trust-transfer``: the Nao alone (it chooses epsilon-greedily after a negative reward
   too), its Q starting as the trust component.
@@ -42,13 +42,12 @@ from typing import Any
 
 import numpy as np
 
-from clients.pepper.profiles import is_simulated, profile
-from services.agent.manager import run_camera, run_seed
-from services.agent.records import DataNotFound, RecordError, RunRecord, load_results, run_path
-from services.agent.sarsa import LearnerParams
-from services.agent.step import LearnerState, perceive, run_sync, step
-from services.common.errors import Invalid
-from services.instructors.caregiver import CAREGIVERS, Caregiver, caregiver_seed, check_trust, follow, look
+from clients.pepper.profiles import is_simulated, profile, run_camera
+from domain.caregiver import CAREGIVERS, Caregiver, caregiver_seed, check_trust, follow, look
+from domain.errors import Invalid
+from domain.records import DataNotFound, RecordError, RunRecord, load_results, run_path
+from domain.sarsa import LearnerParams
+from domain.step import LearnerState, perceive, run_seed, run_sync, step
 from trustlab.analysis.scaffolding import (
     CONDITIONS,
     RECORDED,
@@ -354,8 +353,14 @@ class _Bars:
     """Rich progress: one bar for everything, one per run in flight."""
 
     def __init__(self, console: Any, total: int) -> None:
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
-            TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeElapsedColumn,
+            TimeRemainingColumn,
+        )
 
         self.progress = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                                  TextColumn("{task.fields[reward]}"), TimeElapsedColumn(), TimeRemainingColumn(),
@@ -462,7 +467,7 @@ def run_scaffold(opts: ScaffoldOptions, console: Any = None, system: CoreSystem 
 def write_scaffold(out: Path, opts: ScaffoldOptions, runs: dict[str, list[ScaffoldRun]],
                    trust_runs: list[RunRecord], source: dict[str, Any]) -> dict[str, Any]:
     """``summary.json``, ``report.md`` and the figures of the finished runs."""
-    from services.agent.metrics import summarize
+    from domain.metrics import summarize
 
     summary = summarize_conditions(runs, seed=opts.seed)
     instructors = {TRUST_INSTRUCTOR: trust_runs} if trust_runs else {}

@@ -6,8 +6,9 @@ import os
 from typing import Any
 
 from clients.pepper.profiles import is_simulated, profile
-from clients.pepper.robot import Robot, check_robot_spec
+from clients.pepper.robot import check_robot_spec
 from clients.pepper.sim import FrameSource
+from domain.step import Robot
 
 USER_ENV = "TRUSTLAB_ROBOT_USER"
 PASSWORD_ENV = "TRUSTLAB_ROBOT_PASSWORD"

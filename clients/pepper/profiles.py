@@ -11,10 +11,15 @@ so it is carried for the record (and a NAOqi subscription's rate).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
-from typing import Any
+import dataclasses
+import json
+from dataclasses import dataclass
 
-from clients.pepper.camera import HFOV_DEG, VFOV_DEG, CameraModel
+from pydantic import TypeAdapter, ValidationError
+
+from clients.pepper.camera import CLEAN_CAMERA, HFOV_DEG, VFOV_DEG, CameraModel
+from domain.step import draw_rng
+from domain.values import whole_number
 
 SIM = "sim"
 
@@ -31,10 +36,6 @@ class RobotProfile:
     @property
     def spec(self) -> str:
         return f"{SIM}:{self.name}"
-
-    def camera_with(self, **fields: Any) -> CameraModel:
-        """The profile's camera with some fields changed (e.g. a calibrated profile's)."""
-        return replace(self.camera, **fields)
 
 
 PROFILES = {
@@ -61,3 +62,35 @@ def profile(spec: str) -> RobotProfile:
         raise ValueError(f"unknown simulated robot {spec!r}: use 'sim' or one of "
                          f"{', '.join(p.spec for p in PROFILES.values())}")
     return PROFILES[name]
+
+
+def camera_model(fields: dict, robot: str = "sim", perception: str | None = None) -> CameraModel:
+    """The simulated camera of a session, its fields checked against the model's own types
+    (JSON lists become its (low, high) ranges), as the OpenAPI document declares them; the
+    fields not given are those of the robot's profile (``sim:nao``'s camera, ...), with the
+    ``clean`` perception's camera (:data:`~clients.pepper.camera.CLEAN_CAMERA`) under a
+    memory of that perception."""
+    unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
+    if unknown:
+        raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
+                         f"{[f.name for f in dataclasses.fields(CameraModel)]}")
+    try:  # strict as the request is, and as JSON (lists are the ranges' pairs); 5.0 is an integer there too
+        given = _CAMERA.validate_json(json.dumps({k: whole_number(v) for k, v in fields.items()}), strict=True)
+    except ValidationError as exc:
+        raise ValueError("camera: " + "; ".join(
+            f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc
+    if not is_simulated(robot):
+        return given
+    base = profile(robot).camera
+    if perception == "clean":
+        base = dataclasses.replace(base, **CLEAN_CAMERA)
+    return dataclasses.replace(base, **{k: getattr(given, k) for k in fields})
+
+
+_CAMERA = TypeAdapter(CameraModel)
+
+
+def run_camera(fields: dict, robot: str, perception: str | None, seed: int) -> CameraModel:
+    """A simulated robot's camera in one run's room: :func:`camera_model`, its lighting drawn
+    once from the seed tree of ``seed`` (:meth:`CameraModel.for_run`)."""
+    return camera_model(fields, robot, perception).for_run(draw_rng(seed, 0, "lighting"))

@@ -1,4 +1,4 @@
-"""The one robot interface the agent drives, its errors, and the robot spec strings.
+"""The robot's errors and spec strings; the interface the agent drives is :class:`domain.step.Robot`.
 
 Two implementations: :class:`clients.pepper.sim.SimulatedPepper` (``"sim"``: films the
 monitor's frames, handed to it by a callable, through a camera model) and
@@ -11,37 +11,19 @@ command to the screen's ``POST /command`` as a speech recogniser would).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Protocol, runtime_checkable
 from urllib.parse import urlsplit
 
-if TYPE_CHECKING:
-    import numpy as np
+from domain.errors import Unavailable
 
 NAOQI_SCHEMES = ("tcp", "tcps")
 
 
-class RobotError(Exception):
+class RobotError(Unavailable):
     """The robot could not do what was asked; the message says what and where."""
 
 
 class RobotUnavailable(RobotError):
     """No robot answers at the address (not started, wrong address, or gone for good)."""
-
-
-@runtime_checkable
-class Robot(Protocol):
-    async def say(self, text: str) -> None:
-        """Speak ``text`` (returns when the robot has said it)."""
-
-    async def capture(self, rng: np.random.Generator | None = None) -> np.ndarray:
-        """One camera image, uint8: gray (H, W) or BGR (H, W, 3) as the robot's camera is
-        set up (by default gray, (480, 640) for the top camera at kVGA in kYuv).
-
-        ``rng`` holds the film's draws (its step's camera draws) for a simulated camera; a
-        real camera has no use for it and ignores it."""
-
-    async def close(self) -> None:
-        """Release the camera and connections; the robot object is not used afterwards."""
 
 
 def check_robot_spec(spec: str) -> str:

@@ -47,7 +47,7 @@ import numpy as np
 
 from clients.pepper.camera import HFOV_DEG, VFOV_DEG, CameraModel
 from clients.pepper.sim import FRAMES
-from services.common.imaging import ImageError
+from domain.imaging import ImageError
 
 try:
     import qi

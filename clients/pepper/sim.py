@@ -17,7 +17,7 @@ import numpy as np
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import RobotError
-from services.common.imaging import ImageError, decode_image
+from domain.imaging import ImageError, decode_image
 
 log = logging.getLogger("trustlab.robot.sim")
 

@@ -11,8 +11,8 @@ import httpx
 from fastapi import Depends, FastAPI, Query, Request
 from sse_starlette.sse import EventSourceResponse
 
+from domain.errors import NotFound
 from services.common.auth import require_token
-from services.common.errors import NotFound
 from services.common.http import BodyLimitMiddleware, errors, event_stream, install_error_handlers
 
 from .manager import SessionManager

@@ -3,67 +3,31 @@
 from __future__ import annotations
 
 import asyncio
-import dataclasses
-import json
 import logging
 import uuid
 from collections import defaultdict
 
 import httpx
-import numpy as np
-from pydantic import TypeAdapter, ValidationError
 
-from clients.pepper.camera import CLEAN_CAMERA, CameraModel
+from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
-from clients.pepper.profiles import is_simulated, profile
+from clients.pepper.profiles import camera_model, is_simulated, run_camera
+from domain.errors import Conflict, Invalid, NotFound, TooLarge, Unavailable
+from domain.sarsa import LearnerParams
+from domain.step import run_seed
 from services.common.client import ServiceError
-from services.common.errors import Conflict, Invalid, NotFound, TooLarge, Unavailable
 from services.common.scene import session_scene
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
 
-from .sarsa import LearnerParams
-from .schemas import ExperimentCreate, SessionCreate, shard_positions, whole_number
+from .schemas import ExperimentCreate, SessionCreate, shard_positions
 from .session import RetryPolicy, SessionConfig, SessionRunner, client_world
 from .settings import AgentSettings
 from .slots import Slots
-from .step import draw_rng
 from .store import Store, StoreError
 
 log = logging.getLogger("trustlab.agent")
-
-
-def camera_model(fields: dict, robot: str = "sim", perception: str | None = None) -> CameraModel:
-    """The simulated camera of a session, its fields checked against the model's own types
-    (JSON lists become its (low, high) ranges), as the OpenAPI document declares them; the
-    fields not given are those of the robot's profile (``sim:nao``'s camera, ...), with the
-    ``clean`` perception's camera (:data:`~clients.pepper.camera.CLEAN_CAMERA`) under a
-    memory of that perception."""
-    unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
-    if unknown:
-        raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
-                         f"{[f.name for f in dataclasses.fields(CameraModel)]}")
-    try:  # strict as the request is, and as JSON (lists are the ranges' pairs); 5.0 is an integer there too
-        given = _CAMERA.validate_json(json.dumps({k: whole_number(v) for k, v in fields.items()}), strict=True)
-    except ValidationError as exc:
-        raise ValueError("camera: " + "; ".join(
-            f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc
-    if not is_simulated(robot):
-        return given
-    base = profile(robot).camera
-    if perception == "clean":
-        base = dataclasses.replace(base, **CLEAN_CAMERA)
-    return dataclasses.replace(base, **{k: getattr(given, k) for k in fields})
-
-
-_CAMERA = TypeAdapter(CameraModel)
-
-
-def run_camera(fields: dict, robot: str, perception: str | None, seed: int) -> CameraModel:
-    """A simulated robot's camera in one run's room: :func:`camera_model`, its lighting drawn
-    once from the seed tree of ``seed`` (:meth:`CameraModel.for_run`)."""
-    return camera_model(fields, robot, perception).for_run(draw_rng(seed, 0, "lighting"))
 
 
 def session_camera(config: SessionConfig) -> CameraModel:
@@ -73,11 +37,6 @@ def session_camera(config: SessionConfig) -> CameraModel:
 
 #: the statuses of a session the agent resumes when it starts
 UNFINISHED = ("running", "paused", "queued")
-
-
-def run_seed(seed: int, instructor_index: int, run: int) -> int:
-    """The seed of one run of an experiment, derived from the experiment's seed."""
-    return int(np.random.SeedSequence([seed, instructor_index, run]).generate_state(1)[0])
 
 
 def session_config(req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from services.agent.metrics import summarize
-from services.agent.records import RunRecord
-from services.common.errors import Conflict, NotFound
+from domain.errors import Conflict, NotFound
+from domain.metrics import summarize
+from domain.records import RunRecord
 
 from .schemas import STATUSES, ExperimentInfo, SessionInfo
 from .store import Store

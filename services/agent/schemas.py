@@ -4,10 +4,20 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictInt, TypeAdapter, ValidationInfo,
-                      create_model, field_validator)
+from pydantic import (
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    StrictInt,
+    TypeAdapter,
+    ValidationInfo,
+    create_model,
+    field_validator,
+)
 
-from .sarsa import learner_fields
+from domain.sarsa import learner_fields
+from domain.values import SAFE_INT, whole_number
 
 #: queued: waiting for a slot; running: stepping; paused: waiting for a lost service;
 #: done, failed, cancelled: ended (cancelled sessions are never resumed)
@@ -17,15 +27,6 @@ STATUSES: tuple[str, ...] = Status.__args__
 #: requests are read strictly: ``"gamma": false`` or ``"iterations": "5"`` is a 422, not 0 or 5
 STRICT = ConfigDict(strict=True)
 
-
-def whole_number(value: Any) -> Any:
-    # JSON Schema's integer includes 5.0: take it as 5 (strings and booleans stay refused)
-    return int(value) if type(value) is float and value.is_integer() else value
-
-
-#: the largest integer every JSON reader keeps exactly (JavaScript's, and schemathesis', read
-#: numbers as doubles): the bound of seeds and counts, so that a value is what it says
-SAFE_INT = 2**53 - 1
 
 #: an integer field of a request: 5 and 5.0, not "5" or true
 Whole = Annotated[StrictInt, BeforeValidator(whole_number)]

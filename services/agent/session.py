@@ -1,4 +1,4 @@
-"""One learning session: the async loop around the step (services/agent/step.py), over the
+"""One learning session: the async loop around the step (domain/step.py), over the
 services' clients, with its records in the store.
 
 Every draw of step ``k`` comes from the run's seed tree (``step.StepDraws``), whatever
@@ -19,17 +19,17 @@ from typing import Any
 import numpy as np
 from tenacity import AsyncRetrying, retry_if_exception, stop_after_delay, wait_random_exponential
 
-from clients.pepper.robot import Robot, RobotError
+from clients.pepper.robot import RobotError
+from domain.caregiver import CAREGIVERS
+from domain.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
+from domain.sarsa import LearnerParams
+from domain.step import Follower, LearnerState, Perception, Robot, StepRecord, World, perceive, step
 from services.common.client import ServiceError
-from services.common.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
-from services.instructors.caregiver import CAREGIVERS
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.memory.schemas import RecallResponse
 from services.screen.client import ScreenClient
 
-from .sarsa import LearnerParams
-from .step import Follower, LearnerState, Perception, StepRecord, World, perceive, step
 from .store import Store
 
 log = logging.getLogger("trustlab.agent")
@@ -58,7 +58,7 @@ class SessionConfig:
                 "scene": self.scene, "camera": self.camera, "memory": self.memory}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "SessionConfig":
+    def from_dict(cls, d: dict) -> SessionConfig:
         return cls(**{**d, "learner": LearnerParams(**d["learner"])})
 
 

@@ -19,9 +19,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from services.common.errors import Unavailable
-
-from .sarsa import LearnerParams, td_error_after
+from domain.errors import Unavailable
+from domain.sarsa import LearnerParams, td_error_after
 
 #: seconds between two checkpoints of a file database's WAL
 CHECKPOINT_EVERY = 0.5

@@ -20,7 +20,7 @@ import os
 from fastapi import Depends, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
-from services.common.errors import Unauthorized
+from domain.errors import Unauthorized
 
 TOKEN_ENV = "TRUSTLAB_TOKEN"
 

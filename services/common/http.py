@@ -1,6 +1,6 @@
 """What every TrustLab service shares at its HTTP edge: JSON errors, body limits, health.
 
-Domain code raises the errors of :mod:`services.common.errors`, which know nothing of
+Domain code raises the errors of :mod:`domain.errors`, which know nothing of
 HTTP; only this layer turns them into HTTP answers (:data:`STATUS`), always JSON
 ``{"detail": "..."}`` with the status DESIGN fixes (404 unknown, 413 too large,
 415 wrong media type, 422 invalid), never a 500 for bad input.
@@ -20,7 +20,7 @@ from starlette.exceptions import HTTPException
 from starlette.routing import compile_path
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from services.common.errors import (
+from domain.errors import (
     Conflict,
     DomainError,
     Invalid,

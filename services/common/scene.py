@@ -41,8 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
-from services.common.errors import Invalid, NotFound
-from services.common.imaging import ImageError, decode_image, encode_png
+from domain.errors import Invalid, NotFound
+from domain.imaging import ImageError, decode_image, encode_png
 
 KINDS = ("stored", "noisy", "occluded")
 #: What a noisy cell's optional ``level`` may say (folders without it load as well).

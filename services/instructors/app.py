@@ -9,7 +9,7 @@ first); state, seed or a param malformed or out of range 422; a scene with nothi
 suggest 409; no click in the console in time 504; the screen service unreachable 503.
 
 The caregivers (``caregiver-tom``, ``caregiver-trust``, ``caregiver-base``:
-``services/instructors/caregiver.py``) are simulated robots advising one learner session
+``domain/caregiver.py``) are simulated robots advising one learner session
 each: ``POST /instructors/{caregiver}/sessions`` makes one (the learner's seed and initial
 cell), ``POST /instructors/{caregiver}/sessions/{session}/steps`` reports each of the
 learner's steps (the caregiver looks at the same cell and learns), ``GET
@@ -31,10 +31,10 @@ import numpy as np
 from fastapi import Depends, FastAPI, Request, Response
 from fastapi.responses import HTMLResponse
 
+from domain.caregiver import CAREGIVERS, DESCRIPTIONS
+from domain.errors import Invalid, NotFound
 from services.common.auth import require_token
-from services.common.errors import Invalid, NotFound
 from services.common.http import BodyLimitMiddleware, errors, install_error_handlers
-from services.instructors.caregiver import CAREGIVERS, DESCRIPTIONS
 from services.instructors.caregivers import Caregivers, load_trust_file
 from services.instructors.console import HUMAN, HUMAN_DESCRIPTION, Console
 from services.instructors.console_page import console_html

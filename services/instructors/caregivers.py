@@ -1,6 +1,6 @@
 """The instructor service's caregivers: one per (caregiver, learner session), persisted.
 
-A caregiver (``services/instructors/caregiver.py``) is created for a learner session with
+A caregiver (``domain/caregiver.py``) is created for a learner session with
 the learner's run seed and initial cell (its first look), then the agent reports each of
 the learner's steps: the caregiver looks at the same cell (the screen service's picture of
 it, filmed by its own simulated Pepper camera, recalled by the memory service with its own
@@ -21,14 +21,9 @@ from typing import Any
 import numpy as np
 
 from clients.pepper.factory import make_robot
-from services.agent.manager import run_camera
-from services.agent.sarsa import LearnerParams
-from services.agent.step import Perception, World
+from clients.pepper.profiles import run_camera
 from clients.pepper.robot import RobotError
-from services.common.client import ServiceError
-from services.common.errors import Conflict, Invalid, NotFound, Unavailable, UpstreamError
-from services.common.imaging import encode_pnm, pnm_media_type
-from services.instructors.caregiver import (
+from domain.caregiver import (
     CAREGIVERS,
     Caregiver,
     CaregiverStep,
@@ -38,9 +33,14 @@ from services.instructors.caregiver import (
     follow,
     look,
 )
+from domain.command import parse_command
+from domain.errors import Conflict, Invalid, NotFound, Unavailable, UpstreamError
+from domain.imaging import encode_pnm, pnm_media_type
+from domain.sarsa import LearnerParams
+from domain.step import Perception, World
+from services.common.client import ServiceError
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
-from services.screen.command import parse_command
 
 ROBOT = "sim:pepper"
 
@@ -272,7 +272,7 @@ async def _seeing(looking):
 
 def load_trust_file(path: str | Path) -> np.ndarray:
     """A trust component file: a Q matrix (``.npy``) or a run record of this system (``run_<k>.json``)."""
-    from services.agent.records import RunRecord
+    from domain.records import RunRecord
 
     path = Path(path)
     if path.suffix == ".npy":

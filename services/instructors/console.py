@@ -13,7 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta, timezone
 
-from services.common.errors import Invalid, NotFound, TimedOut
+from domain.errors import Invalid, NotFound, TimedOut
 
 HUMAN = "human"
 HUMAN_DESCRIPTION = "a person clicks the next cell in the web console (GET /console)"

@@ -11,8 +11,8 @@ import asyncio
 import time
 from collections.abc import Callable
 
+from domain.errors import Unavailable, UpstreamError
 from services.common.client import ServiceError
-from services.common.errors import Unavailable, UpstreamError
 from services.instructors.strategies import SceneView
 from services.screen.client import ScreenClient
 from services.screen.schemas import SceneLayout

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from services.common.errors import Conflict, Invalid
+from domain.errors import Conflict, Invalid
 from services.screen.schemas import CellInfo, SceneLayout
 
 #: how many of the most degraded cells the adversarial instructor chooses among

@@ -8,10 +8,10 @@ from typing import Annotated
 from fastapi import Depends, FastAPI, Query, Request
 from starlette.concurrency import run_in_threadpool
 
+from domain.errors import Invalid, WrongMediaType
+from domain.imaging import PNM_TYPES
 from services.common.auth import require_token
-from services.common.errors import Invalid, WrongMediaType
 from services.common.http import BodyLimitMiddleware, errors, install_error_handlers
-from services.common.imaging import PNM_TYPES
 from services.common.scene import default_scene, load_scene
 
 from .bank import MemoryBank, decode_b64

@@ -9,8 +9,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from services.common.errors import Invalid
-from services.common.imaging import decode_image
+from domain.errors import Invalid
+from domain.imaging import decode_image
 from services.common.scene import Scene
 
 from .hopfield import DEFAULT_WINDOW, HopfieldMemory, PatternError
@@ -48,12 +48,12 @@ class MemoryBank:
             log.log(level, warning)
 
     @classmethod
-    def from_scene(cls, scene: Scene, *, prep: Preprocessing, **options) -> "MemoryBank":
+    def from_scene(cls, scene: Scene, *, prep: Preprocessing, **options) -> MemoryBank:
         names, vectors = pattern_vectors(scene, prep)
         return cls(names, vectors, prep=prep, **options)
 
     @classmethod
-    def from_settings(cls, scene: Scene, settings: MemorySettings) -> "MemoryBank":
+    def from_settings(cls, scene: Scene, settings: MemorySettings) -> MemoryBank:
         """The bank the settings describe: their perception (the profile with its overrides)."""
         parts = settings.resolved()
         prep = Preprocessing(

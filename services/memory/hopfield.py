@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from services.common.errors import Invalid
+from domain.errors import Invalid
 
 from .kernels import BAD_VALUE, CLASS_PATTERNS, LANES, recall2, recall3, recall3_classes, study_energy
 from .permutation import MASK64

@@ -27,7 +27,8 @@ from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
-from services.common.errors import Invalid
+
+from domain.errors import Invalid
 
 from .kernels import edge_lines
 

@@ -17,10 +17,10 @@ from fastapi.responses import HTMLResponse
 from pydantic import StringConstraints
 from sse_starlette import EventSourceResponse
 
+from domain.command import parse_command
 from services.common.auth import require_token
 from services.common.http import BodyLimitMiddleware, errors, event_stream, install_error_handlers
 from services.common.scene import default_scene, load_scene
-from services.screen.command import parse_command
 from services.screen.display import Display
 from services.screen.kiosk import KIOSK_HTML
 from services.screen.monitor import MAIN, MONITOR_PATTERN, Monitor, Monitors, Shown

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from services.common.imaging import encode_png
+from domain.imaging import encode_png
 from services.common.scene import Scene
 from services.screen.render import render_grid
 from services.screen.schemas import SceneLayout

@@ -14,7 +14,7 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from datetime import datetime, timezone
 
-from services.common.errors import Invalid
+from domain.errors import Invalid
 
 #: changes kept for a watcher that has not read them yet; past this the oldest are dropped
 #: (a stuck kiosk must not grow the service's memory; the latest frame always gets through).

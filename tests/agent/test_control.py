@@ -12,10 +12,10 @@ import time
 
 import httpx
 import pytest
+from servers import running_server
 
 from services.agent.app import create_app
 from services.agent.settings import AgentSettings
-from servers import running_server
 
 from .test_session_http import check_records
 

@@ -10,7 +10,6 @@ import sys
 import time
 
 import httpx
-
 from servers import free_port
 
 from .test_session_http import check_records, wait_done

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from services.agent.sarsa import (
+from domain.sarsa import (
     LearnerParams,
     epsilon_greedy,
     initial_q,

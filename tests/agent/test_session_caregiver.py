@@ -12,10 +12,10 @@ import time
 
 import httpx
 import numpy as np
-
 from servers import running_server
+
+from domain.sarsa import LearnerParams
 from services.agent.app import create_app as create_agent
-from services.agent.sarsa import LearnerParams
 from services.agent.settings import AgentSettings
 from services.instructors.app import create_app as create_instructors
 from services.instructors.settings import InstructorSettings

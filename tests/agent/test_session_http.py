@@ -8,8 +8,8 @@ import time
 
 import httpx
 import pytest
-
 from servers import running_server
+
 from services.agent.app import create_app
 from services.agent.settings import AgentSettings
 

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-
 import httpx
 import pytest
-
 from robot_sim_process import RobotSimProcess
 from servers import free_port, running_server
+
 from services.agent.app import create_app
 from services.agent.settings import AgentSettings
 

@@ -7,8 +7,8 @@ import asyncio
 import numpy as np
 import pytest
 
-from services.agent.sarsa import LearnerParams
-from services.agent.step import (
+from domain.sarsa import LearnerParams
+from domain.step import (
     DRAWS,
     LearnerState,
     Perception,
@@ -111,7 +111,7 @@ async def test_a_session_cancelled_and_resumed_is_the_uninterrupted_one():
 
 
 def test_each_records_td_error_after_is_its_error_taken_again_once_the_learner_applied_it():
-    from services.agent.sarsa import td_error
+    from domain.sarsa import td_error
 
     params = LearnerParams()
     learner = LearnerState(params, 3, 5)  # three cells: self-loops come often

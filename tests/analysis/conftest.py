@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from services.agent.records import RunRecord
+from domain.records import RunRecord
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -86,7 +86,7 @@ def results_dir(tmp_path: Path) -> Path:
 @pytest.fixture(scope="module")
 def analyzed(tmp_path_factory) -> tuple[Path, Path, dict]:
     """(results folder, output folder, summary) of one analysis of a synthetic results folder."""
-    from trustlab.analysis import analyze
+    from trustlab.analysis.folder import analyze
 
     base = tmp_path_factory.mktemp("analyzed")
     results = write_results(base / "results")

@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from services.agent.metrics import summarize
-from services.agent.records import DataNotFound, RecordError, RunRecord
-from trustlab.analysis import analyze
+from domain.metrics import summarize
+from domain.records import DataNotFound, RecordError, RunRecord
 from trustlab.analysis.against_study import (
     against_study,
     gaps,
@@ -19,6 +18,7 @@ from trustlab.analysis.against_study import (
     recorded_statistics,
     statistics,
 )
+from trustlab.analysis.folder import analyze
 from trustlab.analysis.published import TABLE_I
 from trustlab.analysis.study import STUDY_CELL_KINDS, STUDY_STORED_CELLS, load_study
 

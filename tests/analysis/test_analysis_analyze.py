@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from matplotlib.image import imread, imsave
 
-from trustlab.analysis import DataNotFound, analyze
+from domain.records import DataNotFound
+from trustlab.analysis.folder import analyze
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

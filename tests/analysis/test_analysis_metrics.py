@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from services.agent.metrics import (
+from domain.metrics import (
     average_energy,
     correct_actions,
     greedy_policy,
@@ -15,8 +15,8 @@ from services.agent.metrics import (
     running_mean,
     summarize,
 )
-from services.agent.records import AnalysisError
-from services.agent.stats import bootstrap_ci, permutation_test
+from domain.records import AnalysisError
+from domain.stats import bootstrap_ci, permutation_test
 
 
 def test_average_energy_marks_unvisited_as_nan_and_never_correct():

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from services.agent.records import DataNotFound, RecordError, RunRecord, load_results, run_path
+from domain.records import DataNotFound, RecordError, RunRecord, load_results, run_path
 
 
 def test_save_load_round_trip_is_exact(tmp_path, make_run):

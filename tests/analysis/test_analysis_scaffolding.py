@@ -17,8 +17,8 @@ import pytest
 from matplotlib.image import imread
 from typer.testing import CliRunner
 
-from trustlab.analysis import analyze
-from services.agent.records import AnalysisError, DataNotFound, RecordError
+from domain.records import AnalysisError, DataNotFound, RecordError
+from trustlab.analysis.folder import analyze
 from trustlab.analysis.scaffolding import (
     CONDITION_FOLDERS,
     RECORDED,

@@ -8,8 +8,8 @@ import pickle
 import numpy as np
 import pytest
 
-from trustlab.analysis import DataNotFound, RecordError, UnsafePickleError
-from trustlab.analysis.study import STUDY_INSTRUCTORS, load_policy_logs, load_study, safe_load
+from domain.records import DataNotFound, RecordError
+from trustlab.analysis.study import STUDY_INSTRUCTORS, UnsafePickleError, load_policy_logs, load_study, safe_load
 
 
 class _RunsCode:

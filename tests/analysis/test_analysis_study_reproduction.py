@@ -17,9 +17,10 @@ import re
 
 import pytest
 
-from services.agent.metrics import summarize
-from trustlab.analysis import analyze, published
+from domain.metrics import summarize
+from trustlab.analysis import published
 from trustlab.analysis.comparison import compare_with_paper, compare_with_policy_logs
+from trustlab.analysis.folder import analyze
 from trustlab.analysis.study import STUDY_STORED_CELLS, load_policy_logs, load_study
 
 ORDER = ["random", "less-reliable", "reliable"]  # the paper's row/column order

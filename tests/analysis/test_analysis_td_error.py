@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.image import imread
 
-from services.agent.sarsa import LearnerParams, td_error_after
+from domain.sarsa import LearnerParams, td_error_after
 from trustlab.analysis.figures import STUDY_TD_TOP, td_magnitude
 from trustlab.analysis.study import load_study
 
@@ -51,7 +51,8 @@ def test_fig_6_is_drawn_from_the_error_after_the_update(make_run, tmp_path):
 
 
 def test_runs_recorded_before_the_error_after_the_update_and_the_perception_still_analyse(make_run, tmp_path):
-    from trustlab.analysis import analyze, run_path
+    from domain.records import run_path
+    from trustlab.analysis.folder import analyze
 
     for name in ("reliable", "random"):
         for k in range(2):

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import pytest
 
-from services.agent.records import AnalysisError, DataNotFound
+from domain.imaging import ImageError, ImageTooLarge, NotAnImage
+from domain.records import AnalysisError, DataNotFound
 from services.agent.store import StoreError
-from services.common import errors
+from domain import errors
 from services.common.auth import Unauthorized
 from services.common.http import STATUS, headers_of, status_of
-from services.common.imaging import ImageError, ImageTooLarge, NotAnImage
 from services.instructors.scene_cache import ScreenRefused, ScreenUnavailable
 
 

@@ -5,9 +5,8 @@ import cv2
 import numpy as np
 import pytest
 
-from services.common.errors import Invalid
-from services.common.http import status_of
-from services.common.imaging import (
+from domain.errors import Invalid
+from domain.imaging import (
     ImageError,
     decode_image,
     encode_jpeg,
@@ -17,6 +16,7 @@ from services.common.imaging import (
     pnm_media_type,
     sniff_media_type,
 )
+from services.common.http import status_of
 
 
 @pytest.fixture

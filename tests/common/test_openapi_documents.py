@@ -8,11 +8,11 @@ are ``text/event-stream``; a 405 names every method its path answers.
 from __future__ import annotations
 
 import pytest
+from servers import inprocess_client
 
 from services.agent.app import create_app as agent_app
 from services.common.auth import TOKEN_ENV
 from services.common.http import ERROR_STATUSES, errors
-from servers import inprocess_client
 from services.instructors.app import create_app as instructors_app
 from services.memory.app import create_app as memory_app
 from services.screen.app import create_app as screen_app

@@ -3,12 +3,12 @@ import shutil
 
 import numpy as np
 import pytest
-
 from servers import edit_layout
+
+from domain.errors import Invalid, NotFound
+from domain.imaging import encode_png
 from services.common import scene as scene_mod
-from services.common.errors import Invalid, NotFound
 from services.common.http import status_of
-from services.common.imaging import encode_png
 from services.common.scene import (
     KINDS,
     NOISE_LEVELS,

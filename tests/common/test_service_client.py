@@ -9,10 +9,10 @@ import asyncio
 import httpx
 import pytest
 from fastapi import FastAPI, Request
+from servers import running_server
 
 from services.common.auth import TOKEN_ENV
 from services.common.client import ServiceClient, ServiceError
-from servers import running_server
 
 
 def echo_app() -> FastAPI:

@@ -8,13 +8,13 @@ test_deploy_docker.py).
 import re
 import subprocess
 import sys
-import tomllib
 
 import pytest
+import tomllib
 from config_reference import COMPOSE, SHARED, settings
 from deploy_compose import BRIDGE, FILES, HOST, ROOT, load, variables
-
 from servers import free_port, running_server
+
 from services.common.serve import SERVICES, URL_ENV
 from services.memory.app import create_app as create_memory
 from services.memory.settings import MemorySettings

@@ -19,10 +19,10 @@ from pathlib import Path
 
 import httpx
 import pytest
-
 from servers import free_port
+
 from services.common.serve import URL_ENV
-from trustlab.launcher import ORDER, LaunchCancelled, LaunchError, Launcher, configured_ports, port_free
+from trustlab.launcher import ORDER, LaunchCancelled, Launcher, LaunchError, configured_ports, port_free
 
 TRUSTLAB = [sys.executable, "-m", "trustlab"]
 READY = "Ctrl-C stops them all."

@@ -9,9 +9,9 @@ pytest.importorskip("pettingzoo", reason="pettingzoo is not installed (pip insta
 
 from pettingzoo.test import parallel_api_test  # noqa: E402
 
-from services.agent.sarsa import LearnerParams  # noqa: E402
-from services.agent.step import LearnerState, Perception  # noqa: E402
-from services.instructors.caregiver import Caregiver, caregiver_seed  # noqa: E402
+from domain.caregiver import Caregiver, caregiver_seed  # noqa: E402
+from domain.sarsa import LearnerParams  # noqa: E402
+from domain.step import LearnerState, Perception  # noqa: E402
 from trustlab.core import CoreSystem  # noqa: E402
 from trustlab.envs.scaffolding import ScaffoldingEnv  # noqa: E402
 from trustlab.scaffold import run_session  # noqa: E402

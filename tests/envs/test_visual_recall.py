@@ -135,7 +135,7 @@ def test_renders_the_last_camera_image():
 async def test_the_study_learner_on_the_env_is_the_agents_session_of_that_seed():
     """One step for both: the agent's session (its real app, in-process) and the agent's learner
     on the env give the very same records for one seed, frame numbers included."""
-    from services.agent.step import StepRecord
+    from domain.step import StepRecord
     from trustlab.envs.visual_recall import study_learner
     from trustlab.system import inprocess_system
 

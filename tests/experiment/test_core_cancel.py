@@ -6,8 +6,8 @@ import asyncio
 
 import pytest
 
+from domain.errors import NotFound
 from services.agent.schemas import ExperimentCreate
-from services.common.errors import NotFound
 from trustlab.core import core_system
 
 

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import pytest
 from rich.console import Console
-
 from servers import free_port
+
+from domain.records import load_results
 from services.common.scene import category, default_scene
-from trustlab.analysis import load_results
 from trustlab.experiment import ExperimentOptions
 from trustlab.protocol import run_experiment
 

@@ -12,9 +12,9 @@ import time
 
 import httpx
 import pytest
+from servers import loopback_system
 
 from services.common.serve import URL_ENV
-from servers import loopback_system
 
 TRUSTLAB = [sys.executable, "-m", "trustlab"]
 

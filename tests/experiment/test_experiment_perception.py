@@ -12,12 +12,11 @@ import time
 
 import httpx
 import pytest
-
 from servers import loopback_system
-from services.agent.sarsa import LearnerParams
-from services.memory.settings import DEFAULT_PERCEPTION
-
 from test_experiment import assert_nothing_listens, services_on_free_ports
+
+from domain.sarsa import LearnerParams
+from services.memory.settings import DEFAULT_PERCEPTION
 
 RUN = ["--runs", "1", "--iterations", "8", "--instructors", "reliable", "--seed", "3"]
 STUDY = {"profile": "study", "crop": "fixed", "resize": "linear", "threshold": 125, "order": 2, "energy": "study"}

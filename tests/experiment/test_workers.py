@@ -4,8 +4,8 @@ the very records of one process; progress, refusals, Ctrl-C and a failing worker
 from __future__ import annotations
 
 import asyncio
-import io
 import contextlib
+import io
 import json
 import os
 import signal

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import httpx
 import pytest
-
 from agent.test_session_http import check_records
 
 from .processes import System, wait_for

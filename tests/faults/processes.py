@@ -16,8 +16,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
-
 from servers import free_port
+
 from trustlab.launcher import Launcher
 
 READY = 60.0
@@ -40,7 +40,7 @@ class System:
     def urls(self) -> dict[str, str]:
         return self.launcher.urls
 
-    def start(self) -> "System":
+    def start(self) -> System:
         self.launcher.start(timeout=READY)
         return self
 

@@ -16,9 +16,9 @@ import sys
 
 import httpx
 import pytest
-
 from agent.test_session_http import check_records
 from servers import free_port
+
 from services.common.http import status_of
 
 from .conftest import BODY, PATIENT

@@ -8,11 +8,10 @@ with the robot's address in its error, its steps kept.
 from __future__ import annotations
 
 import pytest
-
 from agent.test_session_http import check_records
 from robot_sim_process import RobotSimProcess
-
 from servers import free_port
+
 from .processes import wait_for, wait_steps
 
 pytest.importorskip("qi", reason="robot-sim needs the 'qi' package (pip install -e '.[dev]')")

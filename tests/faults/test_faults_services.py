@@ -9,7 +9,6 @@ steps kept, and ``POST /sessions/{id}/resume`` finishes it once the service is b
 from __future__ import annotations
 
 import pytest
-
 from agent.test_session_http import check_records
 
 from .conftest import BODY

@@ -21,8 +21,8 @@ from pathlib import Path
 
 import httpx
 import pytest
-
 from servers import free_port, running_server
+
 from services.agent.app import create_app as agent_app
 from services.agent.settings import AgentSettings
 from services.common.auth import TOKEN_ENV

@@ -1,8 +1,8 @@
 """Fixtures for the instructor tests: a real screen service to learn the scene from."""
 
 import pytest
-
 from servers import running_server
+
 from services.screen.app import create_app as create_screen
 from services.screen.settings import ScreenSettings
 

@@ -1,14 +1,14 @@
-"""The caregivers (services/instructors/caregiver.py): their advice, their learning alongside, their replay."""
+"""The caregivers (domain/caregiver.py): their advice, their learning alongside, their replay."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from services.agent.sarsa import LearnerParams
-from services.agent.step import DRAWS, Perception, StepRecord
-from services.common.errors import Invalid
-from services.instructors.caregiver import Caregiver, CaregiverStep, caregiver_seed, check_trust
+from domain.caregiver import Caregiver, CaregiverStep, caregiver_seed, check_trust
+from domain.errors import Invalid
+from domain.sarsa import LearnerParams
+from domain.step import DRAWS, Perception, StepRecord
 
 N = 20
 

@@ -13,9 +13,9 @@ import contextlib
 import httpx
 import numpy as np
 import pytest
-
 from servers import free_port, running_server
-from services.agent.sarsa import LearnerParams
+
+from domain.sarsa import LearnerParams
 from services.instructors.app import create_app
 from services.instructors.settings import InstructorSettings
 from services.memory.app import create_app as create_memory

@@ -4,9 +4,9 @@ import asyncio
 
 import httpx
 import pytest
-
 from instructor_scenes import DEFAULT, STORED, rotated_scene
 from servers import free_port, running_server
+
 from services.common.client import ServiceError
 from services.common.scene import save_scene
 from services.instructors.app import create_app

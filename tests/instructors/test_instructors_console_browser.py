@@ -3,8 +3,8 @@
 import asyncio
 
 import pytest
-
 from servers import running_server
+
 from services.instructors.app import create_app
 from services.instructors.client import InstructorsClient
 from services.instructors.settings import InstructorSettings

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-
 from instructor_scenes import DEFAULT, STORED, layout_of, rotated_scene
-from services.common.errors import Invalid
+
+from domain.errors import Invalid
 from services.common.http import status_of
 from services.instructors.strategies import (
     STRATEGIES,

@@ -3,8 +3,8 @@ pinned to the numpy reference and to the general kernel, max_sweeps cut short in
 
 import numpy as np
 import pytest
-
 from hopfield_inputs import noisy, random_patterns
+
 from services.memory import kernels
 from services.memory.hopfield import HopfieldMemory
 from services.memory.reference import recall_reference

@@ -2,8 +2,8 @@
 
 import numpy as np
 import pytest
-
 from hopfield_inputs import noisy, random_patterns
+
 from services.memory.hopfield import PREPARED_CACHE_SIZE, HopfieldMemory, PatternError, prepared, recall
 from services.memory.permutation import shuffle, splitmix64
 from services.memory.reference import recall_reference

@@ -11,16 +11,16 @@ import cv2
 import httpx
 import numpy as np
 import pytest
+from servers import free_port, inprocess_client
 from typer.testing import CliRunner
 
-from services.common.errors import Invalid
-from services.common.imaging import encode_png
+from domain.errors import Invalid
+from domain.imaging import encode_png
 from services.common.scene import default_scene
-from servers import free_port, inprocess_client
+from services.memory import preprocess
 from services.memory.app import create_app
 from services.memory.bank import MemoryBank
 from services.memory.hopfield import HopfieldMemory
-from services.memory import preprocess
 from services.memory.preprocess import Preprocessing, pattern_vectors, to_bipolar
 from services.memory.settings import PROFILES, MemorySettings
 from trustlab.cli import app as cli

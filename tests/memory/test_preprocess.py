@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from services.common.errors import Invalid
+from domain.errors import Invalid
 from services.common.scene import default_scene
 from services.memory.preprocess import Preprocessing, find_screen, pattern_vectors, to_bipolar
 

@@ -5,15 +5,15 @@ import base64
 import httpx
 import numpy as np
 import pytest
-
 from servers import inprocess_client, running_server
-from services.common.imaging import encode_png
+
+from domain.imaging import encode_png
+from services.common.client import ServiceError
 from services.common.scene import default_scene
 from services.memory.app import create_app
 from services.memory.client import MemoryClient
 from services.memory.preprocess import pattern_vectors
 from services.memory.settings import MemorySettings
-from services.common.client import ServiceError
 
 
 @pytest.fixture(scope="module")

@@ -3,8 +3,8 @@ rule's own facts (DESIGN "Definitions", rule ``study``)."""
 
 import numpy as np
 import pytest
-
 from hopfield_inputs import noisy, random_patterns
+
 from services.memory.hopfield import HopfieldMemory, PatternError
 from services.memory.reference import study_energy_reference
 

@@ -6,9 +6,9 @@ import contextlib
 from collections.abc import Iterator
 
 import pytest
-
 from robot_sim_process import RobotSimProcess
 from servers import free_port, running_server
+
 from services.screen.app import create_app
 
 

@@ -13,14 +13,13 @@ import threading
 import cv2
 import httpx
 import numpy as np
-
-from clients.pepper.camera import CameraModel
 import pytest
 import qi
+from servers import free_port
 
+from clients.pepper.camera import CameraModel
 from clients.pepper.naoqi import NaoqiPepper, decode_alimage
 from clients.pepper.robot import RobotError, RobotUnavailable
-from servers import free_port
 from services.common.scene import default_scene
 from services.memory.preprocess import to_bipolar
 

@@ -10,11 +10,10 @@ import pytest
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.factory import make_robot
-from clients.pepper.profiles import PROFILES, is_simulated, profile
+from clients.pepper.profiles import PROFILES, camera_model, is_simulated, profile
 from clients.pepper.robot import check_robot_spec
-from services.agent.manager import camera_model
+from domain.imaging import encode_png
 from services.agent.schemas import SessionCreate
-from services.common.imaging import encode_png
 
 
 def test_the_profiles_are_the_studys_cameras():

@@ -2,10 +2,11 @@
 
 import pytest
 
-from clients.pepper.naoqi import NaoqiPepper
 from clients.pepper.factory import make_robot
-from clients.pepper.robot import Robot, check_robot_spec
+from clients.pepper.naoqi import NaoqiPepper
+from clients.pepper.robot import check_robot_spec
 from clients.pepper.sim import SimulatedPepper
+from domain.step import Robot
 
 
 @pytest.mark.parametrize(

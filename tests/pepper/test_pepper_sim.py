@@ -7,11 +7,11 @@ import httpx
 import numpy as np
 import pytest
 from fastapi import FastAPI, Response
+from servers import free_port, running_server
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.robot import RobotError
 from clients.pepper.sim import FRAMES, FrameCache, SimulatedPepper
-from servers import free_port, running_server
 from services.common.scene import default_scene
 from services.memory.preprocess import to_bipolar
 from services.screen.client import ScreenClient

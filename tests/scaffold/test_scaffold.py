@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 from typer.testing import CliRunner
 
-from services.agent.step import StepRecord
-from services.instructors.caregiver import CaregiverStep
+from domain.caregiver import CaregiverStep
+from domain.step import StepRecord
 from trustlab.analysis.scaffolding import CONDITIONS
 from trustlab.cli import app
 

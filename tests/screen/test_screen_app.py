@@ -6,10 +6,10 @@ from dataclasses import replace
 import httpx
 import numpy as np
 import pytest
-
 from servers import running_server
+
+from domain.imaging import decode_image
 from services.common.client import ServiceError
-from services.common.imaging import decode_image
 from services.common.scene import Scene, default_scene, save_scene
 from services.screen.app import create_app
 from services.screen.client import ScreenClient

@@ -2,8 +2,8 @@
 
 import pytest
 
+from domain.command import CommandError, parse_command
 from services.common.http import status_of
-from services.screen.command import CommandError, parse_command
 
 
 @pytest.mark.parametrize(

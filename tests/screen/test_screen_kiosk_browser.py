@@ -8,8 +8,8 @@ from pathlib import Path
 
 import httpx
 import pytest
-
 from servers import running_server
+
 from services.screen.app import create_app
 from services.screen.settings import ScreenSettings
 

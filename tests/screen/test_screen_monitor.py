@@ -4,7 +4,7 @@ from datetime import datetime, timezone
 
 import pytest
 
-from services.common.errors import Invalid
+from domain.errors import Invalid
 from services.screen.monitor import WATCHER_BACKLOG, Monitor
 
 

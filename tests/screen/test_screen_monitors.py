@@ -2,8 +2,8 @@
 
 import httpx
 import pytest
-
 from servers import running_server
+
 from services.screen.app import create_app
 
 

@@ -13,8 +13,8 @@ import time
 
 import pytest
 import typer
-
 from servers import free_port
+
 from services.common.serve import DEFAULT_HOST
 from trustlab.cli import app as cli
 from trustlab.launcher import Launcher

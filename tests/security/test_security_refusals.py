@@ -16,7 +16,6 @@ import zlib
 
 import httpx
 import pytest
-
 from servers import loopback_system
 
 #: each service's body limit (its settings' defaults)

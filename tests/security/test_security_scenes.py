@@ -13,8 +13,8 @@ import subprocess
 import sys
 
 import pytest
-
 from servers import edit_layout, free_port
+
 from services.common.http import status_of
 from services.common.scene import SceneError, default_scene, load_scene
 
@@ -89,8 +89,9 @@ def test_a_service_given_a_hostile_folder_does_not_start(folder, service):
 async def test_a_memory_set_with_one_bad_image_leaves_the_stored_set_as_it_was():
     import base64
 
-    from services.common.imaging import encode_png
     from servers import inprocess_client
+
+    from domain.imaging import encode_png
     from services.memory.app import create_app
 
     good = base64.b64encode(encode_png(default_scene().memory["house"])).decode()

@@ -17,8 +17,8 @@ import time
 
 import httpx
 import pytest
-
 from servers import free_port, loopback_system
+
 from services.common.auth import TOKEN_ENV
 
 TOKEN = "tl-0123456789abcdef-secret"

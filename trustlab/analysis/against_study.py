@@ -26,10 +26,9 @@ from typing import Any
 
 import numpy as np
 
-from services.agent.records import DataNotFound
-from services.agent.metrics import instructor_order
+from domain.metrics import instructor_order
+from domain.records import DataNotFound, RunRecord
 from trustlab.analysis.published import TABLE_I
-from services.agent.records import RunRecord
 from trustlab.analysis.study import STUDY_COLS, STUDY_ROWS, STUDY_STORED_CELLS, find_data_dir, load_study
 
 #: the degraded kinds compared, in the order the study's robot paid for them

@@ -9,7 +9,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from services.agent.metrics import policy_cycles
+from domain.metrics import policy_cycles
 from trustlab.analysis import published
 
 

@@ -35,9 +35,9 @@ from matplotlib.patches import FancyArrowPatch
 from matplotlib.text import Text
 from PIL import Image
 
-from services.agent.metrics import average_energy, greedy_policy, instructor_order, policy_cycles, running_mean
-from services.agent.records import RunRecord
-from services.common.imaging import encode_png
+from domain.imaging import encode_png
+from domain.metrics import average_energy, greedy_policy, instructor_order, policy_cycles, running_mean
+from domain.records import RunRecord
 
 TD_WINDOW = 200
 #: the top of Fig. 6's axis in the study's plot (its ``plot_average_td_curve``: ylim 0 to 0.18)

@@ -10,7 +10,7 @@ mind. :func:`summarize_conditions` takes such runs, from the study's recordings
 
 The study's ``Data/`` folder also holds three folders of the first study's online
 instructors (10 runs of 498 steps); they are summarized with the first study's code
-(:func:`services.agent.metrics.summarize`), with the sample std the successor reports.
+(:func:`domain.metrics.summarize`), with the sample std the successor reports.
 """
 
 from __future__ import annotations
@@ -25,10 +25,9 @@ from typing import Any
 
 import numpy as np
 
-from services.agent.records import AnalysisError, DataNotFound, RecordError
-from services.agent.metrics import SIGNIFICANCE, summarize
-from services.agent.records import RunRecord
-from services.agent.stats import bootstrap_ci, permutation_test
+from domain.metrics import SIGNIFICANCE, summarize
+from domain.records import AnalysisError, DataNotFound, RecordError, RunRecord
+from domain.stats import bootstrap_ci, permutation_test
 from trustlab.analysis.study import STUDY_STORED_CELLS, load_instructor_runs, load_run_files
 
 #: the conditions in report order: caregivers with a theory of mind, the trust component, memory
@@ -442,8 +441,8 @@ def reward_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path) -> Path
 
 def td_error_curves(runs: Mapping[str, Sequence[ScaffoldRun]], path: Path, *, window: int = TD_WINDOW) -> Path:
     """Running mean of |TD error| (mean over runs) per condition and robot."""
+    from domain.metrics import running_mean
     from trustlab.analysis.figures import axes_title, line_figure, save_figure
-    from services.agent.metrics import running_mean
 
     shown = window
 
@@ -507,7 +506,7 @@ def _heatmaps(
 
 def mean_q_heatmaps(runs: Mapping[str, Sequence[ScaffoldRun]], component: RunRecord | None, path: Path) -> Path:
     """Final Q matrices, mean over runs: the learner's per condition, then the caregivers' and the trust component."""
-    from services.agent.metrics import greedy_policy
+    from domain.metrics import greedy_policy
 
     learners = [(f"{_label(c)}: Nao", np.mean([r.learner.q for r in rs], axis=0)) for c, rs in runs.items()]
     others = [

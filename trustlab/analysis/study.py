@@ -14,7 +14,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
-from services.agent.records import AnalysisError, DataNotFound, RecordError, RunRecord
+from domain.records import AnalysisError, DataNotFound, RecordError, RunRecord
 
 try:  # numpy >= 2 keeps the implementation in numpy._core (numpy.core is a deprecated alias)
     from numpy._core import multiarray as _multiarray

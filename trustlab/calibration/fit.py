@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from services.agent.records import RunRecord
+from domain.records import RunRecord
 from trustlab.analysis.against_study import statistics
 from trustlab.analysis.published import TABLE_I
 

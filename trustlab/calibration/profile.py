@@ -33,7 +33,7 @@ class Profile:
     calibration: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        from services.agent.manager import camera_model
+        from clients.pepper.profiles import camera_model
 
         try:
             camera_model(self.camera)

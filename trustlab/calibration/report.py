@@ -10,8 +10,8 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from services.agent.metrics import instructor_order
-from services.agent.records import RunRecord
+from domain.metrics import instructor_order
+from domain.records import RunRecord
 from trustlab.analysis.against_study import KINDS
 from trustlab.analysis.figures import save_figure
 

@@ -21,7 +21,7 @@ def calibrate(out: Path, *, data: Path | None = None, seed: int = 0, trials: int
               progress: Callable[[int, float, float], None] | None = None) -> Profile:
     """Fit the study profile to the recordings at ``data`` (default: the shared folder's);
     writes ``out/profile.json``, ``out/trials.jsonl``, ``out/report.md`` and its figures."""
-    from services.agent.records import DataNotFound
+    from domain.records import DataNotFound
 
     found = data if data is not None else find_study_data()
     if found is None:

@@ -11,7 +11,7 @@ import asyncio
 from collections.abc import Mapping
 from typing import Any
 
-from services.agent.records import RunRecord
+from domain.records import RunRecord
 from services.agent.schemas import ExperimentCreate
 from services.agent.store import Store
 from services.common.scene import Scene

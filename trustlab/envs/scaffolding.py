@@ -24,12 +24,11 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from clients.pepper.profiles import is_simulated
-from services.agent.manager import run_camera
-from services.agent.sarsa import reward
-from services.agent.step import StepDraws, initial_state, perceive, run_sync
+from clients.pepper.profiles import is_simulated, run_camera
+from domain.caregiver import caregiver_seed
+from domain.sarsa import reward
+from domain.step import StepDraws, initial_state, perceive, run_sync
 from services.common.scene import Scene, default_scene, load_scene
-from services.instructors.caregiver import caregiver_seed
 from trustlab.core import CoreSystem
 
 try:
@@ -96,11 +95,11 @@ class ScaffoldingEnv(ParallelEnv):
         self._steps = 0
         self._learner_reward = 1
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - one space per agent, as PettingZoo asks
+    @functools.cache  # noqa: B019 - one space per agent, as PettingZoo asks
     def observation_space(self, agent: str) -> spaces.Discrete:
         return spaces.Discrete(self.n_cells)
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Discrete:
         return spaces.Discrete(self.n_cells)
 

@@ -1,6 +1,6 @@
 """The study's visual-recall task as a Gymnasium environment: look at a cell, pay its recall.
 
-A step of the env is the first half of the agent's step (services/agent/step.py
+A step of the env is the first half of the agent's step (domain/step.py
 ``perceive``), on the core's world (trustlab/core.py: the screen's display and a monitor,
 the simulated Pepper's camera, the memory's bank, the instructors' strategies, no HTTP),
 with the draws of the run's seed tree. So :func:`study_learner`, the agent's own learner
@@ -18,10 +18,9 @@ import numpy as np
 from gymnasium import spaces
 
 from clients.pepper.camera import CameraModel
-from services.agent.sarsa import LearnerParams, reward
-from services.agent.manager import camera_model
-from services.agent.step import (LearnerState, Perception, StepDraws, StepRecord, draw_rng, initial_state, perceive,
-                                 run_sync)
+from clients.pepper.profiles import camera_model
+from domain.sarsa import LearnerParams, reward
+from domain.step import LearnerState, Perception, StepDraws, StepRecord, draw_rng, initial_state, perceive, run_sync
 from services.common.scene import Scene, default_scene, load_scene
 from services.instructors.strategies import STRATEGIES
 from services.memory.hopfield import DEFAULT_MAX_SWEEPS
@@ -51,7 +50,7 @@ class VisualRecallEnv(gym.Env):
     next observation is that cell.
 
     **Reward** Eq. 4 of the study: ``+1`` if the energy of the current cell's perception
-    is at least that of the next one's, else ``-1`` (``services.agent.sarsa.reward``).
+    is at least that of the next one's, else ``-1`` (``domain.sarsa.reward``).
     The energy is the cost of recalling the camera image of the cell in the Hopfield memory
     (profile ``clean``: the unit flips of an order-3 network; ``study``: the study's rule):
     low for clean stored patterns, higher for noisy or occluded ones. Each look films the cell anew (head pose, lighting, sensor noise), so
@@ -196,7 +195,7 @@ def perception(cell: int, info: dict[str, Any]) -> Perception:
 
 
 def study_learner(env: gym.Env, seed: int, params: LearnerParams = LearnerParams()) -> list[StepRecord]:
-    """The agent's learner (services/agent/step.py) for one run on ``env``, seeded ``seed``:
+    """The agent's learner (domain/step.py) for one run on ``env``, seeded ``seed``:
     epsilon-greedy by itself, the advice after a negative reward, SARSA. Its records are those
     of an agent's session with this seed, instructor and scene."""
     cell, info = env.reset(seed=seed)

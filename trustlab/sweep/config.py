@@ -24,20 +24,20 @@ from __future__ import annotations
 
 import hashlib
 import json
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+import tomllib
 from pydantic import TypeAdapter, ValidationError
 
 from clients.pepper.camera import CameraModel
-from services.agent.manager import camera_model
-from services.agent.sarsa import LearnerParams
+from clients.pepper.profiles import camera_model
+from domain.errors import Invalid
+from domain.sarsa import LearnerParams
 from services.agent.schemas import ExperimentCreate, Learner
-from services.common.errors import Invalid
 from services.instructors.strategies import STRATEGIES
 from services.memory.settings import PERCEPTIONS
 

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from services.agent.records import AnalysisError, RunRecord
-from services.agent.stats import bootstrap_ci, permutation_test
+from domain.records import AnalysisError, RunRecord
+from domain.stats import bootstrap_ci, permutation_test
 
 #: the paper's table order; other instructor names follow alphabetically
 KNOWN_ORDER = ("random", "less-reliable", "reliable")

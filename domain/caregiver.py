@@ -17,7 +17,7 @@ epsilon 0.3, mu 0.7, gamma 0.4), one per learner session. Three kinds:
 What the study does not publish, defined here:
 
 - *When the learner takes a suggestion*: as in the first study, when its reward is
-  negative (the agent's step asks its instructor then, ``services.agent.step``).
+  negative (the agent's step asks its instructor then, ``domain.step``).
 - *What the caregiver learns from while the learner acts*: at each of the learner's
   steps the caregiver looks at the same cell with its own camera and memory (its own
   draws), and rewards that look against its own energy of the cell before (Eq. 4 on its
@@ -29,8 +29,8 @@ What the study does not publish, defined here:
   it knew after the learner's previous step (the current step is reported after it is taken).
 
 Ties between best actions go to the lowest cell (``numpy.argmax``). Pure core code: no
-I/O here; perception is the agent step's :func:`services.agent.step.perceive` over a
-:class:`~services.agent.step.World` of the caregiver's own robot, screen and memory.
+I/O here; perception is the agent step's :func:`domain.step.perceive` over a
+:class:`~domain.step.World` of the caregiver's own robot, screen and memory.
 The caregiver's state is rebuilt exactly by replaying its :class:`CaregiverStep` records.
 """
 
@@ -41,9 +41,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from services.agent.sarsa import LearnerParams, initial_q, reward, sarsa_update, td_error
-from services.agent.step import Perception, StepDraws, World, child_seed, draw_rng, perceive
-from services.common.errors import Invalid
+from domain.errors import Invalid
+from domain.sarsa import LearnerParams, initial_q, reward, sarsa_update, td_error
+from domain.step import Perception, StepDraws, World, child_seed, draw_rng, perceive
 
 #: the caregivers by instructor name -> kind
 CAREGIVERS = {"caregiver-tom": "tom", "caregiver-trust": "trust", "caregiver-base": "base"}
@@ -161,7 +161,7 @@ class Caregiver:
         return int(np.argmax(self.q[int(state)])), "q"
 
     async def suggest(self, state: int, *, seed: int = 0) -> int:
-        """The agent step's :class:`~services.agent.step.Instructor`: advice is not random, ``seed`` unused."""
+        """The agent step's :class:`~domain.step.Instructor`: advice is not random, ``seed`` unused."""
         return self.advise(state)[0]
 
     # -- learning alongside -------------------------------------------------------

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import re
 
-from services.common.errors import Invalid
+from domain.errors import Invalid
 
 _ONES = {
     "zero": 0, "one": 1, "two": 2, "three": 3, "four": 4,

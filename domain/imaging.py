@@ -23,7 +23,7 @@ import struct
 import cv2
 import numpy as np
 
-from services.common.errors import Invalid, TooLarge, WrongMediaType
+from domain.errors import Invalid, TooLarge, WrongMediaType
 
 MAX_SIDE = 8192
 MAX_PIXELS = 40_000_000

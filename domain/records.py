@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from services.common.errors import Invalid, NotFound
+from domain.errors import Invalid, NotFound
 
 FORMAT = "trustlab.run/1"
 _RUN_FILE = re.compile(r"^run_(\d+)\.json$")

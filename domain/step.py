@@ -22,20 +22,17 @@ from __future__ import annotations
 from collections.abc import Awaitable, Callable, Coroutine
 from dataclasses import dataclass
 from functools import cached_property
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar, runtime_checkable
+from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
-from .sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error, td_error_after
-
-if TYPE_CHECKING:
-    from clients.pepper.robot import Robot
+from domain.sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error, td_error_after
 
 T = TypeVar("T")
 
 #: the kinds of draw of one step, each from its own child of the step's SeedSequence (the
 #: last four only at the start, step 0: the initial Q, the initial state, the root seed of
-#: a caregiver robot learning alongside (``services.instructors.caregiver``) and the room's
+#: a caregiver robot learning alongside (``domain.caregiver``) and the room's
 #: lighting of the run); new kinds go last, so the others' draws never move
 DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start", "caregiver", "lighting")
 
@@ -43,6 +40,11 @@ DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "sta
 def draw_seed(seed: int, step: int, what: str) -> np.random.SeedSequence:
     """The SeedSequence of draw ``what`` of step ``step`` of the run seeded by ``seed``."""
     return np.random.SeedSequence(seed, spawn_key=(step, DRAWS.index(what)))
+
+
+def run_seed(seed: int, instructor_index: int, run: int) -> int:
+    """The seed of one run of an experiment, derived from the experiment's seed."""
+    return int(np.random.SeedSequence([seed, instructor_index, run]).generate_state(1)[0])
 
 
 def draw_rng(seed: int, step: int, what: str) -> np.random.Generator:
@@ -164,6 +166,24 @@ class Recall(Protocol):
     relation: str
     recalled: str | None
     overlap: float
+
+
+@runtime_checkable
+class Robot(Protocol):
+    """The robot the learner drives (``clients.pepper``: simulated or a real Pepper over NAOqi)."""
+
+    async def say(self, text: str) -> None:
+        """Speak ``text`` (returns when the robot has said it)."""
+
+    async def capture(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """One camera image, uint8: gray (H, W) or BGR (H, W, 3) as the robot's camera is
+        set up (by default gray, (480, 640) for the top camera at kVGA in kYuv).
+
+        ``rng`` holds the film's draws (its step's camera draws) for a simulated camera; a
+        real camera has no use for it and ignores it."""
+
+    async def close(self) -> None:
+        """Release the camera and connections; the robot object is not used afterwards."""
 
 
 class Screen(Protocol):
