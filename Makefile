@@ -4,7 +4,7 @@ VENV   ?= .venv
 BIN     = $(VENV)/bin
 STAMP   = $(VENV)/.installed
 
-.PHONY: test experiment bench up clean
+.PHONY: test lint experiment bench up clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -13,7 +13,12 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/python -m pytest -q $(PYTEST_ARGS)
+
+# lint and import order (ruff, configured in pyproject.toml); `make lint FIX=1` applies ruff's fixes
+lint: $(STAMP)
+	$(BIN)/ruff check $(if $(FIX),--fix,) .
 
 experiment: $(STAMP)
 	$(BIN)/trustlab experiment $(EXPERIMENT_ARGS)

@@ -34,7 +34,9 @@ class RecallRequest(BaseModel):
 
 
 class RecallResponse(BaseModel):
-    energy: int = Field(description="unit flips until the network settled: the cost of recall")
+    energy: int = Field(description="the cost of recall, by the memory's energy rule: units flipped until the "
+                        "network settled (`flips`), or iterations at which the updated unit differs "
+                        "from the input (`study`)")
     sweeps: int
     converged: bool
     recalled: str | None = Field(description="the stored pattern reached (or whose inverse), else null")
