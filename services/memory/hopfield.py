@@ -43,7 +43,8 @@ class RecallResult(NamedTuple):
     frozen dataclass, which counts at a few microseconds a recall)."""
 
     state: np.ndarray  #: the fixed point reached (or the last state), int8 (N,)
-    energy: int  #: the cost of the recall, by the energy rule (flips: units flipped; study: iterations differing from the input)
+    #: the cost of the recall by the energy rule (flips: units flipped; study: iterations differing from the input)
+    energy: int
     sweeps: int  #: sweeps run, the last one flipping nothing when converged
     converged: bool  #: whether a fixed point was reached within max_sweeps
     overlaps: np.ndarray  #: m_p = xi^p . state at the end, int64 (P,)
