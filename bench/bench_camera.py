@@ -112,7 +112,7 @@ def main() -> None:
         bgr = dataclasses.replace(gray, color="bgr")
         for name, frame in frames.items():
             runs = {
-                "old": lambda f, rng: old_film(bgr, f, rng),
+                "old": lambda f, rng, bgr=bgr: old_film(bgr, f, rng),
                 "bgr": bgr.film,
                 "gray": gray.film,
             }

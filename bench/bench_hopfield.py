@@ -6,7 +6,8 @@ inputs with 0/10/20/40% of their bits flipped and an occluded input (the scene's
 most occluded cell). Prints microseconds per recall (median of interleaved rounds, so
 that a load change on the machine hits every path alike; the benchmarking thread's CPU
 time by default, so that the time other processes hold the cores does not count, or
-wall time with --clock wall) and each fast path's speed-up over the reference, then whether the bars hold at 20% noise: one-shot at least 200x,
+wall time with --clock wall) and each fast path's speed-up over the reference, then
+whether the bars hold at 20% noise: one-shot at least 200x,
 prepared at least 300x. The one-shot call finds the memory it prepared on its first call
 in its cache; the cost of preparing one (a cache miss) is printed too.
 
@@ -86,9 +87,9 @@ def main() -> None:
         memory = HopfieldMemory(vectors, order=order)
         for label, state in inputs(scene, vectors, rng):
             ref, oneshot, fast = side_by_side(
-                [lambda k: recall_reference(vectors, state, order=order, seed=k),
-                 lambda k: recall(vectors, state, order=order, seed=k),
-                 lambda k: memory.recall(state, seed=k)],
+                [lambda k, state=state, order=order: recall_reference(vectors, state, order=order, seed=k),
+                 lambda k, state=state, order=order: recall(vectors, state, order=order, seed=k),
+                 lambda k, state=state, memory=memory: memory.recall(state, seed=k)],
                 [1, args.repeat, args.repeat], args.rounds)
             energy = memory.recall(state, seed=0).energy
             print(f"{order:>5} {label:>18} {energy:>6} {ref * 1e6:>10.0f} {oneshot * 1e6:>9.1f} "

@@ -170,8 +170,9 @@ def main() -> None:
                         print(tally.line(f"{what}, {clients} client(s)"))
                 idle = await health_under(asyncio.sleep(2), memory)
                 print(idle[1].line("GET /healthz of memory, idle"))
-                for what, request, count in (("POST /recall/image (640x480 gray PGM)", recall_image, args.requests // 4),
-                                             ("POST /recall (JSON)", recall, args.requests)):
+                for what, request, count in (
+                        ("POST /recall/image (640x480 gray PGM)", recall_image, args.requests // 4),
+                        ("POST /recall (JSON)", recall, args.requests)):
                     loaded, health = await health_under(hammer(request, count, args.clients, memory), memory)
                     failures += len(loaded.errors) + len(health.errors)
                     print(loaded.line(f"{what}, {args.clients} clients"))

@@ -1,6 +1,7 @@
 """All of the memory service's compiled (numba) code: the high-order Hopfield recall
-kernels, the study's energy rule (:func:`study_energy`) and the sub-pixel edge fit of a located screen (:func:`edge_lines`, for
-``preprocess.py``). Each has a plain-numpy twin in ``reference.py`` that tests pin it to.
+kernels, the study's energy rule (:func:`study_energy`) and the sub-pixel edge fit of a
+located screen (:func:`edge_lines`, for ``preprocess.py``). Each has a plain-numpy twin in
+``reference.py`` that tests pin it to.
 
 Recall: the field is computed from the pattern overlaps ``m_p = xi^p . S`` instead of the
 weight tensor (N^3 entries, a billion at N = 1024):

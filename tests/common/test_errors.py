@@ -5,10 +5,10 @@ from __future__ import annotations
 
 import pytest
 
+from domain import errors
 from domain.imaging import ImageError, ImageTooLarge, NotAnImage
 from domain.records import AnalysisError, DataNotFound
 from services.agent.store import StoreError
-from domain import errors
 from services.common.auth import Unauthorized
 from services.common.http import STATUS, headers_of, status_of
 from services.instructors.scene_cache import ScreenRefused, ScreenUnavailable

@@ -158,7 +158,7 @@ def test_compose_reads_both_files_as_the_tests_do(compose_cli):
 
 def test_the_system_runs_a_session_in_containers(system, results):
     compose, env, ids = system["compose"], system["env"], system["ids"]
-    for name, port in PORTS.items():  # on the host's network, at DESIGN's ports
+    for port in PORTS.values():  # on the host's network, at DESIGN's ports
         assert httpx.get(f"http://127.0.0.1:{port}/healthz", timeout=10).status_code == 200
     user = run(["docker", "exec", ids["agent"], "id", "-u"]).stdout.strip()
     assert user == "1000"  # not root

@@ -117,7 +117,7 @@ def test_up_serves_an_experiment_over_http_and_ctrl_c_leaves_nothing(tmp_path):
     ports = free_ports()
     with trustlab_up(tmp_path, ports) as (up, log):
         out = log.read_text()
-        for name, port in ports.items():
+        for port in ports.values():
             assert f"http://127.0.0.1:{port}/docs" in out
         assert f"kiosk page   http://127.0.0.1:{ports['screen']}/" in out
 
@@ -125,7 +125,7 @@ def test_up_serves_an_experiment_over_http_and_ctrl_c_leaves_nothing(tmp_path):
         assert len(pids) == 4  # separate processes, one per service
         argvs = [Path(f"/proc/{p}/cmdline").read_bytes().split(b"\0") for p in pids]
         assert sorted(a[a.index(b"serve") + 1].decode() for a in argvs) == sorted(ORDER)
-        for name, port in ports.items():
+        for port in ports.values():
             assert httpx.get(f"http://127.0.0.1:{port}/healthz").status_code == 200
         kiosk = httpx.get(f"http://127.0.0.1:{ports['screen']}/")
         assert kiosk.status_code == 200 and kiosk.headers["content-type"].startswith("text/html")

@@ -173,7 +173,8 @@ def against_study(
     ins = summary["instructors"]
     table_i = {
         n: {
-            "simulated": {k: ins[n][k] for k in ("min", "max", "std", "avg", "interactions")} | {"runs": ins[n]["runs"]},
+            "simulated": ({k: ins[n][k] for k in ("min", "max", "std", "avg", "interactions")}
+                          | {"runs": ins[n]["runs"]}),
             "paper": dict(TABLE_I[n]) | {"runs": 5},
         }
         for n in instructor_order(list(ins))

@@ -1,6 +1,6 @@
-"""The analysis of a folder of recorded sessions: ``analyze(path, out_dir)`` reads either a results folder of this project
-(``runs/<instructor>/run_<k>.json``, see :mod:`domain.records`), the study's
-``Data/`` folder of pickles, or its successor's (robot-robot scaffolding, see
+"""The analysis of a folder of recorded sessions: ``analyze(path, out_dir)`` reads either a
+results folder of this project (``runs/<instructor>/run_<k>.json``, see :mod:`domain.records`),
+the study's ``Data/`` folder of pickles, or its successor's (robot-robot scaffolding, see
 :mod:`trustlab.analysis.scaffolding`), and writes ``summary.json``, ``report.md`` and ``figures/*.png``.
 """
 

@@ -631,7 +631,7 @@ def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_di
             tc = summary["trust_component"]
             parts += [
                 f"The trust component is the Q matrix of the reliable instructor's run {tc['run'] + 1} "
-                f"(`{tc.get('file') or 'q_mat_%d.pkl' % tc['run']}`), the highest final reward, "
+                f"(`{tc.get('file') or 'q_mat_{}.pkl'.format(tc['run'])}`), the highest final reward, "
                 f"{tc['final_reward']:.0f}.",
                 "",
             ]
