@@ -29,7 +29,6 @@ its own (see :func:`run`).
 
 from __future__ import annotations
 
-import argparse
 import collections
 import dataclasses
 import logging
@@ -266,20 +265,3 @@ def _stop_on_signals(stop: threading.Event) -> Callable[[], None]:
             signal.signal(sig, old)
 
     return restore
-
-
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
-        prog="python -m clients.pepper.robot_sim", description=__doc__.split("\n")[0]
-    )
-    parser.add_argument("--port", type=int, default=DEFAULT_PORT)
-    parser.add_argument("--host", default="127.0.0.1")
-    parser.add_argument("--screen", default="http://127.0.0.1:8003", help="the screen service's URL")
-    parser.add_argument("--seed", type=int, default=0)
-    args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
-    run(port=args.port, screen_url=args.screen, seed=args.seed, host=args.host)
-
-
-if __name__ == "__main__":
-    main()

@@ -1,6 +1,6 @@
 """The NAOqi client against robot-sim over the real qi protocol on loopback.
 
-robot-sim runs in its own process (``python -m clients.pepper.robot_sim``) and films the
+robot-sim runs in its own process (``trustlab robot-sim``) and films the
 real screen service, so killing it is a robot vanishing, and restarting it a robot
 coming back.
 """
