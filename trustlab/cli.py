@@ -394,11 +394,13 @@ def robot_sim(
     seed: int = typer.Option(0, help="seed of the camera model"),
 ) -> None:
     """A simulated Pepper served as NAOqi services over qi (ALTextToSpeech, ALVideoDevice)."""
+    import logging
     import os
 
     from clients.pepper.robot_sim import run
     from services.common.serve import URL_ENV, default_url
 
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(message)s")
     run(port=port, screen_url=screen or os.environ.get(URL_ENV["screen"], default_url("screen")), seed=seed,
         host=host)
 
