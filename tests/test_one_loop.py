@@ -1,0 +1,211 @@
+"""The records of every driver of the learner, pinned for fixed seeds.
+
+Each driver runs the learner in a world for a few steps: the agent's sessions on the core
+transport and over the services in one process, the scaffold's runs (each caregiver
+condition, trust transfer, and a run with an instructor of the first study), the Gymnasium
+env's ``study_learner``, the two-robot env under a fixed policy, and the Gymnasium
+comparison's learners (bench/gym_compare.py). Each test holds the sha256 of the canonical
+JSON (``json.dumps(sort_keys=True)``) of that driver's records (the step records, the
+caregiver's, the final Q, energies and visits), so a change to how the learner is driven
+that moves any record, draw or float fails here.
+
+The records are those of the default perception (the memory's settings with no
+``TRUSTLAB_MEMORY_*`` variable set) on the built-in scene. A deliberate change of what a run
+records (its perception, camera, rule) changes these hashes: then print the new ones with
+``.venv/bin/python tests/test_one_loop.py`` and say why in the commit.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import hashlib
+import json
+import os
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the memory's settings the pinned records were made under: none set (the defaults)
+MEMORY_VARIABLES = [k for k in os.environ if k.startswith("TRUSTLAB_MEMORY_")]
+
+PINNED = {
+    "core-experiment": "b66f3a9cfe346998687d7408c1a4b9a1ada1ccf72f80fbeb0b004a6b7463a4ee",
+    "inprocess-session": "4b55529ecc2c0c07be613cc86483c7042afdec5a0e16de9bf3f30db0d2fa77c4",
+    "scaffold": "b7e790976854eec66b364a18a283ffd97ed62302a9fc84aefcb82f4b60507960",
+    "study-learner": "cc2771990ccc6ecbbbe67b9a5442dbc349ce8eb3be88542a41c33691a27753fa",
+    "scaffolding-env": "ccdcfd12706bfd070d1eee5544517b5557009785e88f2e9632a87f981e7fd169",
+    "gym-compare": "ae92118f0ff91ecfa5fc1bab1eeea29181104c6ebc026a216e3b96dd8c4fcf9c",
+}
+
+
+def digest(records) -> str:
+    return hashlib.sha256(json.dumps(records, sort_keys=True).encode()).hexdigest()
+
+
+# -- the drivers ----------------------------------------------------------------------------
+
+
+def core_experiment() -> dict:
+    """An experiment of the agent on the core transport: one session per instructor, 30 steps."""
+    from services.agent.schemas import ExperimentCreate
+    from trustlab.core import core_system
+
+    async def go() -> dict:
+        async with core_system() as (agent, _):
+            req = ExperimentCreate(instructors=["reliable", "less-reliable", "random", "mixed", "adversarial"],
+                                   runs=1, iterations=30, seed=5, params_by_instructor={"mixed": {"reliability": 0.6}})
+            info = await agent.create_experiment(req)
+            await asyncio.gather(*agent.tasks.values())
+            out = {}
+            for s in info.sessions:
+                row = agent.store.session(s.id)
+                assert row["status"] == "done", row
+                out[row["config"]["instructor"]] = {"seed": row["config"]["seed"], "start": row["start"],
+                                                    "steps": agent.store.steps(s.id), "final": row["final"]}
+            return out
+
+    return asyncio.run(go())
+
+
+def inprocess_session() -> dict:
+    """A session of the agent's app over the services in one process (httpx over ASGI)."""
+    from trustlab.system import inprocess_system
+
+    async def go() -> dict:
+        async with inprocess_system() as clients:
+            agent = clients["agent"]
+            body = {"instructor": "less-reliable", "iterations": 30, "seed": 21}
+            session_id = (await agent.post("/sessions", json=body)).json()["id"]
+            for _ in range(1200):
+                info = (await agent.get(f"/sessions/{session_id}")).json()
+                if info["status"] in ("done", "failed"):
+                    break
+                await asyncio.sleep(0.02)
+            assert info["status"] == "done", info
+            steps = (await agent.get(f"/sessions/{session_id}/steps")).json()
+            record = (await agent.get(f"/sessions/{session_id}/record")).json()
+        return {"steps": steps, "final": {k: record[k] for k in ("q", "energy_total", "visits", "seed")}}
+
+    return asyncio.run(go())
+
+
+def scaffold_runs() -> dict:
+    """``trustlab.scaffold.run_session``: each caregiver condition, trust transfer, and the reliable
+    instructor (how the trust component is learnt), 30 steps each."""
+    from domain.sarsa import LearnerParams
+    from trustlab.core import CoreSystem
+    from trustlab.scaffold import run_session
+
+    system = CoreSystem.of()
+    trust = np.random.default_rng(4).uniform(-0.5, 1.0, size=(20, 20))
+    out = {}
+    for k, condition in enumerate(("caregiver-tom", "caregiver-trust", "caregiver-base", "trust-transfer",
+                                   "reliable")):
+        robot = "sim:pepper" if condition == "reliable" else "sim:nao"
+        run = run_session(system, condition, k, 1000 + k, 30, robot=robot, params=LearnerParams(),
+                          trust=None if condition == "reliable" else trust)
+        rec = run.record
+        out[condition] = {"steps": run.steps, "start": rec.meta["start"], "q": rec.q.tolist(),
+                          "energy_total": rec.energy_total.tolist(), "visits": rec.visits.tolist(),
+                          "suggestions": rec.suggestions}
+        if run.caregiver is not None:
+            c = run.caregiver
+            out[condition]["caregiver"] = {
+                "steps": run.caregiver_steps, "seed": c.seed, "q": c.q.tolist(), "tom": run.tom.tolist(),
+                "energy_total": c.energy_total.tolist(), "visits": c.visits.tolist(),
+                "suggestions_from": c.meta["suggestions_from"]}
+    return out
+
+
+def study_learner_runs() -> dict:
+    """The agent's learner on the Gymnasium env, for two instructors."""
+    import gymnasium as gym
+
+    import trustlab.envs  # noqa: F401
+    from trustlab.envs.visual_recall import study_learner
+
+    out = {}
+    for instructor, seed in (("reliable", 8), ("random", 9)):
+        env = gym.make(trustlab.envs.ENV_ID, instructor=instructor, max_steps=40)
+        out[instructor] = [r.as_dict() for r in study_learner(env, seed)]
+    return out
+
+
+def scaffolding_env_run() -> list:
+    """The two-robot env under a fixed policy: every observation, reward and info."""
+    from trustlab.envs.scaffolding import ScaffoldingEnv
+
+    env = ScaffoldingEnv(max_steps=30)
+    obs, infos = env.reset(seed=12)
+    out = [{"obs": obs, "infos": infos}]
+    rng = np.random.default_rng(12)
+    while env.agents:
+        proposed, suggested = (int(c) for c in rng.integers(20, size=2))
+        obs, rewards, _, truncations, infos = env.step({"learner": proposed, "caregiver": suggested})
+        out.append({"obs": obs, "rewards": rewards, "infos": infos, "truncations": truncations})
+    return out
+
+
+def gym_compare_runs() -> dict:
+    """bench/gym_compare.py's ``run`` for each of its learners and instructors."""
+    import gymnasium as gym
+
+    import trustlab.envs  # noqa: F401
+    from domain.sarsa import LearnerParams
+    from domain.step import run_seed
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        import gym_compare
+    finally:
+        sys.path.remove(str(ROOT / "bench"))
+    out = {}
+    for i, instructor in enumerate(("reliable", "random")):
+        env = gym.make(trustlab.envs.ENV_ID, instructor=instructor, max_steps=40)
+        for learner in gym_compare.LEARNERS:
+            out[f"{learner}/{instructor}"] = [gym_compare.run(env, learner, run_seed(3, i, k), LearnerParams())
+                                              for k in range(2)]
+    return out
+
+
+DRIVERS: dict[str, Callable[[], object]] = {
+    "core-experiment": core_experiment,
+    "inprocess-session": inprocess_session,
+    "scaffold": scaffold_runs,
+    "study-learner": study_learner_runs,
+    "scaffolding-env": scaffolding_env_run,
+    "gym-compare": gym_compare_runs,
+}
+
+
+@pytest.fixture(autouse=True)
+def default_memory(monkeypatch):
+    for name in MEMORY_VARIABLES:
+        monkeypatch.delenv(name)
+
+
+@pytest.mark.parametrize("driver", list(DRIVERS))
+def test_each_drivers_records_are_todays(driver):
+    if driver in ("study-learner", "gym-compare", "scaffolding-env"):
+        pytest.importorskip("gymnasium", reason="gymnasium is not installed (pip install -e '.[gym]')")
+    if driver == "scaffolding-env":
+        pytest.importorskip("pettingzoo", reason="pettingzoo is not installed (pip install -e '.[gym]')")
+    records = DRIVERS[driver]()
+    assert records, driver
+    assert digest(records) == PINNED[driver], f"the {driver} records changed"
+
+
+if __name__ == "__main__":  # print each driver's hash (and, given a folder, write its records there)
+    for name in MEMORY_VARIABLES:
+        del os.environ[name]
+    dump = Path(sys.argv[1]) if len(sys.argv) > 1 else None
+    for name, driver in DRIVERS.items():
+        records = driver()
+        if dump is not None:
+            dump.mkdir(parents=True, exist_ok=True)
+            (dump / f"{name}.json").write_text(json.dumps(records, sort_keys=True, indent=1))
+        print(f'    "{name}": "{digest(records)}",')
