@@ -386,6 +386,28 @@ def sweep(
     raise typer.Exit(run_sweep(config, address, out, parallel=parallel, cpus=cpus, perception=perception))
 
 
+scene_app = typer.Typer(no_args_is_help=True, help="Scene folders (memory/, cells/, layout.json) for --scene.")
+app.add_typer(scene_app, name="scene")
+
+
+@scene_app.command("import-study")
+def scene_import_study(
+    path: Path = typer.Argument(..., help="a clone of the study's repository, or ../shared/icdl2021 (its Assets/)"),
+    out: Path = typer.Option(None, help="the scene folder to write, new or empty (default results/study-scene)"),
+) -> None:
+    """The study's own scene from its images, as a scene folder for --scene (read from PATH, never shipped)."""
+    from services.common.scene import SceneError
+    from trustlab.study_scene import DEFAULT_OUT, import_study
+
+    out = out or DEFAULT_OUT
+    try:
+        scene = import_study(path, out)
+    except SceneError as exc:
+        _fail(exc.message)
+    typer.echo(f"scene: {out} ({scene.rows}x{scene.cols} cells, stored patterns {', '.join(scene.memory)}); "
+               f"run it with --scene {out}")
+
+
 @app.command("robot-sim")
 def robot_sim(
     port: int = typer.Option(9559, help="NAOqi port to listen on"),
