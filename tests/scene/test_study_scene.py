@@ -204,7 +204,7 @@ def _looks(system: CoreSystem, cell: int) -> np.ndarray:
         seed = run_seed(7, 0, r)
         world = system.robot_world(None, camera=run_camera({}, "sim", profile, seed))
         for k in range(1, LOOKS + 1):
-            energies.append(run_sync(perceive(world, cell, StepDraws.of(seed, k, system.view.n_cells))).energy)
+            energies.append(run_sync(perceive(world, cell, StepDraws(seed, k, system.view.n_cells))).energy)
     return np.array(energies, dtype=float)
 
 
