@@ -29,9 +29,8 @@ import httpx
 import numpy as np
 from workload import IMAGE_TYPE, free_port, recall_workload  # bench/ is on the path when run as a script
 
+from domain.metrics import STUDY_INSTRUCTORS as INSTRUCTORS
 from trustlab.launcher import ORDER, Launcher
-
-INSTRUCTORS = ("reliable", "less-reliable", "random")
 
 
 @dataclass

@@ -27,11 +27,11 @@ import gymnasium as gym
 import numpy as np
 
 import trustlab.envs  # noqa: F401  (registers the env)
+from domain.metrics import STUDY_INSTRUCTORS as INSTRUCTORS
 from domain.sarsa import LearnerParams, epsilon_greedy, initial_q
 from domain.step import StepDraws, draw_rng, run_seed
 from trustlab.envs.visual_recall import study_learner
 
-INSTRUCTORS = ("reliable", "less-reliable", "random")
 LEARNERS = ("sarsa", "q-learning", "bandit")
 
 

@@ -16,8 +16,11 @@ import numpy as np
 from domain.records import AnalysisError, RunRecord
 from domain.stats import bootstrap_ci, permutation_test
 
-#: the paper's table order; other instructor names follow alphabetically
-KNOWN_ORDER = ("random", "less-reliable", "reliable")
+#: the study's three instructors, in the order its protocol runs them (the CLI's, the agent's
+#: and the benchmarks' default experiment)
+STUDY_INSTRUCTORS = ("reliable", "less-reliable", "random")
+#: the paper's table order (the protocol's, reversed); other instructor names follow alphabetically
+KNOWN_ORDER = STUDY_INSTRUCTORS[::-1]
 TRUST_RULE = "highest mean final cumulative reward; ties broken by fewer interactions per run"
 SIGNIFICANCE = 0.05
 

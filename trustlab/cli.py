@@ -7,9 +7,10 @@ from pathlib import Path
 
 import typer
 
+from domain.metrics import STUDY_INSTRUCTORS
+from domain.perception import DEFAULT_PERCEPTION, PERCEPTIONS
 from domain.sarsa import learner_fields
 from services.common.serve import DEFAULT_HOST, SERVICES
-from services.memory.settings import DEFAULT_PERCEPTION, PERCEPTIONS
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
 
@@ -27,14 +28,26 @@ def _learner_option(name: str):
 
 
 def _perception_option(what: str):
-    """``--perception study|clean``: the memory's perception profile for ``what``."""
-    return typer.Option(None, help=f"{what}: perception profile, study|clean (sets TRUSTLAB_MEMORY_PERCEPTION; "
-                                   f"default: that variable, else {DEFAULT_PERCEPTION})")
+    """``--perception PROFILE``: the memory's perception profile for ``what`` (one of domain.perception's)."""
+    return typer.Option(None, help=f"{what}: perception profile, {'|'.join(PERCEPTIONS)} (sets "
+                                   f"TRUSTLAB_MEMORY_PERCEPTION; default: that variable, else {DEFAULT_PERCEPTION})")
 
 
 def _check_perception(perception: str | None) -> None:
     if perception is not None and perception not in PERCEPTIONS:
-        _fail(f"--perception must be {' or '.join(reversed(PERCEPTIONS))}, not {perception!r}", 2)
+        _fail(f"--perception must be one of {', '.join(PERCEPTIONS)}, not {perception!r}", 2)
+
+
+def _check_robot(robot: str) -> str:
+    """``--robot`` normalised by the robot's one check (the agent's, for its requests), else exit 2 saying why."""
+    from clients.pepper.robot import check_robot_spec
+
+    try:
+        return check_robot_spec(robot)
+    except ValueError as exc:
+        _fail(f"--robot: {exc}", 2)
+
+
 
 
 def _fail(message: str, code: int = 1) -> None:
@@ -59,7 +72,7 @@ def serve(
         _fail(f"unknown service {name!r}; choose one of {', '.join(SERVICES)}", 2)
     if perception is not None:
         if name != "memory":
-            _fail("--perception is the memory service's: study or clean", 2)
+            _fail(f"--perception is the memory service's: {', '.join(PERCEPTIONS)}", 2)
         _check_perception(perception)
         os.environ["TRUSTLAB_MEMORY_PERCEPTION"] = perception
     run(name, host=host, port=port, log_level=log_level)
@@ -141,7 +154,7 @@ def experiment(
     iterations: int = typer.Option(500, min=1, help="learning steps per run"),
     seed: int = typer.Option(1, min=0, help="seed of the whole experiment (each run's seed derives from it)"),
     out: Path = typer.Option(None, help="results folder (default results/<timestamp>)"),
-    instructors: str = typer.Option("reliable,less-reliable,random", help="comma-separated instructor names"),
+    instructors: str = typer.Option(",".join(STUDY_INSTRUCTORS), help="comma-separated instructor names"),
     scene: Path = typer.Option(None, help="scene folder", exists=True, file_okay=False),
     robot: str = typer.Option("sim", help='"sim" (Pepper; sim:nao, sim:pepper), or tcp://HOST:PORT of a NAOqi robot '
                                           '(or trustlab robot-sim)'),
@@ -177,6 +190,7 @@ def experiment(
     if transport not in TRANSPORTS:
         _fail(f"--transport must be one of {', '.join(TRANSPORTS)}, not {transport!r}", 2)
     _check_perception(perception)
+    robot = _check_robot(robot)
     names = tuple(n.strip() for n in instructors.split(",") if n.strip())
     if not names:
         _fail("--instructors names no instructor", 2)

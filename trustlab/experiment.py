@@ -28,6 +28,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from clients.pepper.profiles import is_simulated
+from domain.metrics import STUDY_INSTRUCTORS
 from domain.records import RunRecord, run_path
 from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
@@ -38,7 +39,6 @@ from services.memory.settings import PERCEPTIONS
 from services.screen.client import ScreenClient
 from trustlab.launcher import ORDER, Launcher, LaunchError, healthy
 
-STUDY_INSTRUCTORS = ("reliable", "less-reliable", "random")
 #: how the sessions reach the services: over HTTP (loopback or remote), in this process through
 #: the apps (ASGI, no sockets), or in this process through their core modules (no ASGI either)
 TRANSPORTS = ("http", "inprocess", "core")

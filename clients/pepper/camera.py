@@ -13,7 +13,8 @@ The defaults are the camera ``trustlab calibrate`` fitted to the study's recorde
 sessions (``trustlab/calibration/study-profile.json``): the robot sees the screen low and
 to the right, where the study's fixed crop takes it, holds its head almost still, and the
 room's light changes from run to run (:meth:`CameraModel.for_run`) and a little from look
-to look. :data:`CLEAN_CAMERA` is the camera the ``clean`` perception was made with.
+to look. A perception profile may film with other fields (:mod:`domain.perception`: the
+``clean`` profile's camera, a centred screen and strong head jitter).
 
 ``color="gray"`` films the luma channel only, as NAOqi's kYuvColorSpace (0) gives it:
 one lighting curve whose gain is the white balance and tint weighed as a luma
@@ -68,14 +69,6 @@ _MIN_BLUR = 0.05
 # Panel-levelled frames kept (a scene shows a handful of frames; several robots share them).
 _SCREENS_KEPT = 64
 
-
-#: the camera the ``clean`` perception was made with (the model's defaults before the study's
-#: calibration set them): a centred screen, strong pose jitter, fixed room light
-CLEAN_CAMERA = {
-    "screen_fraction": 0.55, "screen_center": (0.5, 0.5), "max_yaw_deg": 4.0, "max_pitch_deg": 3.0,
-    "max_roll_deg": 3.0, "max_scale_jitter": 0.08, "gain": (0.8, 1.1), "offset": (-12.0, 12.0),
-    "run_gain": (1.0, 1.0), "run_offset": (0.0, 0.0), "noise_sigma": 4.0,
-}
 
 
 @dataclasses.dataclass(frozen=True)

@@ -17,7 +17,8 @@ from dataclasses import dataclass
 
 from pydantic import TypeAdapter, ValidationError
 
-from clients.pepper.camera import CLEAN_CAMERA, HFOV_DEG, VFOV_DEG, CameraModel
+from clients.pepper.camera import HFOV_DEG, VFOV_DEG, CameraModel
+from domain.perception import perception_camera
 from domain.step import draw_rng
 from domain.values import whole_number
 
@@ -67,9 +68,9 @@ def profile(spec: str) -> RobotProfile:
 def camera_model(fields: dict, robot: str = "sim", perception: str | None = None) -> CameraModel:
     """The simulated camera of a session, its fields checked against the model's own types
     (JSON lists become its (low, high) ranges), as the OpenAPI document declares them; the
-    fields not given are those of the robot's profile (``sim:nao``'s camera, ...), with the
-    ``clean`` perception's camera (:data:`~clients.pepper.camera.CLEAN_CAMERA`) under a
-    memory of that perception."""
+    fields not given are those of the robot's profile (``sim:nao``'s camera, ...), with those
+    of the memory's perception profile over them (:func:`domain.perception.perception_camera`:
+    the ``clean`` profile's centred screen and strong jitter, none for ``study``)."""
     unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
     if unknown:
         raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
@@ -81,9 +82,7 @@ def camera_model(fields: dict, robot: str = "sim", perception: str | None = None
             f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc
     if not is_simulated(robot):
         return given
-    base = profile(robot).camera
-    if perception == "clean":
-        base = dataclasses.replace(base, **CLEAN_CAMERA)
+    base = dataclasses.replace(profile(robot).camera, **perception_camera(perception))
     return dataclasses.replace(base, **{k: getattr(given, k) for k in fields})
 
 

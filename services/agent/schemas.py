@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Annotated, Any, Literal
 
 from pydantic import (
+    AfterValidator,
     BaseModel,
     BeforeValidator,
     ConfigDict,
@@ -16,6 +17,7 @@ from pydantic import (
     field_validator,
 )
 
+from domain.metrics import STUDY_INSTRUCTORS
 from domain.sarsa import learner_fields
 from domain.values import SAFE_INT, whole_number
 
@@ -43,8 +45,25 @@ def _camera_schema(schema: dict[str, Any]) -> None:
     schema.update(properties=properties, additionalProperties=False)
 
 
-#: a robot: the simulated one, or a NAOqi URL
-ROBOT_PATTERN = r"^(sim$|tcps?://)"
+def _check_robot(spec: str) -> str:
+    from clients.pepper.robot import check_robot_spec  # OpenCV (the simulated robots' cameras): only when named
+
+    return check_robot_spec(spec)
+
+
+def _robot_schema(schema: dict[str, Any]) -> None:
+    """What the OpenAPI document says ``robot`` takes: the pattern of the same check."""
+    from clients.pepper.robot import robot_spec_pattern
+
+    schema["pattern"] = robot_spec_pattern()
+
+
+#: a robot: a simulated one (``sim``, ``sim:nao``, ...) or a NAOqi URL, checked (and normalised)
+#: by the robot's own check, clients.pepper.robot.check_robot_spec, whose pattern the document shows
+RobotSpec = Annotated[str, AfterValidator(_check_robot), Field(json_schema_extra=_robot_schema)]
+#: what a request's ``robot`` says of itself (its pattern names the simulated robots)
+ROBOT_HELP = ('a simulated robot ("sim": Pepper, "sim:<profile>") or "tcp://HOST:PORT" (or tcps://) of a NAOqi '
+              "robot; default: the agent's (TRUSTLAB_AGENT_ROBOT)")
 
 
 def _learner_field(default: float, meta: dict) -> tuple[type, Any]:
@@ -67,11 +86,10 @@ class SessionCreate(BaseModel):
     model_config = STRICT
 
     instructor: str = Field("reliable", min_length=1, max_length=100,
-                            examples=["reliable", "less-reliable", "random"])
+                            examples=list(STUDY_INSTRUCTORS))
     iterations: Whole = Field(500, ge=1, le=1_000_000)
     seed: Whole = Field(1, ge=0, le=SAFE_INT)
-    robot: str | None = Field(None, description='"sim" or "tcp://HOST:PORT"; default: the agent\'s',
-                              json_schema_extra={"pattern": ROBOT_PATTERN})
+    robot: RobotSpec | None = Field(None, description=ROBOT_HELP)
     learner: Learner = Field(default_factory=Learner)
     instructor_params: dict[str, float | int | str] = Field(
         default_factory=dict, description='extra query parameters, e.g. {"reliability": 0.7} for mixed')
@@ -86,17 +104,6 @@ class SessionCreate(BaseModel):
         overrides = {k: v for k, v in (("epsilon", self.epsilon), ("mu", self.mu), ("gamma", self.gamma))
                      if v is not None}
         return self.learner.model_dump() | overrides
-
-    @field_validator("robot")
-    @classmethod
-    def _robot(cls, v: str | None) -> str | None:
-        from clients.pepper.profiles import is_simulated, profile  # OpenCV: only for a simulated robot's name
-
-        if v is not None and not is_simulated(v) and not v.startswith(("tcp://", "tcps://")):
-            raise ValueError('robot must be "sim" (sim:nao, sim:pepper) or a NAOqi URL tcp://HOST:PORT (or tcps://)')
-        if v is not None and is_simulated(v):
-            profile(v)  # a known profile, else ValueError naming them
-        return v
 
 
 class SessionCreated(BaseModel):
@@ -129,11 +136,11 @@ def shard_positions(total: int, index: int, count: int) -> range:
 class ExperimentCreate(BaseModel):
     model_config = STRICT
 
-    instructors: list[str] = Field(["reliable", "less-reliable", "random"], min_length=1, max_length=50)
+    instructors: list[str] = Field(list(STUDY_INSTRUCTORS), min_length=1, max_length=50)
     runs: Whole = Field(5, ge=1, le=1000)
     iterations: Whole = Field(500, ge=1, le=1_000_000)
     seed: Whole = Field(1, ge=0, le=SAFE_INT)
-    robot: str | None = None
+    robot: RobotSpec | None = Field(None, description=ROBOT_HELP)
     learner: Learner = Field(default_factory=Learner)
     instructor_params: dict[str, float | int | str] = Field(
         default_factory=dict, description="query parameters for every instructor of the experiment")

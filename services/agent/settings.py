@@ -9,6 +9,10 @@ import platformdirs
 from pydantic import Field, field_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 
+from services.common.serve import URL_ENV, default_url
+
+from .schemas import RobotSpec
+
 
 def default_database() -> Path:
     """The agent's database when TRUSTLAB_AGENT_DB is unset: one per user, whatever the current
@@ -16,10 +20,10 @@ def default_database() -> Path:
     return platformdirs.user_data_path("trustlab") / "agent.sqlite"
 
 
-def _url(name: str, port: int):
+def _url(name: str):
     # read from TRUSTLAB_<NAME>_URL only (DESIGN's variable); the field name works in code
-    return Field(f"http://127.0.0.1:{port}", validation_alias=f"TRUSTLAB_{name}_URL",
-                 description=f"the {name.lower()} service (env TRUSTLAB_{name}_URL)")
+    return Field(default_url(name), validation_alias=URL_ENV[name],
+                 description=f"the {name} service (env {URL_ENV[name]})")
 
 
 class AgentSettings(BaseSettings):
@@ -28,10 +32,10 @@ class AgentSettings(BaseSettings):
     db: Path = Field(None, validate_default=True,  # unset: filled in by _default_db
                      description="SQLite file of sessions and steps; unset: agent.sqlite in the user's data "
                      "folder (~/.local/share/trustlab on Linux; `trustlab up` prints where)")
-    memory_url: str = _url("MEMORY", 8001)
-    instructors_url: str = _url("INSTRUCTORS", 8002)
-    screen_url: str = _url("SCREEN", 8003)
-    robot: str = Field("sim", description='default robot: "sim" or "tcp://HOST:PORT" of a NAOqi robot')
+    memory_url: str = _url("memory")
+    instructors_url: str = _url("instructors")
+    screen_url: str = _url("screen")
+    robot: RobotSpec = Field("sim", description='default robot: "sim" or "tcp://HOST:PORT" of a NAOqi robot')
     max_concurrent: int = Field(16, ge=1, description="sessions stepping at the same time")
     retry_for: float = Field(60.0, gt=0, description="seconds a session waits for a lost service")
     request_timeout: float = Field(10.0, gt=0, description="seconds one call to a service may take")

@@ -11,12 +11,13 @@ import numpy as np
 
 from domain.errors import Invalid
 from domain.imaging import decode_image
+from domain.perception import DEFAULT_PERCEPTION
 from services.common.scene import Scene
 
 from .hopfield import DEFAULT_WINDOW, HopfieldMemory, PatternError
 from .preprocess import Preprocessing, pattern_vectors, to_bipolar
 from .schemas import MemoriesInfo, PerceptionInfo, RecallResponse, StoredPattern
-from .settings import DEFAULT_PERCEPTION, MemorySettings
+from .settings import MemorySettings
 
 log = logging.getLogger("trustlab.memory")
 
@@ -62,7 +63,7 @@ class MemoryBank:
             crop=(*settings.crop_rows, *settings.crop_cols) if parts.crop == "fixed" else None)
         return cls.from_scene(scene, prep=prep, order=parts.order, energy=parts.energy,
                               window=parts.energy_window, max_sweeps=settings.max_sweeps,
-                              perception=parts.profile)
+                              perception=settings.perception)
 
     def options(self) -> dict:
         """This bank's settings, to build another one the same way (PUT /memories)."""

@@ -6,6 +6,8 @@ from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from domain.perception import Crop, EnergyRule, PerceptionName, Resize, Threshold
+
 #: the OpenAPI document's word for "exactly one of pattern or image_png_b64" (the validators' rule)
 ONE_INPUT = ConfigDict(json_schema_extra={"oneOf": [
     {"required": ["pattern"], "properties": {"pattern": {"type": "array"}}},
@@ -58,13 +60,12 @@ class PerceptionInfo(BaseModel):
     """The perception a memory runs: its profile, and each part as it runs (the profile's, or
     the one set on its own over it)."""
 
-    profile: Literal["clean", "study"] = Field(description="the perception profile")
-    crop: Literal["screen", "fixed"] = Field(description="`screen`: the screen found in the image; `fixed`: "
-                                                         "a fixed crop of it")
-    resize: Literal["area", "linear"] = Field(description="the reduction to the patterns' size")
-    threshold: int | Literal["otsu"] = Field(description="the binarisation threshold, or `otsu`")
+    profile: PerceptionName = Field(description="the perception profile")
+    crop: Crop = Field(description="`screen`: the screen found in the image; `fixed`: a fixed crop of it")
+    resize: Resize = Field(description="the reduction to the patterns' size")
+    threshold: Threshold = Field(description="the binarisation threshold, or `otsu`")
     order: int = Field(description="the Hopfield network's order (2 or 3)")
-    energy: Literal["flips", "study"] = Field(description="the energy rule")
+    energy: EnergyRule = Field(description="the energy rule")
     window: int | None = Field(description="U of the `study` energy rule (null under `flips`)")
 
 
@@ -75,8 +76,8 @@ class MemoriesInfo(BaseModel):
     count: int
     patterns: list[StoredPattern]
     warnings: list[str]
-    perception: str = Field("clean", description="the perception profile the service runs (clean | study)")
-    energy: Literal["flips", "study"] = Field("flips", description="the energy rule recalls use")
+    perception: PerceptionName = Field("clean", description="the perception profile the service runs")
+    energy: EnergyRule = Field("flips", description="the energy rule recalls use")
     pipeline: PerceptionInfo | None = Field(None, description="the perception that runs, part by part")
 
 

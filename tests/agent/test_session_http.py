@@ -151,3 +151,32 @@ def test_camera_model_and_per_instructor_parameters(agent):
     configs = {s["instructor"]: s["config"]["instructor_params"] for s in exp["sessions"]}
     assert configs == {"mixed": {"reliability": 1.0}, "random": {}}
     wait_done(http, exp["sessions"][0]["id"])
+
+
+def test_a_robot_is_what_the_document_says_on_sessions_and_experiments(agent):
+    """``sim:nao`` is taken by both routes and their document's pattern; a bad robot is a 422
+    naming it and the choices, on both (the robot's one check, check_robot_spec)."""
+    import jsonschema_rs
+
+    http, _ = agent
+    schemas = http.get("/openapi.json").json()["components"]["schemas"]
+    for model in ("SessionCreate", "ExperimentCreate"):
+        string = next(s for s in schemas[model]["properties"]["robot"]["anyOf"] if s.get("type") == "string")
+        document = jsonschema_rs.Draft202012Validator(string)
+        assert document.is_valid("sim:nao") and document.is_valid("tcps://10.0.0.5:9503")
+        assert not document.is_valid("sim:romeo") and not document.is_valid("tcp://10.0.0.5")
+    session = http.post("/sessions", json={"instructor": "reliable", "iterations": 3, "seed": 2, "robot": "sim:nao"})
+    assert session.status_code == 201, session.text
+    info = wait_done(http, session.json()["id"])
+    assert (info["status"], info["robot"], info["steps_done"]) == ("done", "sim:nao", 3), info
+    experiment = http.post("/experiments", json={"instructors": ["random"], "runs": 1, "iterations": 3,
+                                                 "robot": "sim:nao"})
+    assert experiment.status_code == 201, experiment.text
+    run = experiment.json()["sessions"][0]
+    assert run["robot"] == "sim:nao" and wait_done(http, run["id"])["status"] == "done"
+    for path, body in (("/sessions", {"instructor": "reliable"}), ("/experiments", {"runs": 1})):
+        for robot, says in (("sim:romeo", "unknown simulated robot 'sim:romeo': use one of sim, sim:pepper, "
+                                          "sim:nao"),
+                            ("tcp://10.0.0.5", "robot URL 'tcp://10.0.0.5' needs a host and a port")):
+            refused = http.post(path, json=body | {"robot": robot, "iterations": 3})
+            assert refused.status_code == 422 and says in refused.json()["detail"], (path, refused.text)

@@ -98,7 +98,7 @@ def test_the_defaults_are_the_shipped_calibration():
     import dataclasses
 
     from clients.pepper.camera import CameraModel
-    from services.memory.settings import DEFAULT_PERCEPTION, PROFILES
+    from domain.perception import DEFAULT_PERCEPTION, PERCEPTIONS
     from trustlab.calibration.profile import SHIPPED
 
     shipped = Profile.load(SHIPPED)
@@ -106,7 +106,7 @@ def test_the_defaults_are_the_shipped_calibration():
     for name, value in shipped.camera.items():
         have = getattr(defaults, name)
         assert (list(have) if isinstance(have, tuple) else have) == value, name
-    assert shipped.memory == {"perception": "study", "energy_window": PROFILES["study"]["energy_window"]}
+    assert shipped.memory == {"perception": "study", "energy_window": PERCEPTIONS["study"].pipeline.energy_window}
     assert DEFAULT_PERCEPTION == "study"
     cal = shipped.calibration
     assert (cal["seed"], cal["runs"], cal["iterations"]) == (0, 5, 500) and cal["trials"] >= 100

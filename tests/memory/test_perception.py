@@ -22,7 +22,7 @@ from services.memory.app import create_app
 from services.memory.bank import MemoryBank
 from services.memory.hopfield import HopfieldMemory
 from services.memory.preprocess import Preprocessing, pattern_vectors, to_bipolar
-from services.memory.settings import PROFILES, MemorySettings
+from services.memory.settings import PERCEPTIONS, MemorySettings
 from trustlab.cli import app as cli
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -102,7 +102,7 @@ def test_study_bank_keeps_stored_patterns_whole():
     scene = default_scene()
     bank = MemoryBank.from_settings(scene, MemorySettings(perception="study"))
     assert bank.prep == STUDY and bank.memory.order == 2 and bank.memory.energy == "study"
-    assert bank.memory.window == PROFILES["study"]["energy_window"]  # the calibrated U
+    assert bank.memory.window == PERCEPTIONS["study"].pipeline.energy_window  # the calibrated U
     whole = Preprocessing(threshold=125, resize="linear")
     for name, stored in zip(bank.memory.names, bank.memory.patterns):
         assert np.array_equal(stored, to_bipolar(scene.memory[name], whole))
@@ -163,4 +163,4 @@ def test_perception_flag_is_the_memory_services():
     result = CliRunner().invoke(cli, ["serve", "screen", "--perception", "study"])
     assert result.exit_code == 2 and "memory service" in result.output
     result = CliRunner().invoke(cli, ["serve", "memory", "--perception", "noisy"])
-    assert result.exit_code == 2 and "study or clean" in result.output
+    assert result.exit_code == 2 and "must be one of clean, study, not 'noisy'" in result.output

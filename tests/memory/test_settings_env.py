@@ -2,6 +2,7 @@
 environment (a fresh interpreter's os.environ), is accepted by its settings class and
 lands in its field; and the memory settings' perception profiles."""
 
+import dataclasses
 import json
 import os
 import subprocess
@@ -10,7 +11,9 @@ from pathlib import Path
 
 import pytest
 
-from services.memory.settings import DEFAULT_PERCEPTION, PROFILES, MemorySettings
+from domain.perception import Pipeline
+from services.memory.hopfield import DEFAULT_WINDOW
+from services.memory.settings import DEFAULT_PERCEPTION, PERCEPTIONS, MemorySettings
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT / "tests/deploy"))
@@ -62,16 +65,15 @@ def test_profiles_set_every_part_and_parts_override_them(monkeypatch):
     for var in list(os.environ):
         if var.startswith("TRUSTLAB_MEMORY_"):
             monkeypatch.delenv(var)
-    assert MemorySettings().resolved().profile == DEFAULT_PERCEPTION == "study"
+    assert MemorySettings().perception == DEFAULT_PERCEPTION == "study"
     monkeypatch.setenv("TRUSTLAB_MEMORY_PERCEPTION", "clean")
     clean = MemorySettings().resolved()
-    assert (clean.profile, clean.crop, clean.resize, clean.threshold, clean.order, clean.energy) == (
-        "clean", "screen", "area", "otsu", 3, "flips")
+    assert clean == Pipeline(crop="screen", resize="area", threshold="otsu", order=3, energy="flips",
+                             energy_window=DEFAULT_WINDOW)  # a profile that sets no U runs the memory's
     monkeypatch.setenv("TRUSTLAB_MEMORY_PERCEPTION", "study")
     study = MemorySettings().resolved()
-    assert (study.profile, study.crop, study.resize, study.threshold, study.order, study.energy) == (
-        "study", "fixed", "linear", 125, 2, "study")
-    assert MemorySettings().resolved().energy_window == PROFILES["study"]["energy_window"]
+    assert study == Pipeline(crop="fixed", resize="linear", threshold=125, order=2, energy="study",
+                             energy_window=5593) == PERCEPTIONS["study"].pipeline
     monkeypatch.setenv("TRUSTLAB_MEMORY_ENERGY_WINDOW", "1500")
     assert MemorySettings().resolved().energy_window == 1500
     monkeypatch.delenv("TRUSTLAB_MEMORY_ENERGY_WINDOW")
@@ -80,8 +82,9 @@ def test_profiles_set_every_part_and_parts_override_them(monkeypatch):
                                      ("ENERGY", "flips", "energy", "flips")]:
         monkeypatch.setenv(f"TRUSTLAB_MEMORY_{var}", value)
         assert getattr(MemorySettings().resolved(), part) == parsed
-    assert MemorySettings().resolved() == clean.__class__(
-        profile="study", **PROFILES["clean"] | {"energy_window": PROFILES["study"]["energy_window"]})
+    # every part of clean's over study's: clean's pipeline, with study's U
+    assert MemorySettings().resolved() == dataclasses.replace(clean, energy_window=study.energy_window)
+    assert MemorySettings().perception == "study"
 
 
 @pytest.mark.parametrize("var,value", [("PERCEPTION", "noisy"), ("ORDER", "4"), ("THRESHOLD", "256"),

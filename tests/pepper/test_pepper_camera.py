@@ -4,11 +4,13 @@ import cv2
 import numpy as np
 import pytest
 
-from clients.pepper.camera import CLEAN_CAMERA, CameraModel
+from clients.pepper.camera import CameraModel
+from domain.perception import PERCEPTIONS
 from services.common.scene import default_scene
 from services.memory.preprocess import find_screen, to_bipolar
 
 SCENE = default_scene()
+CLEAN_CAMERA = dict(PERCEPTIONS["clean"].camera)
 # the clean perception's camera: a centred screen, strong pose jitter (the defaults are the
 # study's calibrated camera: the screen low and to the right, where the study's crop takes it)
 CAMERA = CameraModel(**CLEAN_CAMERA)

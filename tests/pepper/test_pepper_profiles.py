@@ -13,6 +13,7 @@ from clients.pepper.factory import make_robot
 from clients.pepper.profiles import PROFILES, camera_model, is_simulated, profile
 from clients.pepper.robot import check_robot_spec
 from domain.imaging import encode_png
+from domain.perception import PERCEPTIONS
 from services.agent.schemas import SessionCreate
 
 
@@ -69,3 +70,15 @@ def test_a_sessions_camera_fields_apply_over_its_robots_profile():
     assert (nao.width, nao.height, nao.noise_sigma) == (320, 240, 2.0)
     assert camera_model({}, "sim") == CameraModel()
     assert camera_model({"width": 400}, "sim:nao") == dataclasses.replace(PROFILES["nao"].camera, width=400)
+
+
+def test_a_perception_profiles_camera_applies_over_the_robots():
+    """The registry's camera fields (domain/perception.py), mapped onto each robot's camera."""
+    for name, perception in PERCEPTIONS.items():
+        for spec in ("sim", "sim:nao"):
+            assert camera_model({}, spec, name) == dataclasses.replace(profile(spec).camera, **perception.camera)
+    clean = camera_model({}, "sim:nao", "clean")
+    assert (clean.width, clean.height, clean.screen_center, clean.noise_sigma) == (320, 240, (0.5, 0.5), 4.0)
+    assert camera_model({}, "sim", "study") == CameraModel()  # the calibrated camera
+    assert camera_model({}, "sim", "another-version") == CameraModel() == camera_model({}, "sim", None)
+    assert camera_model({"noise_sigma": 2.0}, "sim", "clean").noise_sigma == 2.0  # the session's own over it

@@ -11,14 +11,13 @@ import asyncio
 from collections.abc import Mapping
 from typing import Any
 
+from domain.metrics import STUDY_INSTRUCTORS as INSTRUCTORS
 from domain.records import RunRecord
 from services.agent.schemas import ExperimentCreate
 from services.agent.store import Store
 from services.common.scene import Scene
 from services.memory.settings import MemorySettings
 from trustlab.core import CoreAgent, CoreSystem
-
-INSTRUCTORS = ("reliable", "less-reliable", "random")
 
 _SYSTEMS: dict[tuple, CoreSystem] = {}
 
