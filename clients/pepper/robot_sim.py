@@ -209,14 +209,16 @@ class VideoDevice:
 
 
 def run(
+    screen_url: str,
     port: int = DEFAULT_PORT,
-    screen_url: str = "http://127.0.0.1:8003",
     seed: int = 0,
     host: str = "127.0.0.1",
     *,
     camera: CameraModel = CameraModel(),
 ) -> None:
-    """Serve the simulated Pepper on ``tcp://host:port`` until Ctrl-C or SIGTERM.
+    """Serve the simulated Pepper on ``tcp://host:port``, filming the frames of the screen service
+at ``screen_url`` (``trustlab robot-sim``: TRUSTLAB_SCREEN_URL, else the screen's port in
+services.common.serve), until Ctrl-C or SIGTERM.
 
     Call it from the main thread of a process of its own. After a signal it closes
     everything and ends the process itself with status 0: without a ``qi.Application``,
