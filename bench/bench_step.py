@@ -5,10 +5,11 @@ instructor on a negative reward) with one session, timing each part of the step'
 the voice command to the screen, the robot fetching the monitor's frame, the simulated
 film, the recall (over HTTP: the image's encoding, the request, the screen search, 32x32,
 Hopfield) and the instructor's suggestion (asked on a negative reward, about a third of
-the steps); then whole steps, as the session runs them (`step.step`, the learner's update
-included). Cells cycle over the whole grid. Medians over the steps. Over HTTP the services
-run as their own processes, as `trustlab up` starts them; in-process they are the same apps
-over ASGI; the core calls their core modules (trustlab/core.py, `--transport core`).
+the steps); then whole steps, as the session runs them (a turn of the learning loop,
+`step.run_learner`, the learner's update included). Cells cycle over the whole grid. Medians
+over the steps. Over HTTP the services run as their own processes, as `trustlab up` starts
+them; in-process they are the same apps over ASGI; the core calls their core modules
+(trustlab/core.py, `--transport core`).
 Last, the least a step can cost in-process: the film, the recall's own work and an empty
 FastAPI request, each repeated alone with warm caches, and what that means for 7500
 steps on two cores.
@@ -30,7 +31,7 @@ import numpy as np
 from workload import free_port  # bench/ is on the path when run as a script
 
 from clients.pepper.sim import SimulatedPepper
-from domain.step import LearnerState, StepDraws, World, perceive, step
+from domain.step import LearnerState, StepDraws, StepRecord, World, perceive, run_learner
 from services.agent.session import SessionConfig, client_world, encode_camera_image
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
@@ -48,7 +49,7 @@ async def timed(world: World, n: int) -> dict[str, float]:
     robot: SimulatedPepper = world.robot
     times: dict[str, list[float]] = defaultdict(list)
     for k in range(n + 50):
-        cell, draws = k % 20, StepDraws.of(CONFIG.seed, k, CONFIG.n_states)
+        cell, draws = k % 20, StepDraws(CONFIG.seed, k, CONFIG.n_states)
         t = [time.perf_counter()]
         await world.screen.command(f"Open {cell}")
         t.append(time.perf_counter())
@@ -65,12 +66,15 @@ async def timed(world: World, n: int) -> dict[str, float]:
                 times[part].append(t1 - t0)
     learner = LearnerState(CONFIG.learner, CONFIG.n_states, CONFIG.seed)
     learner.begin(await perceive(world, learner.initial_state, learner.draws(0)))
-    for k in range(n + 50):
-        t0 = time.perf_counter()
-        record = await step(world, learner, learner.draws(k + 1))
-        learner.apply(record)
-        if k >= 50:
-            times["whole step"].append(time.perf_counter() - t0)
+    last = [time.perf_counter()]
+
+    def lap(record: StepRecord) -> None:  # the time since the step before: one turn of the loop
+        now = time.perf_counter()
+        if record.step > 50:  # warm
+            times["whole step"].append(now - last[0])
+        last[0] = now
+
+    await run_learner(world, learner, n + 50, on_step=lap)
     return {part: statistics.median(times[part]) for part in PARTS}
 
 

@@ -1,14 +1,15 @@
 """The study's SARSA beside Q-learning and a bandit on ``trustlab/VisualRecall-v0``.
 
-Every learner follows the study's protocol on the same env: epsilon-greedy (0.3) by
-itself, the instructor's advice (``info["advice"]``) whenever its last reward was
-negative (one interaction), 5 runs x 500 steps per instructor; the instructor with the
-highest mean final cumulative reward is the one it trusts. Run ``k`` of every learner
-has the seed of run ``k`` of ``trustlab experiment --seed S`` (so the sarsa rows are that
-experiment's sessions) and draws from its seed tree, so the learners differ only in how
-they learn.
+Every learner follows the study's protocol on the same env, the agent's learning loop
+(``study_learner``): epsilon-greedy (0.3) by itself, the instructor's advice
+(``info["advice"]``) whenever its last reward was negative (one interaction), 5 runs x 500
+steps per instructor; the instructor with the highest mean final cumulative reward is the one
+it trusts. Run ``k`` of every learner has the seed of run ``k`` of ``trustlab experiment
+--seed S`` (so the sarsa rows are that experiment's sessions) and draws from its seed tree, so
+the learners differ only in their rule (``RULES``: the values they choose from, their TD error
+and update):
 
-- ``sarsa``: the study's learner, the agent's own step (``domain.step``; mu 0.7,
+- ``sarsa``: the study's learner, the agent's own (``domain.step.LearnerState``; mu 0.7,
   gamma 0.4, Q in [-0.5, -0.4)), on-policy target ``Q(s', a')``;
 - ``q-learning``: the same with the off-policy target ``max_a Q(s', a)``;
 - ``bandit``: no state at all, a sample-average value per next cell.
@@ -28,52 +29,62 @@ import numpy as np
 
 import trustlab.envs  # noqa: F401  (registers the env)
 from domain.metrics import STUDY_INSTRUCTORS as INSTRUCTORS
-from domain.sarsa import LearnerParams, epsilon_greedy, initial_q
-from domain.step import StepDraws, draw_rng, run_seed
+from domain.sarsa import LearnerParams
+from domain.step import LearnerState, run_seed
 from trustlab.envs.visual_recall import study_learner
 
-LEARNERS = ("sarsa", "q-learning", "bandit")
+
+class QLearning(LearnerState):
+    """The study's learner with the off-policy target ``max_a Q(s', a)``."""
+
+    def td_error(self, s: int, a: int, r: int, s2: int, a2: int) -> float:
+        return float(r + self.params.gamma * self.q[s2].max() - self.q[s, a])
+
+    def td_error_after(self, td: float, s: int, a: int, r: int, s2: int, a2: int) -> float:
+        q_sa = self.q[s, a] + self.params.mu * td  # Q(s, a) once learnt; on a self-loop also in the max
+        row = self.q[s2].copy()
+        if s2 == s:
+            row[a] = q_sa
+        return float(r + self.params.gamma * row.max() - q_sa)
+
+    def learn(self, s: int, a: int, r: int, s2: int, a2: int) -> None:
+        self.q[s, a] += self.params.mu * self.td_error(s, a, r, s2, a2)
+
+
+class Bandit(LearnerState):
+    """No state at all: a sample-average value per next cell."""
+
+    def __init__(self, *args, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.value, self.count = np.zeros(self.n_states), np.zeros(self.n_states)
+
+    def values(self, state: int) -> np.ndarray:
+        return self.value
+
+    def td_error(self, s: int, a: int, r: int, s2: int, a2: int) -> float:
+        return float(r - self.value[a])
+
+    def td_error_after(self, td: float, s: int, a: int, r: int, s2: int, a2: int) -> float:
+        return float(r - (self.value[a] + td / (self.count[a] + 1)))
+
+    def learn(self, s: int, a: int, r: int, s2: int, a2: int) -> None:
+        self.count[a] += 1
+        self.value[a] += (r - self.value[a]) / self.count[a]
+
+
+RULES: dict[str, type[LearnerState]] = {"sarsa": LearnerState, "q-learning": QLearning, "bandit": Bandit}
+LEARNERS = tuple(RULES)
 
 
 def run(env: gym.Env, learner: str, seed: int, params: LearnerParams) -> dict:
     """One run seeded ``seed``; returns the final cumulative reward, the interactions and the mean energy.
 
-    ``sarsa`` is the agent's own step (``study_learner``); the others draw their choices from the
-    same seed tree (step k's explore and random-action draws), so only their updates differ.
+    Each learner is the agent's own loop on the env (``study_learner``: the same looks, draws and
+    asking); only its rule (``RULES``) differs.
     """
-    if learner == "sarsa":
-        records = study_learner(env, seed, params)
-        return {"final": records[-1].cumulative_reward, "interactions": sum(r.asked for r in records),
-                "energy": float(np.mean([r.energy_next for r in records]))}
-    n = env.action_space.n
-    q = initial_q(n, params, draw_rng(seed, 0, "q"))
-    values, counts = np.zeros(n), np.zeros(n)  # the bandit's
-    s, info = env.reset(seed=seed)
-
-    def choose(state: int, step: int) -> int:
-        draws = StepDraws.of(seed, step, n)
-        row = values if learner == "bandit" else q[state]
-        return epsilon_greedy(row, params.epsilon, draws.explore, draws.random_action)[0]
-
-    a = choose(s, 0)
-    total = interactions = 0
-    energies = []
-    truncated = False
-    while not truncated:
-        s2, r, _, truncated, info = env.step(a)
-        total += int(r)
-        energies.append(info["energy"])
-        if r < 0:
-            a2, interactions = info["advice"], interactions + 1
-        else:
-            a2 = choose(s2, info["step"])
-        if learner == "q-learning":
-            q[s, a] += params.mu * (r + params.gamma * q[s2].max() - q[s, a])
-        else:
-            counts[a] += 1
-            values[a] += (r - values[a]) / counts[a]
-        s, a = s2, a2
-    return {"final": total, "interactions": interactions, "energy": float(np.mean(energies))}
+    records = study_learner(env, seed, params, learner=RULES[learner])
+    return {"final": records[-1].cumulative_reward, "interactions": sum(r.asked for r in records),
+            "energy": float(np.mean([r.energy_next for r in records]))}
 
 
 def main() -> None:

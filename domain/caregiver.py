@@ -24,13 +24,16 @@ What the study does not publish, defined here:
   own energies). It follows the learner's path: its SARSA update is on the learner's
   transition s -> a -> a' (a' the learner's next action, taken or suggested) with its own
   reward. So its Q learns the task along the learner's path, its cumulative reward is
-  its own, and its TD error is that of its own update.
+  its own, and its TD error is that of its own update. That learner is the agent's own
+  (:class:`~domain.step.LearnerState`), begun to follow: its actions are the learner's.
 - *When a suggestion is given*: it answers at the state the learner asks from, with what
   it knew after the learner's previous step (the current step is reported after it is taken).
 
 Ties between best actions go to the lowest cell (``numpy.argmax``). Pure core code: no
 I/O here; perception is the agent step's :func:`domain.step.perceive` over a
-:class:`~domain.step.World` of the caregiver's own robot, screen and memory.
+:class:`~domain.step.World` of the caregiver's own robot, screen and memory
+(:class:`CaregiverRobot`: the caregiver and its world as the learning loop's instructor and
+follower, as ``trustlab scaffold`` runs it; the instructor service keeps its own, persisted).
 The caregiver's state is rebuilt exactly by replaying its :class:`CaregiverStep` records.
 """
 
@@ -42,8 +45,8 @@ from typing import Any, Protocol
 import numpy as np
 
 from domain.errors import Invalid
-from domain.sarsa import LearnerParams, initial_q, reward, sarsa_update, td_error
-from domain.step import Perception, StepDraws, World, child_seed, draw_rng, perceive
+from domain.sarsa import LearnerParams
+from domain.step import LearnerState, Perception, StepRecord, World, child_seed, perceive
 
 #: the caregivers by instructor name -> kind
 CAREGIVERS = {"caregiver-tom": "tom", "caregiver-trust": "trust", "caregiver-base": "base"}
@@ -119,7 +122,9 @@ class CaregiverStep:
 
 
 class Caregiver:
-    """One caregiver of one learner session: Q, theory of mind, its own running totals.
+    """One caregiver of one learner session: a learner of its own walking the learner's path
+    (``own``: a :class:`~domain.step.LearnerState` that follows, with its Q, energies, visits and
+    cumulative reward) and an advisor (the theory of mind ``tom``, the advice).
 
     ``seed`` is the root of its own seed tree (:func:`caregiver_seed` of the learner's run
     seed): its fresh Q (``base``) and each look's camera and recall draws come from it.
@@ -130,22 +135,37 @@ class Caregiver:
                  params: LearnerParams | None = None) -> None:
         if kind not in KINDS:
             raise Invalid(f"unknown caregiver kind {kind!r}; the kinds are {', '.join(KINDS)}")
-        self.kind, self.n_states, self.seed = kind, int(n_states), int(seed)
-        self.params = params or LearnerParams()
-        if kind == "base":
-            self.q = initial_q(self.n_states, self.params, draw_rng(self.seed, 0, "q"))
-        elif trust is None:
+        if kind != "base" and trust is None:
             raise Invalid(f"a {kind} caregiver starts from the trust component: give its Q matrix")
-        else:
-            self.q = check_trust(trust, self.n_states).copy()
+        self.kind = kind
+        self.own = LearnerState(params or LearnerParams(), n_states, seed,
+                                    q=None if kind == "base" else check_trust(trust, int(n_states)))
+        self.n_states, self.seed, self.params = self.own.n_states, self.own.seed, self.own.params
         self.tom = np.zeros((self.n_states, self.n_states))
-        self.energy_total = np.zeros(self.n_states)
-        self.visits = np.zeros(self.n_states, dtype=np.int64)
-        self.cumulative = 0
-        self.suggestions = 0
-        self.steps_done = 0
-        self.state: int | None = None  #: the cell it looked at last (None before the learner's start)
-        self.energy = 0
+        self._begun = False
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.own.q
+
+    @property
+    def state(self) -> int | None:
+        """The cell it looked at last (None before the learner's start)."""
+        return self.own.state if self._begun else None
+
+    @property
+    def steps_done(self) -> int:
+        return self.own.steps_done
+
+    @property
+    def cumulative(self) -> int:
+        """Its own cumulative reward."""
+        return self.own.cumulative
+
+    @property
+    def suggestions(self) -> int:
+        """The steps where the learner took its suggestion."""
+        return self.own.interactions
 
     # -- advice -------------------------------------------------------------------
 
@@ -160,47 +180,31 @@ class Caregiver:
                 return best, "tom"
         return int(np.argmax(self.q[int(state)])), "q"
 
-    async def suggest(self, state: int, *, seed: int = 0) -> int:
-        """The agent step's :class:`~domain.step.Instructor`: advice is not random, ``seed`` unused."""
-        return self.advise(state)[0]
-
     # -- learning alongside -------------------------------------------------------
-
-    def draws(self, step: int) -> StepDraws:
-        """Its own draws of the learner's step ``step`` (camera and recall of its look)."""
-        return StepDraws.of(self.seed, step, self.n_states)
 
     def begin(self, first: Perception) -> None:
         """Its look at the learner's initial cell (the learner's step 0)."""
-        if self.state is not None:
+        if self._begun:
             raise Invalid("the caregiver has begun already")
-        self._perceived(first.cell, first.energy)
-        self.state, self.energy = first.cell, first.energy
-
-    def _perceived(self, cell: int, energy: int) -> None:
-        self.energy_total[cell] += energy
-        self.visits[cell] += 1
+        self.own.begin(first, follows=True)
+        self._begun = True
 
     def record(self, learner: Transition, seen: Perception) -> CaregiverStep:
         """Its record of the learner's step ``learner`` given its own look ``seen`` at the same cell. Pure."""
-        if self.state is None:
+        if not self._begun:
             raise Invalid("the caregiver has not seen the learner's start: begin() first")
         if learner.step != self.steps_done + 1 or learner.state != self.state:
             raise Invalid(f"learner step {learner.step} from state {learner.state} does not follow the caregiver's "
                           f"step {self.steps_done} at state {self.state}: reports out of order")
         if seen.cell != learner.action:
             raise Invalid(f"the caregiver looked at cell {seen.cell}, the learner at {learner.action}")
-        s, a, a2 = learner.state, learner.action, learner.next_action
-        r = reward(self.energy, seen.energy)
-        source = None
-        if learner.asked:
-            source = self.advise(a)[1]
+        mine = self.own.follow(seen, learner.next_action)
         return CaregiverStep(
-            step=learner.step, state=s, action=a, next_action=a2, learner_reward=learner.reward,
-            suggestion=learner.suggestion if learner.asked else None, source=source,
-            energy_state=self.energy, energy_next=seen.energy, reward=r, cumulative_reward=self.cumulative + r,
-            td_error=td_error(self.q, s, a, r, a, a2, self.params.gamma), relation=seen.relation,
-            recalled=seen.recalled, frame=seen.frame,
+            step=mine.step, state=mine.state, action=mine.action, next_action=mine.next_action,
+            learner_reward=learner.reward, suggestion=learner.suggestion if learner.asked else None,
+            source=self.advise(mine.action)[1] if learner.asked else None, energy_state=mine.energy_state,
+            energy_next=mine.energy_next, reward=mine.reward, cumulative_reward=mine.cumulative_reward,
+            td_error=mine.td_error, relation=mine.relation, recalled=mine.recalled, frame=mine.frame,
         )
 
     def apply(self, rec: CaregiverStep) -> None:
@@ -208,22 +212,45 @@ class Caregiver:
         if rec.step != self.steps_done + 1 or rec.state != self.state:
             raise Invalid(f"caregiver step {rec.step} from state {rec.state} does not follow step "
                           f"{self.steps_done} at state {self.state}: records out of order")
-        sarsa_update(self.q, rec.state, rec.action, rec.reward, rec.action, rec.next_action, self.params)
+        self.own.apply(rec)
         self.tom[rec.state, rec.action] += rec.learner_reward
-        self._perceived(rec.action, rec.energy_next)
-        self.cumulative = rec.cumulative_reward
-        self.suggestions += int(rec.suggestion is not None)
-        self.steps_done = rec.step
-        self.state, self.energy = rec.action, rec.energy_next
 
     def final(self) -> dict[str, Any]:
-        return {"q": self.q.tolist(), "tom": self.tom.tolist(), "energy_total": self.energy_total.tolist(),
-                "visits": self.visits.tolist()}
+        mine = self.own.final()
+        return {"q": mine["q"], "tom": self.tom.tolist(), "energy_total": mine["energy_total"],
+                "visits": mine["visits"]}
+
+
+class CaregiverRobot:
+    """A caregiver with a robot and memory of its own (``world``), as the learner's instructor:
+    it advises, and as a :class:`~domain.step.Follower` it is told the learner's start and each
+    step, looks at the same cell and learns. Its records, in order, in ``records``."""
+
+    def __init__(self, caregiver: Caregiver, world: World) -> None:
+        self.caregiver, self.world = caregiver, world
+        self.records: list[CaregiverStep] = []
+
+    async def suggest(self, state: int, *, seed: int = 0) -> int:
+        """The step's :class:`~domain.step.Instructor`: its advice is not random, ``seed`` unused."""
+        return self.caregiver.advise(state)[0]
+
+    async def begin(self, state: int, seed: int) -> None:
+        if caregiver_seed(seed) != self.caregiver.seed:
+            raise Invalid(f"this caregiver follows the learner of another run seed than {seed}")
+        if self.caregiver.state is None:
+            self.caregiver.begin(await look(self.world, self.caregiver, state, 0))
+
+    async def observe(self, record: StepRecord) -> None:
+        if record.step <= self.caregiver.steps_done:  # told again (a resumed learner)
+            return
+        rec = await follow(self.world, self.caregiver, record)
+        self.caregiver.apply(rec)
+        self.records.append(rec)
 
 
 async def look(world: World, caregiver: Caregiver, cell: int, step: int) -> Perception:
     """The caregiver's own look at ``cell`` at the learner's step ``step``, through its robot and memory."""
-    return await perceive(world, cell, caregiver.draws(step))
+    return await perceive(world, cell, caregiver.own.draws(step))
 
 
 async def follow(world: World, caregiver: Caregiver, learner: Transition) -> CaregiverStep:

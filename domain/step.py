@@ -1,13 +1,19 @@
-"""One learning step, whoever drives it: the agent's session, the Gymnasium env, the benchmarks.
+"""The learner, its step and its loop, whoever drives them: the agent's session, the scaffold,
+the Gymnasium env, the benchmarks.
 
 A step perceives the cell the learner chose (say "Open k", the screen opens k, the
-camera films the monitor, the memory recalls the film: its flips are the energy),
-rewards it against the current state's energy (Eq. 4), asks the instructor on a negative
-reward or else chooses epsilon-greedily, and returns a :class:`StepRecord` with the TD
-error before the update (and after it, as the study recorded it); :meth:`LearnerState.apply`
-then updates Q (Eq. 3). The world is four plain interfaces (:class:`World`): over HTTP
-they are the services' clients (``services.agent.session``), in one process the services'
-core modules (``trustlab.core``); nothing here knows which.
+camera films the monitor, the memory recalls the film: its flips are the energy), rewards
+it against the current state's energy (Eq. 4) and, by the study's rule (:func:`asks`),
+asks the instructor on a negative reward or else chooses epsilon-greedily: one
+:class:`Outcome` decides both, once. It returns a :class:`StepRecord` with the TD error
+before the update (and after it, as the study recorded it); :meth:`LearnerState.apply`
+then updates Q (Eq. 3). :func:`run_learner` is the one loop of steps: each is taken,
+learnt, handed to the driver's callback (a session stores it, the scaffold keeps it) and
+told to an instructor that learns alongside (a :class:`Follower`: a caregiver robot). The
+world is four plain interfaces (:class:`World`): over HTTP they are the services' clients
+(``services.agent.session``), in one process the services' core modules
+(``trustlab.core``); nothing here knows which. Any :class:`Place` will do: the Gymnasium
+env's steps are the looks of ``study_learner``'s loop.
 
 **The seed tree.** A run's seed is the root of one ``numpy.random.SeedSequence``; step
 ``k`` (0: the start) is its child ``SeedSequence(seed, spawn_key=(k,))``, and each kind
@@ -67,10 +73,6 @@ class StepDraws:
 
     def __init__(self, seed: int, step: int, n_states: int) -> None:
         self.seed, self.step, self.n_states = seed, step, int(n_states)
-
-    @classmethod
-    def of(cls, seed: int, step: int, n_states: int) -> StepDraws:
-        return cls(seed, step, n_states)
 
     @cached_property
     def explore(self) -> float:
@@ -229,17 +231,67 @@ class World:
     #: None: the learner alone, choosing epsilon-greedily after a negative reward too
     instructor: Instructor | None
 
+    async def perceive(self, cell: int, draws: StepDraws) -> Perception:
+        """A look at ``cell`` (:func:`perceive`)."""
+        return await perceive(self, cell, draws)
+
+
+class Place(Protocol):
+    """Where a learner runs (:func:`run_learner`): a look at a cell, and the instructor it asks
+    (None: alone). A :class:`World` is one; so is the Gymnasium env, whose step is the look
+    (``trustlab.envs.visual_recall``)."""
+
+    instructor: Instructor | None
+
+    async def perceive(self, cell: int, draws: StepDraws) -> Perception:
+        """Look at ``cell`` with the step's ``draws``."""
+
 
 class BadAdvice(ValueError):
     """The instructor suggested a state outside the scene."""
 
 
-class LearnerState:
-    """Q, the current state/action and the running totals; rebuilt from the records on resume."""
+def asks(reward: float) -> bool:
+    """The study's rule: a negative reward asks the instructor (one interaction); otherwise the
+    learner chooses by itself."""
+    return reward < 0
 
-    def __init__(self, params: LearnerParams, n_states: int, seed: int) -> None:
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a perception means to the learner: its reward (Eq. 4) and whether it asks."""
+
+    perception: Perception
+    reward: int
+    asks: bool
+
+
+class Learnt(Protocol):
+    """What a learner learns from in one step (:meth:`LearnerState.apply`): a :class:`StepRecord`,
+    or a caregiver's record of the learner's step (``domain.caregiver.CaregiverStep``)."""
+
+    step: int
+    state: int
+    action: int  #: also the next state: the cell looked at
+    next_action: int
+    reward: int
+    energy_next: int
+    cumulative_reward: int
+    suggestion: int | None  #: the next action, when it is an instructor's suggestion
+
+
+class LearnerState:
+    """Q, the current state/action and the running totals; rebuilt from the records on resume.
+
+    Its rule is SARSA (Eq. 3): :meth:`values` (what it chooses epsilon-greedily from),
+    :meth:`td_error`, :meth:`td_error_after` and :meth:`learn`, which a subclass may change
+    (bench/gym_compare.py's Q-learning and bandit); the rest is the study's protocol.
+    ``q``: its initial Q (e.g. a trust component), instead of the seed tree's draw.
+    """
+
+    def __init__(self, params: LearnerParams, n_states: int, seed: int, *, q: Any = None) -> None:
         self.params, self.n_states, self.seed = params, int(n_states), int(seed)
-        self.q = initial_q(n_states, params, draw_rng(seed, 0, "q"))
+        self.q = initial_q(n_states, params, draw_rng(seed, 0, "q")) if q is None else np.array(q, dtype=np.float64)
         self.initial_state = initial_state(seed, n_states)
         self.energy_total = np.zeros(n_states)
         self.visits = np.zeros(n_states, dtype=np.int64)
@@ -249,56 +301,96 @@ class LearnerState:
         self.state = self.initial_state
         self.action = -1
         self.energy = 0
+        self.follows = False
 
     def draws(self, step: int) -> StepDraws:
-        return StepDraws.of(self.seed, step, self.n_states)
+        return StepDraws(self.seed, step, self.n_states)
 
-    def begin(self, first: Perception) -> None:
-        """Account for the initial perception and choose the first action (step 0's draws)."""
+    # -- the rule: SARSA ------------------------------------------------------------------
+
+    def values(self, state: int) -> np.ndarray:
+        """The action values it chooses from at ``state``: its Q row."""
+        return self.q[state]
+
+    def td_error(self, s: int, a: int, r: int, s2: int, a2: int) -> float:
+        """r + gamma Q(s', a') - Q(s, a)."""
+        return td_error(self.q, s, a, r, s2, a2, self.params.gamma)
+
+    def td_error_after(self, td: float, s: int, a: int, r: int, s2: int, a2: int) -> float:
+        """The TD error taken again after :meth:`learn` (what the study recorded), from ``td``, the one before."""
+        return td_error_after(td, (s, a) == (s2, a2), self.params)
+
+    def learn(self, s: int, a: int, r: int, s2: int, a2: int) -> None:
+        """Eq. 3 on Q."""
+        sarsa_update(self.q, s, a, r, s2, a2, self.params)
+
+    # -- the protocol ---------------------------------------------------------------------
+
+    def choose(self, state: int, draws: StepDraws) -> tuple[int, bool]:
+        """(action, explored): epsilon-greedy on :meth:`values` with the step's draws."""
+        return draws.action(self.values(state), self.params.epsilon)
+
+    def begin(self, first: Perception, *, follows: bool = False) -> None:
+        """Account for the initial perception and choose the first action (step 0's draws);
+        ``follows``: it walks another learner's path (a caregiver's), whose actions are not its
+        own choice (:meth:`follow`)."""
         self._perceived(first.cell, first.energy)
-        self.energy = first.energy
-        draws = self.draws(0)
-        self.action, _ = draws.action(self.q[self.state], self.params.epsilon)
+        self.state, self.energy, self.follows = first.cell, first.energy, follows
+        if not follows:
+            self.action, _ = self.choose(self.state, self.draws(0))
 
     def _perceived(self, cell: int, energy: int) -> None:
         self.energy_total[cell] += energy
         self.visits[cell] += 1
 
-    def record(self, seen: Perception, draws: StepDraws, advice: int | None, *, alone: bool = False) -> StepRecord:
-        """The next step's record from its perception of the current action, its draws and the
-        instructor's advice (required on a negative reward unless ``alone``, ignored otherwise). Pure."""
-        s, a = self.state, self.action
+    def outcome(self, seen: Perception, *, alone: bool = False) -> Outcome:
+        """The reward of ``seen`` against the current state's energy (Eq. 4), and whether the
+        learner asks its instructor (:func:`asks`; never ``alone``)."""
         r = reward(self.energy, seen.energy)
-        asked, suggestion, explored = r < 0 and not alone, None, False
-        if asked:
-            if advice is None:
-                raise ValueError("a negative reward asks the instructor: give its advice")
-            if not 0 <= advice < self.n_states:
-                raise BadAdvice(f"instructor suggested {advice}, outside 0..{self.n_states - 1}")
-            a_next = suggestion = int(advice)
-        else:
-            a_next, explored = draws.action(self.q[a], self.params.epsilon)
-        td = td_error(self.q, s, a, r, a, a_next, self.params.gamma)
+        return Outcome(seen, r, not alone and asks(r))
+
+    def record(self, outcome: Outcome, draws: StepDraws, advice: int | None = None) -> StepRecord:
+        """The next step's record from the outcome of its look at the current action, its draws
+        and the instructor's advice (required when it asks, ignored otherwise). Pure."""
+        if outcome.perception.cell != self.action:
+            raise ValueError(f"the learner looked at cell {outcome.perception.cell}, not at its action {self.action}")
+        if not outcome.asks:
+            a_next, explored = self.choose(self.action, draws)
+            return self._record(outcome, self.action, a_next, None, explored)
+        if advice is None:
+            raise ValueError("a negative reward asks the instructor: give its advice")
+        if not 0 <= advice < self.n_states:
+            raise BadAdvice(f"instructor suggested {advice}, outside 0..{self.n_states - 1}")
+        return self._record(outcome, self.action, int(advice), int(advice), False)
+
+    def follow(self, seen: Perception, next_action: int) -> StepRecord:
+        """Its record of a step along another learner's path: that learner's action (the cell
+        ``seen`` looked at) and next action, its own perception and reward. Pure."""
+        return self._record(self.outcome(seen, alone=True), seen.cell, int(next_action), None, False)
+
+    def _record(self, outcome: Outcome, a: int, a_next: int, suggestion: int | None, explored: bool) -> StepRecord:
+        s, seen, r = self.state, outcome.perception, outcome.reward
+        td = self.td_error(s, a, r, a, a_next)
         return StepRecord(
             step=self.steps_done + 1, state=s, action=a, next_state=a, next_action=a_next,
             energy_state=self.energy, energy_next=seen.energy, reward=r, cumulative_reward=self.cumulative + r,
-            td_error=td, asked=asked, suggestion=suggestion, explored=explored, relation=seen.relation,
+            td_error=td, asked=outcome.asks, suggestion=suggestion, explored=explored, relation=seen.relation,
             recalled=seen.recalled, overlap=seen.overlap, frame=seen.frame,
-            td_error_after=td_error_after(td, (s, a) == (a, a_next), self.params),
+            td_error_after=self.td_error_after(td, s, a, r, a, a_next),
         )
 
-    def apply(self, record: StepRecord) -> None:
+    def apply(self, record: Learnt) -> None:
         """Learn from one step: the live path after each step, and the replay on resume."""
-        s, a, s2, a2 = record.state, record.action, record.next_state, record.next_action
-        if (s, a) != (self.state, self.action) or record.step != self.steps_done + 1:
+        s, a, a2 = record.state, record.action, record.next_action
+        if record.step != self.steps_done + 1 or s != self.state or (a != self.action and not self.follows):
             raise ValueError(f"step {record.step} ({s}, {a}) does not follow step {self.steps_done} "
                              f"({self.state}, {self.action}): records out of order")
-        sarsa_update(self.q, s, a, record.reward, s2, a2, self.params)
-        self._perceived(s2, record.energy_next)
+        self.learn(s, a, record.reward, a, a2)
+        self._perceived(a, record.energy_next)
         self.cumulative = record.cumulative_reward
-        self.interactions += int(record.asked)
+        self.interactions += int(record.suggestion is not None)
         self.steps_done = record.step
-        self.state, self.action, self.energy = s2, a2, record.energy_next
+        self.state, self.action, self.energy = a, a2, record.energy_next
 
     def final(self) -> dict:
         return {"q": self.q.tolist(), "energy_total": self.energy_total.tolist(), "visits": self.visits.tolist()}
@@ -320,19 +412,45 @@ async def direct(what: str, fn: Callable[..., Awaitable[T]], *args: Any, **kwarg
     return await fn(*args, **kwargs)
 
 
-#: how a step makes its two calls into the world, ``calls(what, fn, *args, **kwargs)``: the
-#: perception (as one: on a retry the screen is told again what to show) and the instructor's
-#: advice; the agent's session pauses and retries them when a service or the robot went away
+#: how a step makes its calls into the world, ``calls(what, fn, *args, **kwargs)``: the
+#: perception (as one: on a retry the screen is told again what to show), the instructor's
+#: advice and a follower's report; the agent's session pauses and retries them when a service
+#: or the robot went away
 Calls = Callable[..., Awaitable[Any]]
 
+#: what a driver does with each step once the learner has learnt from it (keep it, store it,
+#: show progress); may be a coroutine function
+OnStep = Callable[[StepRecord], Awaitable[None] | None]
 
-async def step(world: World, learner: LearnerState, draws: StepDraws, calls: Calls = direct) -> StepRecord:
-    """The learner's next step in ``world`` (not yet applied: see :meth:`LearnerState.apply`)."""
-    seen = await calls("a perception", perceive, world, learner.action, draws)
+
+async def step(place: Place, learner: LearnerState, draws: StepDraws, calls: Calls = direct) -> StepRecord:
+    """The learner's next step in ``place`` (not yet applied: see :meth:`LearnerState.apply`):
+    it looks at its action, asks the instructor when the outcome says so, and records."""
+    outcome = learner.outcome(await calls("a perception", place.perceive, learner.action, draws),
+                              alone=place.instructor is None)
     advice = None
-    if world.instructor is not None and reward(learner.energy, seen.energy) < 0:
-        advice = await calls("the instructor", world.instructor.suggest, learner.action, seed=draws.instructor_seed)
-    return learner.record(seen, draws, advice, alone=world.instructor is None)
+    if outcome.asks:
+        advice = await calls("the instructor", place.instructor.suggest, learner.action, seed=draws.instructor_seed)
+    return learner.record(outcome, draws, advice)
+
+
+async def run_learner(place: Place, learner: LearnerState, iterations: int, *, calls: Calls = direct,
+                      on_step: OnStep | None = None) -> LearnerState:
+    """The learning loop, whoever drives it: step the begun ``learner`` in ``place`` until it has
+    made ``iterations`` steps (a learner rebuilt from its records continues where it stopped).
+    Each step is taken (:func:`step`), learnt (:meth:`LearnerState.apply`), handed to ``on_step``
+    and then told to the instructor if it learns alongside (a :class:`Follower`)."""
+    follower = place.instructor if isinstance(place.instructor, Follower) else None
+    while learner.steps_done < iterations:
+        record = await step(place, learner, learner.draws(learner.steps_done + 1), calls)
+        learner.apply(record)
+        if on_step is not None:
+            result = on_step(record)
+            if result is not None:
+                await result
+        if follower is not None:
+            await calls("the instructor", follower.observe, record)
+    return learner
 
 
 def run_sync(coroutine: Coroutine[Any, Any, T]) -> T:

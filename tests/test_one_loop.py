@@ -199,6 +199,128 @@ def test_each_drivers_records_are_todays(driver):
     assert digest(records) == PINNED[driver], f"the {driver} records changed"
 
 
+# -- the loop itself ------------------------------------------------------------------------
+
+
+class Counting:
+    """An instructor of the core, its questions counted."""
+
+    def __init__(self, inner) -> None:
+        self.inner, self.asked = inner, []
+
+    async def suggest(self, state: int, *, seed: int) -> int:
+        self.asked.append(state)
+        return await self.inner.suggest(state, seed=seed)
+
+
+@pytest.fixture(scope="module")
+def system():
+    from trustlab.core import CoreSystem
+
+    return CoreSystem.of()
+
+
+def _begun(world, seed: int, **kwargs):
+    from domain.sarsa import LearnerParams
+    from domain.step import LearnerState, perceive, run_sync
+
+    learner = LearnerState(LearnerParams(), 20, seed, **kwargs)
+    learner.start = run_sync(perceive(world, learner.initial_state, learner.draws(0)))
+    learner.begin(learner.start)
+    return learner
+
+
+def test_the_loop_asks_the_instructor_on_each_negative_reward_and_only_then(system):
+    from domain.step import run_learner, run_sync
+    from trustlab.core import CoreInstructor
+
+    instructor = Counting(CoreInstructor(system.view, "random", {}))
+    world = system.robot_world(instructor, robot="sim")
+    learner = _begun(world, 7)
+    records = []
+    run_sync(run_learner(world, learner, 60, on_step=records.append))
+    assert [r.step for r in records] == list(range(1, 61)) and learner.steps_done == 60
+    negative = [r for r in records if r.reward < 0]
+    assert negative and all(r.asked for r in negative) and not any(r.asked for r in records if r.reward > 0)
+    assert instructor.asked == [r.action for r in negative]  # asked at the cell it looked at, once a step
+    assert [r.next_action for r in negative] == [r.suggestion for r in negative]
+    assert learner.interactions == len(negative) and learner.cumulative == sum(r.reward for r in records)
+
+    alone = system.robot_world(None, robot="sim")
+    learner = _begun(alone, 7)
+    records = []
+    run_sync(run_learner(alone, learner, 60, on_step=records.append))
+    assert any(r.reward < 0 for r in records) and not any(r.asked or r.suggestion is not None for r in records)
+
+
+def test_a_learner_rebuilt_from_its_records_continues_the_loop_where_it_stopped(system):
+    from domain.step import LearnerState, run_learner, run_sync
+    from trustlab.core import CoreInstructor
+
+    def world():
+        return system.robot_world(CoreInstructor(system.view, "less-reliable", {}), robot="sim")
+
+    whole, whole_world = [], world()
+    run_sync(run_learner(whole_world, _begun(whole_world, 3), 50, on_step=whole.append))
+    cut_world = world()
+    first = _begun(cut_world, 3)
+    cut = []
+    run_sync(run_learner(cut_world, first, 20, on_step=cut.append))
+    assert first.steps_done == 20 and len(cut) == 20
+    again = LearnerState(first.params, 20, 3)  # rebuilt as a resumed session is: the start, then the records
+    again.begin(first.start)
+    for record in cut:
+        again.apply(record)
+    assert np.array_equal(again.q, first.q) and (again.state, again.action) == (first.state, first.action)
+    run_sync(run_learner(cut_world, again, 50, on_step=cut.append))
+    assert [r.as_dict() for r in cut] == [r.as_dict() for r in whole]
+    run_sync(run_learner(cut_world, again, 50, on_step=cut.append))  # done: nothing more
+    assert len(cut) == 50
+
+
+def test_the_callback_has_each_step_before_the_caregiver_is_told_it(system):
+    from domain.caregiver import Caregiver, CaregiverRobot, caregiver_seed
+    from domain.step import run_learner, run_sync
+
+    seed = 9
+    alongside = CaregiverRobot(Caregiver("base", 20, caregiver_seed(seed)), system.robot_world(None, robot="sim"))
+    world = system.robot_world(alongside, robot="sim")
+    learner = _begun(world, seed)
+    run_sync(alongside.begin(learner.initial_state, seed))
+    told_before = []
+    run_sync(run_learner(world, learner, 30, on_step=lambda r: told_before.append(alongside.caregiver.steps_done)))
+    assert told_before == list(range(30))
+    assert [c.step for c in alongside.records] == list(range(1, 31))
+    assert alongside.caregiver.suggestions == learner.interactions > 0
+    run_sync(alongside.begin(learner.initial_state, seed))  # told again (a resumed session): nothing changes
+    assert alongside.caregiver.steps_done == 30
+
+
+@pytest.mark.parametrize("rule", ["sarsa", "q-learning", "bandit"])
+def test_each_rules_td_error_after_is_its_error_taken_again_once_learnt(rule):
+    from domain.sarsa import LearnerParams
+    from domain.step import Perception
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        pytest.importorskip("gymnasium", reason="gymnasium is not installed (pip install -e '.[gym]')")
+        import gym_compare
+    finally:
+        sys.path.remove(str(ROOT / "bench"))
+    learner = gym_compare.RULES[rule](LearnerParams(), 3, 5)  # three cells: self-loops come often
+    rng = np.random.default_rng(5)
+    learner.begin(Perception(learner.initial_state, 20, "mixture", None, 0.25, 0))
+    loops = 0
+    for k in range(1, 300):
+        seen = Perception(learner.action, int(rng.integers(0, 40)), "mixture", None, 0.25, k)
+        record = learner.record(learner.outcome(seen), learner.draws(k), int(rng.integers(3)))
+        learner.apply(record)
+        again = learner.td_error(record.state, record.action, record.reward, record.next_state, record.next_action)
+        assert record.td_error_after == pytest.approx(again, abs=1e-12), k
+        loops += (record.state, record.action) == (record.next_state, record.next_action)
+    assert loops > 5
+
+
 if __name__ == "__main__":  # print each driver's hash (and, given a folder, write its records there)
     for name in MEMORY_VARIABLES:
         del os.environ[name]

@@ -43,11 +43,11 @@ from typing import Any
 import numpy as np
 
 from clients.pepper.profiles import is_simulated, profile, run_camera
-from domain.caregiver import CAREGIVERS, Caregiver, caregiver_seed, check_trust, follow, look
+from domain.caregiver import CAREGIVERS, SOURCES, Caregiver, CaregiverRobot, caregiver_seed, check_trust
 from domain.errors import Invalid
 from domain.records import DataNotFound, RecordError, RunRecord, load_results, run_path
 from domain.sarsa import LearnerParams
-from domain.step import LearnerState, perceive, run_seed, run_sync, step
+from domain.step import LearnerState, StepRecord, perceive, run_learner, run_seed, run_sync
 from trustlab.analysis.scaffolding import (
     CONDITIONS,
     RECORDED,
@@ -181,13 +181,13 @@ def run_session(system: CoreSystem, condition: str, run: int, seed: int, iterati
     def cameras(machine: str, run: int):  # each robot films as an agent's session would
         return run_camera({}, machine, system.bank.perception, run)
 
-    caregiver = None
-    if condition in CAREGIVERS:
+    caregiver = alongside = None
+    if condition in CAREGIVERS:  # a caregiver robot with a camera of its own: the learner's instructor and follower
         kind = CAREGIVERS[condition]
         caregiver = Caregiver(kind, n, caregiver_seed(seed), trust=None if kind == "base" else trust, params=params)
-        world = system.robot_world(caregiver, robot=robot, camera=cameras(robot, seed))
-        caregiver_world = system.robot_world(None, robot=CAREGIVER_ROBOT,
-                                             camera=cameras(CAREGIVER_ROBOT, caregiver_seed(seed)))
+        alongside = CaregiverRobot(caregiver, system.robot_world(
+            None, robot=CAREGIVER_ROBOT, camera=cameras(CAREGIVER_ROBOT, caregiver_seed(seed))))
+        world = system.robot_world(alongside, robot=robot, camera=cameras(robot, seed))
     elif condition == "trust-transfer":
         world = system.robot_world(None, robot=robot, camera=cameras(robot, seed))
     else:
@@ -195,40 +195,34 @@ def run_session(system: CoreSystem, condition: str, run: int, seed: int, iterati
 
         world = system.robot_world(CoreInstructor(system.view, condition, {}), robot=robot,
                                    camera=cameras(robot, seed))
-    learner = LearnerState(params, n, seed)
-    if condition == "trust-transfer":
-        learner.q = check_trust(trust, n).copy()
+    learner = LearnerState(params, n, seed, q=check_trust(trust, n) if condition == "trust-transfer" else None)
     start = run_sync(perceive(world, learner.initial_state, learner.draws(0)))
     learner.begin(start)
-    if caregiver is not None:
-        caregiver.begin(run_sync(look(caregiver_world, caregiver, learner.initial_state, 0)))
+    if alongside is not None:  # it looks at the learner's first cell too
+        run_sync(alongside.begin(learner.initial_state, seed))
     steps: list[dict] = []
-    caregiver_steps: list[dict] = []
-    for k in range(1, iterations + 1):
-        rec = run_sync(step(world, learner, learner.draws(k)))
-        learner.apply(rec)
-        steps.append(rec.as_dict())
-        if caregiver is not None:
-            crec = run_sync(follow(caregiver_world, caregiver, rec))
-            caregiver.apply(crec)
-            caregiver_steps.append(crec.as_dict())
+
+    def on_record(record: StepRecord) -> None:
+        steps.append(record.as_dict())
         if on_step is not None:
-            on_step(k, learner.cumulative)
+            on_step(record.step, record.cumulative_reward)
+
+    run_sync(run_learner(world, learner, iterations, on_step=on_record))
     meta = {"condition": condition, "robot": robot, "learner": params.as_dict(), "start": start.__dict__,
             "transport": "core"}
     out = RunOutput(_record(condition, run, seed, [s["cumulative_reward"] for s in steps],
                             [s["td_error"] for s in steps], learner.final(),
                             [s["suggestion"] for s in steps if s["asked"]], system, meta), steps)
-    if caregiver is not None:
+    if caregiver is not None and alongside is not None:
         final = caregiver.final()
-        out.caregiver_steps = caregiver_steps
+        out.caregiver_steps = caregiver_steps = [rec.as_dict() for rec in alongside.records]
         out.tom = caregiver.tom.copy()
         sources = [s["source"] for s in caregiver_steps if s["suggestion"] is not None]
         out.caregiver = _record(
             condition, run, caregiver.seed, [s["cumulative_reward"] for s in caregiver_steps],
             [s["td_error"] for s in caregiver_steps], final, [], system,
             {"condition": condition, "robot": CAREGIVER_ROBOT, "caregiver": caregiver.kind, "tom": final["tom"],
-             "suggestions_from": {src: sources.count(src) for src in ("tom", "q")}},
+             "suggestions_from": {src: sources.count(src) for src in SOURCES}},
         )
     return out
 
@@ -563,10 +557,6 @@ def _append_report(out: Path, summary: Mapping[str, Any], runs: Mapping[str, Seq
     parts += ["", f"Command: `{src['command']}`", ""]
     text = head + "\n".join(setup) + sep + rest if sep else text + "\n".join(setup)
     report.write_text(text.rstrip() + "\n" + "\n".join(parts), encoding="utf-8")
-
-
-def is_scaffold_dir(path: str | Path) -> bool:
-    return (Path(path) / "scaffold.json").is_file()
 
 
 def analyze_scaffold(path: str | Path, out_dir: str | Path | None = None) -> dict[str, Any]:

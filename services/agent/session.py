@@ -1,8 +1,9 @@
-"""One learning session: the async loop around the step (domain/step.py), over the
-services' clients, with its records in the store.
+"""One learning session: the learning loop (domain/step.py ``run_learner``) over the
+services' clients, its calls retried while a service or the robot is away, its records in
+the store.
 
 Every draw of step ``k`` comes from the run's seed tree (``step.StepDraws``), whatever
-branch the step takes, and Q is rebuilt from the recorded steps on resume. So a session
+branch the step takes, and Q is rebuilt from the recorded steps on resume (before the loop). So a session
 resumed after a crash continues exactly as the uninterrupted one would have, and the same
 seed gives the same session.
 """
@@ -23,7 +24,7 @@ from clients.pepper.robot import RobotError
 from domain.caregiver import CAREGIVERS
 from domain.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
 from domain.sarsa import LearnerParams
-from domain.step import Follower, LearnerState, Perception, Robot, StepRecord, World, perceive, step
+from domain.step import Follower, LearnerState, Perception, Robot, StepRecord, World, perceive, run_learner
 from services.common.client import ServiceError
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
@@ -206,19 +207,18 @@ class SessionRunner:
                 await self._call("the instructor", follower.observe, record)
         if learner.steps_done:
             log.info("session %s resumes after step %d", self.id, learner.steps_done)
-        while learner.steps_done < cfg.iterations:
-            record = await step(self.world, learner, learner.draws(learner.steps_done + 1), self._call)
-            as_dict = record.as_dict()
-            self.store.record_step(self.id, as_dict)
-            learner.apply(record)
-            if follower is not None:
-                await self._call("the instructor", follower.observe, record)
-            if self.on_step is not None:
-                result = self.on_step(as_dict)
-                if result is not None:
-                    await result
-            # a step's awaits may all complete without suspending (in-process transports, the
-            # core): give the loop a turn each step, so other sessions, progress polls and
-            # cancellation run
-            await asyncio.sleep(0)
+        await run_learner(self.world, learner, cfg.iterations, calls=self._call, on_step=self._recorded)
         self.store.set_status(self.id, "done", final=learner.final())
+
+    async def _recorded(self, record: StepRecord) -> None:
+        """A step, once learnt: in the store, then to whoever watches the session."""
+        as_dict = record.as_dict()
+        self.store.record_step(self.id, as_dict)
+        if self.on_step is not None:
+            result = self.on_step(as_dict)
+            if result is not None:
+                await result
+        # a step's awaits may all complete without suspending (in-process transports, the
+        # core): give the loop a turn each step, so other sessions, progress polls and
+        # cancellation run
+        await asyncio.sleep(0)

@@ -25,7 +25,7 @@ def test_a_steps_draws_are_the_children_of_its_node_of_the_runs_tree():
     children = dict(zip(DRAWS, step_node.spawn(len(DRAWS))))
     for what, child in children.items():
         assert np.array_equal(draw_seed(seed, k, what).generate_state(4), child.generate_state(4))
-    draws = StepDraws.of(seed, k, 20)
+    draws = StepDraws(seed, k, 20)
     word = int(children["explore"].generate_state(1, np.uint64)[0])
     assert draws.explore == (word >> 11) * 2.0**-53
     assert draws.random_action == int(children["random_action"].generate_state(1, np.uint64)[0]) % 20
@@ -35,12 +35,12 @@ def test_a_steps_draws_are_the_children_of_its_node_of_the_runs_tree():
 
 
 def test_draws_differ_between_steps_seeds_and_kinds_and_repeat_for_the_same():
-    assert StepDraws.of(5, 3, 20).explore == StepDraws.of(5, 3, 20).explore
-    many = [StepDraws.of(seed, k, 20) for seed in (5, 6) for k in range(50)]
+    assert StepDraws(5, 3, 20).explore == StepDraws(5, 3, 20).explore
+    many = [StepDraws(seed, k, 20) for seed in (5, 6) for k in range(50)]
     assert len({d.explore for d in many}) == len({d.recall_seed for d in many}) == len(many)
     assert {d.random_action for d in many} == set(range(20))
     assert abs(np.mean([d.explore < 0.3 for d in many]) - 0.3) < 0.15
-    d = StepDraws.of(5, 3, 20)
+    d = StepDraws(5, 3, 20)
     assert len({d.instructor_seed, d.recall_seed}) == 2
 
 
@@ -52,9 +52,13 @@ def test_a_record_is_the_step_json_and_the_learner_replays_it():
     learner = LearnerState(LearnerParams(), 20, 9)
     learner.begin(perception(learner.initial_state, 30, 1))
     worse = perception(learner.action, 50, 2)
+    outcome = learner.outcome(worse)
+    assert (outcome.reward, outcome.asks) == (-1, True) and not learner.outcome(worse, alone=True).asks
     with pytest.raises(ValueError, match="give its advice"):
-        learner.record(worse, learner.draws(1), None)
-    record = learner.record(worse, learner.draws(1), 4)
+        learner.record(outcome, learner.draws(1))
+    with pytest.raises(ValueError, match="not at its action"):
+        learner.record(learner.outcome(perception((learner.action + 1) % 20, 50, 2)), learner.draws(1), 4)
+    record = learner.record(outcome, learner.draws(1), 4)
     assert (record.step, record.reward, record.asked, record.suggestion, record.next_action) == (1, -1, True, 4, 4)
     as_json = record.as_dict()
     assert list(as_json) == ["step", "state", "action", "next_state", "next_action", "energy_state", "energy_next",
@@ -120,7 +124,7 @@ def test_each_records_td_error_after_is_its_error_taken_again_once_the_learner_a
     loops = 0
     for k in range(1, 300):
         seen = perception(learner.action, int(rng.integers(0, 40)), k)
-        record = learner.record(seen, learner.draws(k), int(rng.integers(3)))
+        record = learner.record(learner.outcome(seen), learner.draws(k), int(rng.integers(3)))
         learner.apply(record)
         again = td_error(learner.q, record.state, record.action, record.reward, record.next_state,
                          record.next_action, params.gamma)

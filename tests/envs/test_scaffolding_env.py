@@ -43,9 +43,10 @@ def test_the_study_pair_on_the_env_is_the_scaffold_run(system):
     while env.agents:
         # the learner's action already holds the caregiver's advice where it asked: both robots name it
         obs, reward, _, _, infos = env.step({"learner": learner.action, "caregiver": learner.action})
-        seen = _seen(obs["learner"], infos["learner"])
-        advice = caregiver.advise(learner.action)[0] if reward["learner"] < 0 else None
-        record = learner.record(seen, learner.draws(infos["learner"]["step"]), advice)
+        outcome = learner.outcome(_seen(obs["learner"], infos["learner"]))
+        assert outcome.reward == reward["learner"]
+        advice = caregiver.advise(learner.action)[0] if outcome.asks else None
+        record = learner.record(outcome, learner.draws(infos["learner"]["step"]), advice)
         caregiver.apply(caregiver.record(record, _seen(obs["caregiver"], infos["caregiver"])))
         learner.apply(record)
         got.append(record.as_dict())

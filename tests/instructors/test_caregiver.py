@@ -118,8 +118,9 @@ def test_replaying_its_records_rebuilds_it_exactly():
     rebuilt.begin(Perception(first.state, first.energy_state, "stored", "p0", 1.0, 0))
     for rec in (CaregiverStep.from_dict(r.as_dict()) for r in records):
         rebuilt.apply(rec)
-    for name in ("q", "tom", "visits"):
+    for name in ("q", "tom"):
         np.testing.assert_array_equal(getattr(rebuilt, name), getattr(live, name))
+    assert rebuilt.final() == live.final()
     assert (rebuilt.cumulative, rebuilt.steps_done, rebuilt.state) == (live.cumulative, live.steps_done, live.state)
     assert rebuilt.advise(live.state) == live.advise(live.state)
 

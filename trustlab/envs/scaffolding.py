@@ -27,7 +27,7 @@ from gymnasium import spaces
 from clients.pepper.profiles import is_simulated, run_camera
 from domain.caregiver import caregiver_seed
 from domain.sarsa import reward
-from domain.step import StepDraws, initial_state, perceive, run_sync
+from domain.step import StepDraws, asks, initial_state, perceive, run_sync
 from services.common.scene import Scene, default_scene, load_scene
 from trustlab.core import CoreSystem
 
@@ -132,7 +132,7 @@ class ScaffoldingEnv(ParallelEnv):
         for agent, cell in zip(AGENTS, (proposed, suggested)):
             if not 0 <= cell < self.n_cells:
                 raise ValueError(f"{agent}'s action must be a cell 0..{self.n_cells - 1}, got {cell}")
-        asked = self._learner_reward < 0
+        asked = asks(self._learner_reward)
         cell = suggested if asked else proposed
         self._steps += 1
         seen = {a: self._look(a, cell) for a in AGENTS}
@@ -150,7 +150,7 @@ class ScaffoldingEnv(ParallelEnv):
         return observations, rewards, terminations, truncations, infos
 
     def _look(self, agent: str, cell: int):
-        draws = StepDraws.of(self._seeds[agent], self._steps, self.n_cells)
+        draws = StepDraws(self._seeds[agent], self._steps, self.n_cells)
         return run_sync(perceive(self._worlds[agent], cell, draws))
 
     def _info(self, seen, previous: int, *, asked: bool, proposed: int | None, suggested: int | None) -> dict:

@@ -1,10 +1,10 @@
 """The study's visual-recall task as a Gymnasium environment: look at a cell, pay its recall.
 
-A step of the env is the first half of the agent's step (domain/step.py
-``perceive``), on the core's world (trustlab/core.py: the screen's display and a monitor,
-the simulated Pepper's camera, the memory's bank, the instructors' strategies, no HTTP),
-with the draws of the run's seed tree. So :func:`study_learner`, the agent's own learner
-on this env, gives for seed ``s`` the very records of an agent's session of seed ``s``.
+A step of the env is the look of the agent's step (domain/step.py ``perceive``), on the
+core's world (trustlab/core.py: the screen's display and a monitor, the simulated Pepper's
+camera, the memory's bank, the instructors' strategies, no HTTP), with the draws of the run's
+seed tree. So :func:`study_learner`, the learning loop of the agent's own learner on this env,
+gives for seed ``s`` the very records of an agent's session of seed ``s``.
 """
 
 from __future__ import annotations
@@ -20,7 +20,17 @@ from gymnasium import spaces
 from clients.pepper.camera import CameraModel
 from clients.pepper.profiles import camera_model
 from domain.sarsa import LearnerParams, reward
-from domain.step import LearnerState, Perception, StepDraws, StepRecord, draw_rng, initial_state, perceive, run_sync
+from domain.step import (
+    LearnerState,
+    Perception,
+    StepDraws,
+    StepRecord,
+    draw_rng,
+    initial_state,
+    perceive,
+    run_learner,
+    run_sync,
+)
 from services.common.scene import Scene, default_scene, load_scene
 from services.instructors.strategies import STRATEGIES
 from services.memory.hopfield import DEFAULT_MAX_SWEEPS
@@ -53,8 +63,8 @@ class VisualRecallEnv(gym.Env):
     is at least that of the next one's, else ``-1`` (``domain.sarsa.reward``).
     The energy is the cost of recalling the camera image of the cell in the Hopfield memory
     (profile ``clean``: the unit flips of an order-3 network; ``study``: the study's rule):
-    low for clean stored patterns, higher for noisy or occluded ones. Each look films the cell anew (head pose, lighting, sensor noise), so
-    one cell's energy varies a little from look to look.
+    low for clean stored patterns, higher for noisy or occluded ones. Each look films the cell
+    anew (head pose, lighting, sensor noise), so one cell's energy varies a little from look to look.
 
     **info** (at reset and every step): ``step`` (0 at reset), ``energy`` (this
     perception), ``previous_energy`` (the one the reward compared against; at reset equal
@@ -179,7 +189,7 @@ class VisualRecallEnv(gym.Env):
 
     def _perceive(self, cell: int) -> dict[str, Any]:
         """Look at ``cell`` with this step's draws, and ask for the advice at it."""
-        draws = StepDraws.of(self.run_seed, self._steps, self.n_cells)
+        draws = StepDraws(self.run_seed, self._steps, self.n_cells)
         seen = run_sync(perceive(self._world, cell, draws))
         advice = run_sync(self._world.instructor.suggest(cell, seed=draws.instructor_seed))
         return {
@@ -194,18 +204,40 @@ def perception(cell: int, info: dict[str, Any]) -> Perception:
     return Perception(cell, info["energy"], info["relation"], info["recalled"], info["overlap"], info["frame"])
 
 
-def study_learner(env: gym.Env, seed: int, params: LearnerParams = LearnerParams()) -> list[StepRecord]:
-    """The agent's learner (domain/step.py) for one run on ``env``, seeded ``seed``:
-    epsilon-greedy by itself, the advice after a negative reward, SARSA. Its records are those
-    of an agent's session with this seed, instructor and scene."""
+class _Played:
+    """The learning loop's :class:`~domain.step.Place` on the env: a look at a cell is the env's
+    step to it (its film and recall with the step's draws of the run's seed tree), and the
+    instructor, asked at that cell, answers the step's ``info["advice"]`` (drawn with the same
+    step's instructor seed)."""
+
+    def __init__(self, env: gym.Env, seed: int) -> None:
+        self.env, self.seed, self.instructor = env, seed, self
+        self._advice: tuple[int, int] | None = None
+
+    async def perceive(self, cell: int, draws: StepDraws) -> Perception:
+        cell, _, _, _, info = self.env.step(cell)
+        if (draws.seed, draws.step) != (self.seed, info["step"]):
+            raise RuntimeError(f"the learner's step {draws.step} of seed {draws.seed} is the env's step "
+                               f"{info['step']} of seed {self.seed}: they went out of step")
+        self._advice = (cell, int(info["advice"]))
+        return perception(cell, info)
+
+    async def suggest(self, state: int, *, seed: int) -> int:
+        if self._advice is None or self._advice[0] != state:
+            raise RuntimeError(f"the env's advice is at the cell it looked at last, not at {state}")
+        return self._advice[1]
+
+
+def study_learner(env: gym.Env, seed: int, params: LearnerParams = LearnerParams(), *,
+                  learner: type[LearnerState] = LearnerState) -> list[StepRecord]:
+    """The agent's learner (domain/step.py) for one run of ``max_steps`` on ``env``, seeded ``seed``:
+    the learning loop (``run_learner``) with the env's steps as its looks. Epsilon-greedy by
+    itself, the advice after a negative reward, SARSA; its records are those of an agent's
+    session with this seed, instructor and scene. ``learner``: the agent's, or another rule
+    (a subclass of ``LearnerState``: bench/gym_compare.py)."""
     cell, info = env.reset(seed=seed)
-    n = env.action_space.n
-    learner = LearnerState(params, n, seed)
-    learner.begin(perception(cell, info))
-    records, truncated = [], False
-    while not truncated:
-        cell, _, _, truncated, info = env.step(learner.action)
-        record = learner.record(perception(cell, info), learner.draws(info["step"]), info["advice"])
-        learner.apply(record)
-        records.append(record)
+    state = learner(params, env.action_space.n, seed)
+    state.begin(perception(cell, info))
+    records: list[StepRecord] = []
+    run_sync(run_learner(_Played(env, seed), state, env.unwrapped.max_steps, on_step=records.append))
     return records
