@@ -1,9 +1,12 @@
 """The domain's errors: what went wrong, in the domain's words, with no HTTP in them.
 
-Core modules raise these (or subclasses of their own, e.g. ``SceneError(Invalid)``); the
-kind a class derives from says what sort of failure it is. Only the HTTP edge
-(:mod:`services.common.http`) turns a kind into a status, so the core imports without
-any web framework.
+Every exception of the project derives from :class:`DomainError` through one of the kinds
+below (e.g. ``SceneError(Invalid)``, ``ServiceError``'s ``ServiceUnreachable(ServiceError,
+Unavailable)``); the kind says what sort of failure it is (:func:`kind_of`). Only the edges
+turn a kind into something else: the HTTP edge (:mod:`services.common.http`) into a status,
+the CLI (:mod:`trustlab.cli`) into an exit code, so the core imports without any web
+framework. A class whose callers or tests catch a ValueError derives from it too
+(``PatternError(Invalid, ValueError)``).
 """
 
 from __future__ import annotations
@@ -51,3 +54,14 @@ class UpstreamError(DomainError):
 
 class TimedOut(DomainError):
     """An answer that was waited for did not come in time."""
+
+
+#: every kind of error, each a direct subclass of DomainError
+KINDS: tuple[type[DomainError], ...] = (
+    Invalid, NotFound, Conflict, TooLarge, WrongMediaType, Unauthorized, Unavailable, UpstreamError, TimedOut)
+
+
+def kind_of(error: DomainError) -> type[DomainError]:
+    """The kind of ``error``: the first of :data:`KINDS` in its class's method resolution order
+    (so a class of two kinds is of the one it names first); DomainError for a class of none."""
+    return next((cls for cls in type(error).__mro__ if cls in KINDS), DomainError)

@@ -9,46 +9,41 @@ cell ``s'`` to look at next, so the next state *is* the action.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import asdict
 
 import numpy as np
+from pydantic import Field, model_validator
+from pydantic.fields import FieldInfo
+
+from domain.params import fields_of, params
 
 
-def _param(default: float, help: str, **bounds: float):
-    """A learner parameter: its default, what it is, and its bounds (ge/gt/le/lt), from which
-    the API's schema (``services.agent.schemas.Learner``) and the CLI's options are built."""
-    return field(default=default, metadata={"help": help, **bounds})
-
-
-@dataclass(frozen=True)
+@params
 class LearnerParams:
-    """The learner's parameters; defaults are the study's (Section III-B)."""
+    """The learner's parameters; defaults are the study's (Section III-B). Each field's default,
+    help and bounds are the one declaration the API's schema (``services.agent.schemas.Learner``)
+    and the CLI's options are built from."""
 
-    epsilon: float = _param(0.3, "exploration rate: probability of a random action when choosing by itself",
-                            ge=0.0, le=1.0)
-    mu: float = _param(0.7, "learning rate: step size of the SARSA update, Eq. 3", gt=0.0, le=1.0)
-    gamma: float = _param(0.4, "discount of the next state-action value, Eq. 3", ge=0.0, le=1.0)
-    q_low: float = _param(-0.5, "Q starts uniform in [q_low, q_high)")
-    q_high: float = _param(-0.4, "upper end (excluded) of Q's initial range")
+    epsilon: float = Field(0.3, ge=0.0, le=1.0,
+                           description="exploration rate: probability of a random action when choosing by itself")
+    mu: float = Field(0.7, gt=0.0, le=1.0, description="learning rate: step size of the SARSA update, Eq. 3")
+    gamma: float = Field(0.4, ge=0.0, le=1.0, description="discount of the next state-action value, Eq. 3")
+    q_low: float = Field(-0.5, description="Q starts uniform in [q_low, q_high)")
+    q_high: float = Field(-0.4, description="upper end (excluded) of Q's initial range")
 
-    def __post_init__(self) -> None:
-        for name, (_, meta) in learner_fields().items():
-            value = getattr(self, name)
-            low, high = meta.get("ge", meta.get("gt")), meta.get("le", meta.get("lt"))
-            if ("ge" in meta and value < low) or ("gt" in meta and value <= low) or \
-                    ("le" in meta and value > high) or ("lt" in meta and value >= high):
-                opening, closing = "[" if "ge" in meta else "(", "]" if "le" in meta else ")"
-                raise ValueError(f"{name} must be in {opening}{low:g}, {high:g}{closing}, got {value}")
+    @model_validator(mode="after")
+    def _q_range(self) -> LearnerParams:
         if not self.q_low < self.q_high:
             raise ValueError(f"q_low must be below q_high, got [{self.q_low}, {self.q_high})")
+        return self
 
     def as_dict(self) -> dict:
         return asdict(self)
 
 
-def learner_fields() -> dict[str, tuple[float, dict]]:
-    """{name: (default, metadata)} of :class:`LearnerParams`, in declaration order."""
-    return {f.name: (f.default, dict(f.metadata)) for f in fields(LearnerParams)}
+def learner_fields() -> dict[str, FieldInfo]:
+    """{name: field (default, description, bounds)} of :class:`LearnerParams`, in declaration order."""
+    return fields_of(LearnerParams)
 
 
 def reward(energy_current: float, energy_next: float) -> int:

@@ -32,6 +32,7 @@ from typing import Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 
+from domain.errors import UpstreamError
 from domain.sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error, td_error_after
 
 T = TypeVar("T")
@@ -247,7 +248,7 @@ class Place(Protocol):
         """Look at ``cell`` with the step's ``draws``."""
 
 
-class BadAdvice(ValueError):
+class BadAdvice(UpstreamError, ValueError):
     """The instructor suggested a state outside the scene."""
 
 

@@ -3,16 +3,47 @@
 from __future__ import annotations
 
 import asyncio
+import functools
+from collections.abc import Callable
 from pathlib import Path
 
 import typer
 
+from domain.errors import DomainError, Invalid, kind_of
 from domain.metrics import STUDY_INSTRUCTORS
+from domain.params import bounds
 from domain.perception import DEFAULT_PERCEPTION, PERCEPTIONS
 from domain.sarsa import learner_fields
 from services.common.serve import DEFAULT_HOST, SERVICES
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, help=__doc__)
+#: the exit code of an error whose kind is Invalid (what was given is wrong: an option, a file or an
+#: id it names), as for a command line Click refuses; any other kind exits 1
+EXIT_INVALID = 2
+
+
+def _refusing(command: Callable) -> Callable:
+    """``command`` with the CLI's one handler of the project's errors: a DomainError is printed as
+    ``error: <message>`` and exits with :data:`EXIT_INVALID` when its kind is Invalid, else 1."""
+
+    @functools.wraps(command)
+    def run(*args, **kwargs):
+        try:
+            return command(*args, **kwargs)
+        except DomainError as exc:
+            _fail(exc.message, EXIT_INVALID if kind_of(exc) is Invalid else 1)
+
+    return run
+
+
+class _Commands(typer.Typer):
+    """A Typer app whose every command refuses through :func:`_refusing`."""
+
+    def command(self, *args, **kwargs):
+        register = super().command(*args, **kwargs)
+        return lambda command: register(_refusing(command))
+
+
+app = _Commands(add_completion=False, no_args_is_help=True, help=__doc__)
 
 
 @app.callback()
@@ -21,10 +52,11 @@ def main() -> None:
 
 
 def _learner_option(name: str):
-    """The CLI option of a learner parameter: its default, bounds and help from LearnerParams."""
-    default, meta = learner_fields()[name]
-    return typer.Option(default, min=meta.get("ge", meta.get("gt")), max=meta.get("le", meta.get("lt")),
-                        help=meta["help"])
+    """The CLI option of a learner parameter: its default, bounds and help from LearnerParams' declaration."""
+    field = learner_fields()[name]
+    limits = bounds(field)  # open ends (mu > 0) are LearnerParams' to refuse, naming them
+    return typer.Option(field.default, min=limits.get("ge", limits.get("gt")), max=limits.get("le", limits.get("lt")),
+                        help=field.description)
 
 
 def _perception_option(what: str):
@@ -46,8 +78,6 @@ def _check_robot(robot: str) -> str:
         return check_robot_spec(robot)
     except ValueError as exc:
         _fail(f"--robot: {exc}", 2)
-
-
 
 
 def _fail(message: str, code: int = 1) -> None:
@@ -90,7 +120,7 @@ def up(
 
     Each runs on its DESIGN port, or on the one its TRUSTLAB_<NAME>_URL names.
     """
-    from trustlab.launcher import Launcher, LaunchError, run_until_signal
+    from trustlab.launcher import Launcher, run_until_signal
 
     def announce(urls: dict[str, str]) -> None:
         typer.echo("TrustLab is up:")
@@ -106,10 +136,7 @@ def up(
     env = {"TRUSTLAB_SCREEN_SCENE": str(scene), "TRUSTLAB_MEMORY_SCENE": str(scene)} if scene else {}
     if perception:
         env["TRUSTLAB_MEMORY_PERCEPTION"] = perception
-    try:
-        died = run_until_signal(Launcher(host=host, env=env), announce)
-    except LaunchError as exc:
-        _fail(str(exc))
+    died = run_until_signal(Launcher(host=host, env=env), announce)
     if died:
         _fail(died)
     typer.echo("stopped.")
@@ -182,9 +209,9 @@ def experiment(
     """
     from rich.console import Console
 
-    from domain.records import AnalysisError
+    from domain.sarsa import LearnerParams
     from services.agent.schemas import Learner
-    from trustlab.experiment import TRANSPORTS, ExperimentError, ExperimentOptions, print_decision
+    from trustlab.experiment import TRANSPORTS, ExperimentOptions, print_decision
     from trustlab.protocol import run_experiment
 
     if transport not in TRANSPORTS:
@@ -198,33 +225,24 @@ def experiment(
     if camera is not None:
         import os
 
-        from trustlab.calibration.profile import Profile, ProfileError
+        from trustlab.calibration.profile import Profile
 
-        try:
-            profile = Profile.load(camera)
-        except ProfileError as exc:
-            _fail(str(exc), 2)
+        profile = Profile.load(camera)
         camera_fields = profile.camera
         os.environ.update(profile.memory_env())  # the services this command starts read it
+    learner = LearnerParams(epsilon=epsilon, mu=mu, gamma=gamma)  # refused naming the bound (exit 2)
     opts = ExperimentOptions(
-        camera=camera_fields, runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene, robot=robot,
-        transport=transport, learner=Learner(epsilon=epsilon, mu=mu, gamma=gamma),
+        camera=camera_fields, runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene,
+        robot=robot, transport=transport, learner=Learner(**learner.as_dict()),
         instructor_params={"reliability": reliability} if reliability is not None else {}, workers=workers,
         agent_wait=agent_wait, perception=perception,
     )
-    try:
-        opts.processes()
-    except ExperimentError as exc:
-        _fail(str(exc), 2)
+    opts.processes()
     console = Console()
     if detach:
-        from services.common.client import ServiceError
         from trustlab.experiment import post_detached
 
-        try:
-            asyncio.run(post_detached(opts, console))
-        except (ExperimentError, ServiceError) as exc:
-            _fail(str(exc))
+        asyncio.run(post_detached(opts, console))
         return
     out_dir = opts.out_dir()
     opts.out = out_dir
@@ -232,15 +250,7 @@ def experiment(
         summary = asyncio.run(run_experiment(opts, console))
     except KeyboardInterrupt:
         console.print(f"[yellow]interrupted: finished runs are kept in {out_dir}[/yellow]")
-        raise typer.Exit(130)
-    except (ExperimentError, AnalysisError) as exc:
-        _fail(str(exc))
-    except Exception as exc:  # a service error surfaces as a message, not a traceback
-        from services.common.client import ServiceError
-
-        if isinstance(exc, ServiceError):
-            _fail(str(exc))
-        raise
+        raise typer.Exit(130) from None
     print_decision(summary, out_dir, console)
 
 
@@ -250,14 +260,11 @@ def sessions(
 ) -> None:
     """The agent's sessions (at TRUSTLAB_AGENT_URL): status, place in the queue, steps, reward, experiment."""
     from services.agent.schemas import STATUSES
-    from trustlab.control import ControlError, list_sessions, session_lines
+    from trustlab.control import list_sessions, session_lines
 
     if status is not None and status not in STATUSES:
         _fail(f"--status must be one of {', '.join(STATUSES)}, not {status!r}", 2)
-    try:
-        found = asyncio.run(list_sessions(status))
-    except ControlError as exc:
-        _fail(str(exc))
+    found = asyncio.run(list_sessions(status))
     for line in session_lines(found):
         typer.echo(line)
 
@@ -270,13 +277,9 @@ def cancel(
 
     A cancelled session stops at a step boundary and is never resumed.
     """
-    from trustlab.control import ControlError
     from trustlab.control import cancel as cancel_ids
 
-    try:
-        done, refused = asyncio.run(cancel_ids(ids))
-    except ControlError as exc:
-        _fail(str(exc))
+    done, refused = asyncio.run(cancel_ids(ids))
     for line in done:
         typer.echo(line)
     if refused:
@@ -301,7 +304,6 @@ def calibrate(
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from domain.records import DataNotFound
     from trustlab.calibration.run import calibrate as run
 
     with Progress(TextColumn("calibrating"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
@@ -311,11 +313,8 @@ def calibrate(
         def progress(done: int, value: float, best: float) -> None:
             bar.update(task, completed=done, description=f"objective {value:.3f}, best {best:.3f}")
 
-        try:
-            profile = run(out, data=data, seed=seed, trials=trials, workers=workers, runs=runs,
-                          iterations=iterations, progress=progress)
-        except DataNotFound as exc:
-            _fail(str(exc))
+        profile = run(out, data=data, seed=seed, trials=trials, workers=workers, runs=runs,
+                      iterations=iterations, progress=progress)
     typer.echo(f"profile: {out / 'profile.json'} (objective {profile.calibration['objective']:.4f})")
     typer.echo(f"report: {out / 'report.md'}")
 
@@ -329,15 +328,12 @@ def analyze(
     """The summary, report and figures from recorded sessions."""
     from rich.console import Console
 
-    from domain.records import AnalysisError, is_results_dir
+    from domain.records import is_results_dir
     from trustlab.analysis.folder import analyze as run_analysis
     from trustlab.experiment import print_decision
 
     out = out or (path if is_results_dir(path) else Path("results") / f"analysis-{path.resolve().name}")
-    try:
-        summary = run_analysis(path, out)
-    except AnalysisError as exc:
-        _fail(exc.message)
+    summary = run_analysis(path, out)
     if "conditions" in summary:  # the successor study's scaffolding conditions
         from trustlab.analysis.scaffolding import print_summary
 
@@ -364,7 +360,6 @@ def scaffold(
     trust_iterations: int = typer.Option(498, min=1, help="steps of each of those runs"),
 ) -> None:
     """The successor study's robot-robot scaffolding ablation (caregivers and trust transfer), on the core."""
-    from domain.errors import DomainError
     from trustlab.analysis.scaffolding import print_summary
     from trustlab.scaffold import ScaffoldOptions, run_scaffold
 
@@ -375,10 +370,7 @@ def scaffold(
     from rich.console import Console
 
     console = Console()
-    try:
-        summary = run_scaffold(opts, console)
-    except DomainError as exc:  # bad options, a folder begun with others, an unreadable trust component
-        _fail(exc.message, 2)
+    summary = run_scaffold(opts, console)  # bad options, a folder begun with others, a wrong trust component: exit 2
     print_summary(summary, out, console)
 
 

@@ -6,23 +6,28 @@ sending ``TRUSTLAB_TOKEN`` when it is set, as every client does.
 
 from __future__ import annotations
 
+from domain.errors import Unavailable, UpstreamError
 from services.agent.client import AgentClient
 from services.agent.schemas import SessionInfo
-from services.common.client import ServiceError
+from services.common.client import ServiceError, ServiceRefused
 from trustlab.experiment import configured_urls
 
 
-class ControlError(RuntimeError):
-    pass
+class ControlError(UpstreamError):
+    """The agent refused what was asked; the message is its answer."""
+
+
+class AgentUnreachable(Unavailable, ControlError):
+    """No agent answers at the URL configured."""
 
 
 def agent_client() -> AgentClient:
     return AgentClient(configured_urls()["agent"], timeout=60)
 
 
-def _unreachable(agent: AgentClient) -> ControlError:
-    return ControlError(f"no agent answers at {agent.base_url}: start the services with `trustlab up`, "
-                        "or point TRUSTLAB_AGENT_URL at yours")
+def _unreachable(agent: AgentClient) -> AgentUnreachable:
+    return AgentUnreachable(f"no agent answers at {agent.base_url}: start the services with `trustlab up`, "
+                            "or point TRUSTLAB_AGENT_URL at yours")
 
 
 async def list_sessions(status: str | None = None) -> list[SessionInfo]:
@@ -73,7 +78,7 @@ async def _cancel_one(agent: AgentClient, target: str) -> str:
         session = await agent.cancel(target)
     except ServiceError as exc:
         if exc.status == 404:
-            raise ServiceError(f"no session or experiment {target!r} at {agent.base_url}", url=exc.url,
-                               status=404, detail=f"no session or experiment {target!r} at {agent.base_url}") from exc
+            raise ServiceRefused(f"no session or experiment {target!r} at {agent.base_url}", url=exc.url,
+                                 status=404, detail=f"no session or experiment {target!r} at {agent.base_url}") from exc
         raise
     return f"session {target}: {session.status} after {session.steps_done} of {session.iterations} steps (kept)"

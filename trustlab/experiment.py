@@ -28,6 +28,7 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 from clients.pepper.profiles import is_simulated
+from domain.errors import Invalid, Unavailable
 from domain.metrics import STUDY_INSTRUCTORS
 from domain.records import RunRecord, run_path
 from services.agent.client import AgentClient
@@ -46,8 +47,13 @@ TRANSPORTS = ("http", "inprocess", "core")
 LOCAL_TRANSPORTS = ("inprocess", "core")
 
 
-class ExperimentError(RuntimeError):
-    pass
+class ExperimentError(Unavailable):
+    """The experiment could not run to its end: what it needs (the services, the results folder)
+    cannot be used, or its runs failed or were cancelled; the message says which."""
+
+
+class OptionsError(Invalid, ExperimentError):
+    """Options of an experiment that do not go together (the command line's: its exit code is 2)."""
 
 
 @dataclass
@@ -84,23 +90,23 @@ class ExperimentOptions:
     def processes(self) -> int:
         """How many worker processes run the experiment (1: this process alone)."""
         if self.workers is not None and self.workers < 1:
-            raise ExperimentError(f"--workers must be at least 1, not {self.workers}")
+            raise OptionsError(f"--workers must be at least 1, not {self.workers}")
         if self.transport not in TRANSPORTS:
-            raise ExperimentError(f"transport must be one of {', '.join(TRANSPORTS)}, not {self.transport!r}")
+            raise OptionsError(f"transport must be one of {', '.join(TRANSPORTS)}, not {self.transport!r}")
         if self.perception is not None and self.perception not in PERCEPTIONS:
-            raise ExperimentError(f"--perception must be one of {', '.join(PERCEPTIONS)}, not {self.perception!r}")
+            raise OptionsError(f"--perception must be one of {', '.join(PERCEPTIONS)}, not {self.perception!r}")
         if self.transport not in LOCAL_TRANSPORTS:
             if (self.workers or 1) > 1:
-                raise ExperimentError("--workers is for --transport inprocess or core: over http the services "
-                                      "are separate processes already (their agent runs every session)")
+                raise OptionsError("--workers is for --transport inprocess or core: over http the services "
+                                   "are separate processes already (their agent runs every session)")
             return 1
         if not is_simulated(self.robot):
             if self.transport == "core":
-                raise ExperimentError(f"--transport core runs the simulated robot only, not {self.robot}: "
-                                      "use --transport http")
+                raise OptionsError(f"--transport core runs the simulated robot only, not {self.robot}: "
+                                   "use --transport http")
             if (self.workers or 1) > 1:
-                raise ExperimentError(f"--workers is for the simulated robot: the sessions of {self.robot} take "
-                                      "turns before its one monitor, in one agent")
+                raise OptionsError(f"--workers is for the simulated robot: the sessions of {self.robot} take "
+                                   "turns before its one monitor, in one agent")
             return 1
         return min(self.workers or os.cpu_count() or 1, self.total_runs)
 
@@ -205,7 +211,7 @@ class RunsProgress:
 
     Redrawn by :meth:`refresh` from the caller's polling loop, not by rich's refresh
     thread: in-process that thread drew while the sessions ran and, with the GIL
-    hand-offs it forced, cost a quarter of the steps' speed (one run: 7.7 s -> 5.8 s).
+    hand-offs it forced, slowed the steps.
     """
 
     def __init__(self, opts: ExperimentOptions, console: Console) -> None:
@@ -362,7 +368,7 @@ async def collect_what_there_is(agent: AgentClient, screen: ScreenClient, experi
 async def post_detached(opts: ExperimentOptions, console: Console) -> ExperimentInfo:
     """`--detach`: post the experiment to the running agent and return; it runs on there."""
     if opts.transport != "http":
-        raise ExperimentError("--detach posts to running services: it is for --transport http")
+        raise OptionsError("--detach posts to running services: it is for --transport http")
     url = configured_urls()["agent"]
     if not await asyncio.to_thread(healthy, url):
         raise ExperimentError(f"--detach needs a running agent, and none answers at {url} (start the services "

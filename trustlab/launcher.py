@@ -27,6 +27,7 @@ from urllib.parse import urlsplit
 
 import httpx
 
+from domain.errors import Unavailable
 from services.common.serve import DEFAULT_HOST, SERVICES, URL_ENV
 
 #: start order (all start at once; the agent, which needs the others, is waited for last)
@@ -35,12 +36,12 @@ LOG_LEVEL = "warning"  #: uvicorn's level for launched services: errors, not one
 TAIL = 20  #: lines of a service's output kept to explain a failed start
 
 
-class LaunchError(RuntimeError):
-    pass
+class LaunchError(Unavailable):
+    """The services could not be started (a port taken, a service that exited while starting)."""
 
 
 class LaunchCancelled(LaunchError):
-    pass
+    """Starting was stopped by a signal before every service answered."""
 
 
 def service_args(name: str, host: str, port: int, log_level: str = LOG_LEVEL) -> list[str]:

@@ -20,11 +20,10 @@ to look. A perception profile may film with other fields (:mod:`domain.perceptio
 one lighting curve whose gain is the white balance and tint weighed as a luma
 conversion weighs B, G and R. ``color="bgr"`` films kBGR: one curve per channel.
 
-Speed (640x480, the monitor's frame, ``bench/bench_camera.py`` on the shared 2-core
-machine): about 0.4 ms in gray and 0.7 ms in BGR, where the path before gray films took
-1.2 ms. The panel-levelled frame is kept per read-only frame; the room and the sensor
-noise bank are made once; a call warps only the screen's bounding box (a constant
-border: twice as fast as a transparent one), blurs only the screen and bezel (the room
+Speed (``bench/bench_camera.py``; its figures in docs/performance.md): the panel-levelled
+frame is kept per read-only frame; the room and the sensor noise bank are made once; a call
+warps only the screen's bounding box (with a constant border, which warps faster than a
+transparent one), blurs only the screen and bezel (the room
 around them is smooth), renders a gray frame in one channel, and lights each output
 channel and adds a randomly shifted window of the noise bank in one pass
 (``addWeighted``) instead of drawing fresh noise. All draws are one ``rng.random`` call.
@@ -36,15 +35,20 @@ import dataclasses
 import functools
 import math
 import threading
+from typing import Annotated, Literal, get_args
 
 import cv2
 import numpy as np
+from pydantic import Field, ValidationInfo, field_validator
+
+from domain.params import Must, params
 
 #: Pepper's top camera (OV5640): 56.3 x 43.7 degrees field of view.
 HFOV_DEG = 56.3
 VFOV_DEG = 43.7
 #: what a film can be: one luma channel (kYuvColorSpace) or BGR (kBGRColorSpace)
-COLORS = ("gray", "bgr")
+Color = Literal["gray", "bgr"]
+COLORS: tuple[str, ...] = get_args(Color)
 
 # How the monitor looks: plastic bezel and panel black/white levels (uint8).
 _BEZEL = 22.0
@@ -69,68 +73,57 @@ _MIN_BLUR = 0.05
 # Panel-levelled frames kept (a scene shows a handful of frames; several robots share them).
 _SCREENS_KEPT = 64
 
+#: a (low, high) range of draws, low <= high (each a uniform draw between them)
+Range = tuple[float, float]
+_Fraction = Annotated[float, Field(ge=0.0, le=1.0)]
+_Degrees = Annotated[float, Must("a field of view in {interval} degrees")]
+#: the ranges whose low end must be at most their high end
+_RANGES = ("blur_sigma", "gain", "offset", "run_gain", "run_offset")
 
 
-@dataclasses.dataclass(frozen=True)
+@params
 class CameraModel:
     """How the simulated camera films the monitor; every jitter is drawn uniformly in +-max."""
 
-    width: int = 640
-    height: int = 480
+    #: the image size: at least 16x16, at most Pepper's largest (MAX_WIDTH x MAX_HEIGHT)
+    width: int = Field(640, ge=16, le=MAX_WIDTH)
+    height: int = Field(480, ge=16, le=MAX_HEIGHT)
     #: the lens's field of view, degrees (horizontal, vertical): Pepper's top camera by default
-    hfov_deg: float = HFOV_DEG
-    vfov_deg: float = VFOV_DEG
+    hfov_deg: _Degrees = Field(HFOV_DEG, ge=1.0, lt=180.0)
+    vfov_deg: _Degrees = Field(VFOV_DEG, ge=1.0, lt=180.0)
     #: height of the screen in the image at the nominal distance, as a fraction of the image height
-    screen_fraction: float = 0.5059
+    screen_fraction: float = Field(0.5059, ge=0.05, le=0.9)
     #: where the screen's centre sits in the unrotated image, as fractions (x, y) of its width
     #: and height (0.5, 0.5: straight ahead; the study's robot saw it low and to the right)
-    screen_center: tuple[float, float] = (0.5484375, 0.7125)
+    screen_center: tuple[_Fraction, _Fraction] = (0.5484375, 0.7125)
     #: bezel width as a fraction of the screen height
     bezel_fraction: float = 0.06
     max_yaw_deg: float = 0.007
     max_pitch_deg: float = 0.007
     max_roll_deg: float = 0.007
     #: relative distance jitter (0.08: the screen appears 8 % smaller or larger)
-    max_scale_jitter: float = 0.0054
-    blur_sigma: tuple[float, float] = (0.4, 1.2)
+    max_scale_jitter: float = Field(0.0054, ge=0.0, lt=0.5)
+    blur_sigma: tuple[Annotated[float, Field(ge=0.0)], float] = (0.4, 1.2)
     #: multiplicative lighting change; each channel also gets a small white-balance tint
-    gain: tuple[float, float] = (0.8598, 0.9053)
+    gain: tuple[Annotated[float, Field(gt=0.0)], float] = (0.8598, 0.9053)
     max_tint: float = 0.04
-    offset: tuple[float, float] = (-3.71, 3.71)
+    offset: Range = (-3.71, 3.71)
     #: the room's lighting of one run (a session), drawn once by :meth:`for_run`: it scales
     #: ``gain`` and shifts ``offset``, which then vary look by look around it
-    run_gain: tuple[float, float] = (0.9792, 1.0208)
-    run_offset: tuple[float, float] = (-18.79, 18.79)
-    noise_sigma: float = 15.96
+    run_gain: tuple[Annotated[float, Field(gt=0.0)], float] = (0.9792, 1.0208)
+    run_offset: Range = (-18.79, 18.79)
+    noise_sigma: float = Field(15.96, ge=0.0, le=_MAX_NOISE_SIGMA)
     #: None: raw frames; an int 1-100: JPEG-compress each film at that quality
-    jpeg_quality: int | None = None
+    jpeg_quality: Annotated[int, Field(ge=1, le=100)] | None = None
     #: "gray": uint8 (H, W), the Y of kYuvColorSpace; "bgr": uint8 (H, W, 3), kBGRColorSpace
-    color: str = "gray"
+    color: Annotated[Color, Must("'gray' (kYuv, luma only) or 'bgr' (kBGR)")] = "gray"
 
-    def __post_init__(self) -> None:
-        if not (16 <= self.width <= MAX_WIDTH and 16 <= self.height <= MAX_HEIGHT):
-            raise ValueError(f"camera image must be at least 16x16 and at most {MAX_WIDTH}x{MAX_HEIGHT} "
-                             f"(Pepper's largest), got {self.width}x{self.height}")
-        if not (1.0 <= self.hfov_deg < 180.0 and 1.0 <= self.vfov_deg < 180.0):
-            raise ValueError(f"field of view must be in [1, 180) degrees, got {self.hfov_deg} x {self.vfov_deg}")
-        if not 0.05 <= self.screen_fraction <= 0.9:
-            raise ValueError(f"screen_fraction must be in [0.05, 0.9], got {self.screen_fraction}")
-        for name in ("blur_sigma", "gain", "offset", "run_gain", "run_offset"):
-            low, high = getattr(self, name)
-            if low > high:
-                raise ValueError(f"{name} range is reversed: {low} > {high}")
-        if self.blur_sigma[0] < 0 or self.gain[0] <= 0 or self.run_gain[0] <= 0:
-            raise ValueError("blur sigma must be non-negative and gains positive")
-        if not all(0.0 <= c <= 1.0 for c in self.screen_center):
-            raise ValueError(f"screen_center must be fractions of the image in [0, 1], got {self.screen_center}")
-        if not 0 <= self.noise_sigma <= _MAX_NOISE_SIGMA:
-            raise ValueError(f"noise_sigma must be in [0, {_MAX_NOISE_SIGMA}], got {self.noise_sigma}")
-        if not 0 <= self.max_scale_jitter < 0.5:
-            raise ValueError(f"max_scale_jitter must be in [0, 0.5), got {self.max_scale_jitter}")
-        if self.jpeg_quality is not None and not 1 <= self.jpeg_quality <= 100:
-            raise ValueError(f"jpeg_quality must be 1-100 or None, got {self.jpeg_quality}")
-        if self.color not in COLORS:
-            raise ValueError(f"color must be 'gray' (kYuv, luma only) or 'bgr' (kBGR), got {self.color!r}")
+    @field_validator(*_RANGES)
+    @classmethod
+    def _in_order(cls, pair: Range, info: ValidationInfo) -> Range:
+        if pair[0] > pair[1]:
+            raise ValueError(f"{info.field_name} range is reversed: {pair[0]} > {pair[1]}")
+        return pair
 
     def for_run(self, rng: np.random.Generator) -> CameraModel:
         """This camera in one run's room: its lighting drawn once from ``rng`` (two uniform
@@ -280,7 +273,7 @@ def _warp_into(
     bounding box.
 
     Beyond the screen's edge the warp samples the bezel's colour: the edge blends into the
-    bezel as a camera sees it, and a constant border warps twice as fast as a transparent
+    bezel as a camera sees it, and a constant border warps faster than a transparent
     one. When the box pokes out of the bezel (a thin bezel, a strong roll), only the
     screen and its soft edge are copied in, so the room and the bezel's rim stay as drawn.
     """
@@ -319,7 +312,7 @@ def _blur_around(image: np.ndarray, polygon: np.ndarray, sigma: float) -> None:
     Outside lies only the room, whose light changes by a fraction of a level per pixel:
     blurring it would change nothing, and the box's mirrored border stays as smooth. The
     kernel is GaussianBlur's for uint8 (3 sigma each side); a separable float filter runs
-    it twice as fast as GaussianBlur's fixed-point one.
+    it faster than GaussianBlur's fixed-point one.
     """
     size = round(6 * sigma + 1) | 1
     x0, y0, x1, y1 = _box(polygon, size // 2 + 1, image)
@@ -399,8 +392,9 @@ def _noise_bank(width: int, height: int, sigma: float, channels: int) -> np.ndar
     """Gaussian sensor noise a little larger than the image, one plane per channel, as
     uint8 around ``_NOISE_BIAS`` (all ``_NOISE_BIAS`` for no noise).
 
-    Drawing fresh normal noise for 921,600 values costs ~10 ms; a randomly shifted
-    window of one fixed bank gives a different noise image per film for no extra pass.
+    Drawing fresh normal noise for every value of every film would cost more than the rest
+    of the film; a randomly shifted window of one fixed bank gives a different noise image
+    per film for no extra pass.
     The bank is a constant of the model (the sensor's noise texture, like the room's
     picture), not a draw of any run: a film's randomness, its window's offset included,
     is all in the ``rng`` handed to :meth:`CameraModel.film`.

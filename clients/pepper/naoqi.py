@@ -26,6 +26,7 @@ import cv2
 import numpy as np
 
 from clients.pepper.robot import NAOQI_SCHEMES, RobotError, RobotUnavailable, check_robot_spec
+from domain.errors import Unavailable, UpstreamError
 
 log = logging.getLogger("trustlab.robot.naoqi")
 
@@ -41,12 +42,12 @@ _EMPTY_IMAGE_RETRIES = 5
 _EMPTY_IMAGE_DELAY = 0.05
 
 
-class _QiCallFailed(Exception):
-    """A qi future finished with an error (the message is qi's)."""
+class _QiCallFailed(UpstreamError):
+    """A qi future finished with an error (the message is qi's); turned into a RobotError here."""
 
 
-class _Disconnected(Exception):
-    """A call failed and the session is no longer connected."""
+class _Disconnected(Unavailable):
+    """A call failed and the session is no longer connected; turned into a RobotError here."""
 
 
 def _import_qi():

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from pydantic import TypeAdapter, ValidationError
 
 from clients.pepper.camera import HFOV_DEG, VFOV_DEG, CameraModel
+from domain.params import InvalidParams, explain
 from domain.perception import perception_camera
 from domain.step import draw_rng
 from domain.values import whole_number
@@ -73,13 +74,12 @@ def camera_model(fields: dict, robot: str = "sim", perception: str | None = None
     the ``clean`` profile's centred screen and strong jitter, none for ``study``)."""
     unknown = set(fields) - {f.name for f in dataclasses.fields(CameraModel)}
     if unknown:
-        raise ValueError(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
-                         f"{[f.name for f in dataclasses.fields(CameraModel)]}")
+        raise InvalidParams(f"unknown camera setting(s) {sorted(unknown)}; CameraModel has "
+                            f"{[f.name for f in dataclasses.fields(CameraModel)]}")
     try:  # strict as the request is, and as JSON (lists are the ranges' pairs); 5.0 is an integer there too
         given = _CAMERA.validate_json(json.dumps({k: whole_number(v) for k, v in fields.items()}), strict=True)
     except ValidationError as exc:
-        raise ValueError("camera: " + "; ".join(
-            f"{'.'.join(map(str, e['loc'])) or 'model'}: {e['msg']}" for e in exc.errors())) from exc
+        raise InvalidParams(explain(exc, CameraModel, fields)) from exc
     if not is_simulated(robot):
         return given
     base = dataclasses.replace(profile(robot).camera, **perception_camera(perception))

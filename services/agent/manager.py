@@ -42,17 +42,14 @@ UNFINISHED = ("running", "paused", "queued")
 def session_config(req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,
                    iterations: int, run: int | None = None, *, default_robot: str = "sim",
                    memory: dict | None = None) -> SessionConfig:
-    """A session's configuration from its request (Invalid if its learner or camera are);
+    """A session's configuration from its request (InvalidParams if its learner or camera are);
     ``memory`` the perception of the memory it runs on."""
     learner = req.learner_params() if isinstance(req, SessionCreate) else req.learner.model_dump()
     instructor_params = dict(req.instructor_params)
     if isinstance(req, ExperimentCreate):
         instructor_params |= req.params_by_instructor.get(instructor, {})
-    try:
-        params = LearnerParams(**learner)
-        camera_model(req.camera, req.robot or default_robot)
-    except (TypeError, ValueError) as exc:
-        raise Invalid(str(exc)) from exc
+    params = LearnerParams(**learner)  # InvalidParams (an Invalid) naming what is wrong
+    camera_model(req.camera, req.robot or default_robot)
     return SessionConfig(instructor=instructor, iterations=iterations, seed=seed,
                          n_states=scene["rows"] * scene["cols"], scene=scene,
                          robot=req.robot or default_robot, learner=params,

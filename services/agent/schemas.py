@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from copy import copy
 from typing import Annotated, Any, Literal
 
 from pydantic import (
@@ -18,6 +19,7 @@ from pydantic import (
 )
 
 from domain.metrics import STUDY_INSTRUCTORS
+from domain.params import bounds
 from domain.sarsa import learner_fields
 from domain.values import SAFE_INT, whole_number
 
@@ -37,12 +39,9 @@ Whole = Annotated[StrictInt, BeforeValidator(whole_number)]
 def _camera_schema(schema: dict[str, Any]) -> None:
     """What the OpenAPI document says ``camera`` takes: CameraModel's fields, each of its type
     (the model's own checks across fields, e.g. a (low, high) range in order, answer 422)."""
-    from clients.pepper.camera import MAX_HEIGHT, MAX_WIDTH, CameraModel  # numpy, OpenCV: only for a document
+    from clients.pepper.camera import CameraModel  # numpy, OpenCV: only for a document
 
-    properties = TypeAdapter(CameraModel).json_schema()["properties"]
-    properties["width"].update(minimum=16, maximum=MAX_WIDTH)
-    properties["height"].update(minimum=16, maximum=MAX_HEIGHT)
-    schema.update(properties=properties, additionalProperties=False)
+    schema.update(properties=TypeAdapter(CameraModel).json_schema()["properties"], additionalProperties=False)
 
 
 def _check_robot(spec: str) -> str:
@@ -66,20 +65,14 @@ ROBOT_HELP = ('a simulated robot ("sim": Pepper, "sim:<profile>") or "tcp://HOST
               "robot; default: the agent's (TRUSTLAB_AGENT_ROBOT)")
 
 
-def _learner_field(default: float, meta: dict) -> tuple[type, Any]:
-    bounds = {k: v for k, v in meta.items() if k in ("ge", "gt", "le", "lt")}
-    return float, Field(default, description=meta["help"], **bounds)
-
-
-#: the learner's parameters as the API takes them: built from LearnerParams, the one declaration
+#: the learner's parameters as the API takes them: LearnerParams' own fields (the one declaration:
+#: defaults, bounds, help), read strictly (the set's own check, q_low < q_high, is the session's)
 Learner = create_model("Learner", __config__=STRICT,
-                       **{name: _learner_field(*spec) for name, spec in learner_fields().items()})
+                       **{name: (info.annotation, copy(info)) for name, info in learner_fields().items()})
 
 
 def _shortcut(name: str) -> Any:
-    field = Learner.model_fields[name]
-    return Field(None, description=f"shortcut for learner.{name}", **{
-        k: getattr(m, k) for m in field.metadata for k in ("ge", "gt", "le", "lt") if getattr(m, k, None) is not None})
+    return Field(None, description=f"shortcut for learner.{name}", **bounds(learner_fields()[name]))
 
 
 class SessionCreate(BaseModel):

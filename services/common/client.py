@@ -4,7 +4,8 @@ Each service's ``client.py`` subclasses :class:`ServiceClient` and adds typed me
 over its own pydantic schemas; this class owns the connection pool (an
 ``httpx.AsyncClient``: over the network on aiohttp's pool through httpx-aiohttp's
 transport, in-process on the transport it is given), the timeouts and the translation of
-transport failures and error answers into :class:`ServiceError`.
+transport failures and error answers into :class:`ServiceError` (of the kind Unavailable when
+nothing answered, UpstreamError when the service answered an error).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 import httpx
 from httpx_aiohttp import AiohttpTransport
 
+from domain.errors import DomainError, Unavailable, UpstreamError
 from services.common.auth import auth_headers
 
 DEFAULT_TIMEOUT = httpx.Timeout(10.0, connect=3.0)
@@ -27,10 +29,19 @@ def transport_failure(exc: httpx.TransportError) -> str:
     return f"{type(exc).__name__}: {reason}" if reason else type(exc).__name__
 
 
-class ServiceError(Exception):
-    """A call to a TrustLab service failed; ``status`` is None when nothing answered."""
+class ServiceError(DomainError):
+    """A call to a TrustLab service failed; ``status`` is None when nothing answered.
 
-    def __init__(self, message: str, *, url: str, status: int | None = None, detail: Any = None):
+    Made as one of its two kinds: :class:`ServiceUnreachable` (an Unavailable) when nothing
+    answered, :class:`ServiceRefused` (an UpstreamError) when the service answered an error.
+    """
+
+    def __new__(cls, message: str = "", *, url: str = "", status: int | None = None, detail: Any = None):
+        if cls is ServiceError:  # the kind is the failure's: whether anything answered
+            cls = ServiceUnreachable if status is None else ServiceRefused
+        return super().__new__(cls, message)
+
+    def __init__(self, message: str = "", *, url: str = "", status: int | None = None, detail: Any = None):
         super().__init__(message)
         self.url = url
         self.status = status
@@ -39,6 +50,14 @@ class ServiceError(Exception):
     @property
     def unreachable(self) -> bool:
         return self.status is None
+
+
+class ServiceUnreachable(ServiceError, Unavailable):
+    """Nothing answered: the service is down, or not where its URL says."""
+
+
+class ServiceRefused(ServiceError, UpstreamError):
+    """The service answered with an error status (``status``; its ``detail``)."""
 
 
 class ServiceClient:
@@ -59,8 +78,8 @@ class ServiceClient:
         # per request, not on the pool: a shared ``http`` client (in-process wiring) sends it too
         self._auth = auth_headers()
         self._own = http is None
-        # over the network aiohttp's pool: the protocol over HTTP ran 1.6x as fast as on httpx's
-        # own (bench/bench_client.py)
+        # over the network aiohttp's pool: the protocol over HTTP runs faster on it than on httpx's
+        # own (bench/bench_client.py; docs/performance.md)
         self.http = http or httpx.AsyncClient(base_url=self.base_url, transport=transport or AiohttpTransport(),
                                               timeout=timeout, headers=headers)
 

@@ -31,6 +31,7 @@ from domain.errors import (
     Unavailable,
     UpstreamError,
     WrongMediaType,
+    kind_of,
 )
 
 log = logging.getLogger("trustlab.http")
@@ -42,7 +43,8 @@ except ImportError:  # older FastAPI copies them into the app's own list
         return routes
 
 
-#: the HTTP status of each kind of domain error; a class answers with its first ancestor's here
+#: the HTTP status of each kind of domain error (:func:`domain.errors.kind_of`: a class of two
+#: kinds answers with the one it names first)
 STATUS: dict[type[DomainError], int] = {
     Invalid: 422,
     NotFound: 404,
@@ -61,12 +63,12 @@ HEADERS: dict[type[DomainError], dict[str, str]] = {
 
 
 def status_of(exc: DomainError) -> int:
-    """The status a domain error is answered with (422 for a kind with none of its own)."""
-    return next((STATUS[cls] for cls in type(exc).__mro__ if cls in STATUS), 422)
+    """The status a domain error is answered with: its kind's (422 for a DomainError of no kind)."""
+    return STATUS.get(kind_of(exc), 422)
 
 
 def headers_of(exc: DomainError) -> dict[str, str] | None:
-    return next((HEADERS[cls] for cls in type(exc).__mro__ if cls in HEADERS), None)
+    return HEADERS.get(kind_of(exc))
 
 
 class ValidationIssue(BaseModel):

@@ -34,13 +34,14 @@ DEFAULT_WINDOW = 2000
 PREPARED_CACHE_SIZE = 16
 
 
-class PatternError(Invalid):
-    """Patterns or a state that the memory cannot take (shape, values)."""
+class PatternError(Invalid, ValueError):
+    """Patterns or a state that the memory cannot take (shape, values); a ValueError too, as
+    numpy's own argument errors are."""
 
 
 class RecallResult(NamedTuple):
-    """A recall's outcome (a named tuple: immutable, and four times cheaper to make than a
-    frozen dataclass, which counts at a few microseconds a recall)."""
+    """A recall's outcome (a named tuple: immutable, and cheaper to make than a frozen
+    dataclass, which counts at the scale of a recall)."""
 
     state: np.ndarray  #: the fixed point reached (or the last state), int8 (N,)
     #: the cost of the recall by the energy rule (flips: units flipped; study: iterations differing from the input)
@@ -226,7 +227,7 @@ def recall(patterns, state, *, order: int = 3, seed: int = 0,
 
 
 #: (key, bytes, memory) of the last ``prepared`` call: the same patterns again cost a
-#: comparison of their bytes, not a hash of them (1-2 us at P = 5, N = 1024)
+#: comparison of their bytes, not a hash of them
 _last: tuple | None = None
 
 

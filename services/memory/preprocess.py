@@ -9,26 +9,26 @@ it; :func:`to_bipolar` warps that quadrilateral back to a square before reducing
 A pattern image given directly (no camera, no bezel) is bright to all four edges and
 is taken whole, so it reduces exactly as a stored pattern does.
 
-Cost: about 0.25-0.35 ms for a 640x480 gray camera image and 0.45-0.55 ms for a BGR
-one (its conversion to gray is most of the difference), medians on the 2-core machine
-while others load it (bench/bench_preprocess.py; the previous version: 1.0-1.2 and
-1.2-1.45 ms there). The search runs on a half-size copy with one brightness cut for
-nearly every image, and the edge profiles are one compiled (numba) kernel rather than
-dozens of numpy calls (``kernels.edge_lines``; its first call in a process loads it:
-~0.4 s, ~1.6 s when it is not yet in numba's cache).
+Cost (``bench/bench_preprocess.py``; its figures in docs/performance.md): the search runs
+on a half-size copy with one brightness cut for nearly every image, and the edge profiles
+are one compiled (numba) kernel rather than dozens of numpy calls (``kernels.edge_lines``;
+its first call in a process loads it, longer when it is not yet in numba's cache). A BGR
+image costs more than a gray one: its conversion to gray.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import dataclass, replace
-from typing import TYPE_CHECKING
+from dataclasses import replace
+from typing import TYPE_CHECKING, Annotated, Literal
 
 import cv2
 import numpy as np
+from pydantic import Field, Strict, field_validator
 
 from domain.errors import Invalid
+from domain.params import Must, params
 
 from .kernels import edge_lines
 
@@ -70,7 +70,11 @@ _HALVE_FROM = 400
 _HALF_TO_FULL = 0.5 + 0.5 * _OUTWARD
 
 
-@dataclass(frozen=True)
+#: a pixel coordinate or count: an integer, not a float or a boolean
+_Pixels = Annotated[int, Strict()]
+
+
+@params
 class Preprocessing:
     """How a camera image becomes a bipolar vector.
 
@@ -89,52 +93,32 @@ class Preprocessing:
         then warped straight to the grid rather than oversampled and averaged).
     """
 
-    size: int = 32
-    threshold: int | None = None
-    region: tuple[int, int, int, int] | None = None
+    size: _Pixels = Field(32, ge=2, le=256)
+    threshold: Annotated[_Pixels | None, Must("None (Otsu) or an integer {low}..{high}")] = Field(None, ge=0, le=255)
+    region: Annotated[tuple[_Pixels, _Pixels, _Pixels, _Pixels] | None, Must("four integers (x, y, w, h)")] = None
     locate: bool = True
-    margin: float = 0.0
-    crop: tuple[int, int, int, int] | None = None
-    resize: str = "area"
+    margin: Annotated[float, Must("a fraction in {interval}")] = Field(0.0, ge=0.0, lt=0.5)
+    crop: Annotated[tuple[_Pixels, _Pixels, _Pixels, _Pixels] | None,
+                    Must("four integers (row0, row1, col0, col1)")] = None
+    resize: Literal["area", "linear"] = "area"
 
-    def __post_init__(self) -> None:
-        for name in ("region", "crop"):
-            if isinstance(getattr(self, name), list):  # e.g. from JSON or settings
-                object.__setattr__(self, name, tuple(getattr(self, name)))
-        if not _is_int(self.size) or not 2 <= self.size <= 256:
-            raise Invalid(f"preprocessing size must be an integer in 2..256, got {self.size!r}")
-        if self.threshold is not None and not (
-            _is_int(self.threshold) and 0 <= self.threshold <= 255
-        ):
-            raise Invalid(
-                f"threshold must be None (Otsu) or an integer 0..255, got {self.threshold!r}"
-            )
-        if self.region is not None:
-            if not isinstance(self.region, tuple) or len(self.region) != 4 or not all(
-                _is_int(v) for v in self.region
-            ):
-                raise Invalid(f"region must be four integers (x, y, w, h), got {self.region!r}")
-            x, y, w, h = self.region
-            if x < 0 or y < 0 or w < 1 or h < 1:
-                raise Invalid(f"region needs x, y >= 0 and w, h >= 1, got {self.region!r}")
-        if not isinstance(self.margin, (int, float)) or not 0.0 <= self.margin < 0.5:
-            raise Invalid(f"margin must be a fraction in [0, 0.5), got {self.margin!r}")
-        if self.crop is not None:
-            if not isinstance(self.crop, tuple) or len(self.crop) != 4 or not all(_is_int(v) for v in self.crop):
-                raise Invalid(f"crop must be four integers (row0, row1, col0, col1), got {self.crop!r}")
-            r0, r1, c0, c1 = self.crop
-            if not (0 <= r0 < r1 and 0 <= c0 < c1):
-                raise Invalid(f"crop needs 0 <= row0 < row1 and 0 <= col0 < col1, got {self.crop!r}")
-        if self.resize not in _RESIZE:
-            raise Invalid(f"resize must be one of {', '.join(_RESIZE)}, got {self.resize!r}")
+    @field_validator("region")
+    @classmethod
+    def _region(cls, region: tuple[int, int, int, int] | None) -> tuple[int, int, int, int] | None:
+        if region is not None and (region[0] < 0 or region[1] < 0 or region[2] < 1 or region[3] < 1):
+            raise ValueError(f"region needs x, y >= 0 and w, h >= 1, got {region!r}")
+        return region
+
+    @field_validator("crop")
+    @classmethod
+    def _crop(cls, crop: tuple[int, int, int, int] | None) -> tuple[int, int, int, int] | None:
+        if crop is not None and not (0 <= crop[0] < crop[1] and 0 <= crop[2] < crop[3]):
+            raise ValueError(f"crop needs 0 <= row0 < row1 and 0 <= col0 < col1, got {crop!r}")
+        return crop
 
     @property
     def n(self) -> int:
         return self.size * self.size
-
-
-def _is_int(value: object) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def _gray(image: np.ndarray) -> np.ndarray:
@@ -394,7 +378,7 @@ def to_bipolar(image: np.ndarray, prep: Preprocessing = Preprocessing()) -> np.n
             roi = _warp_screen(gray, quad, prep.size, prep.margin)
         else:
             roi = _warp_screen(gray, quad, prep.size * _OVERSAMPLE, prep.margin)
-            # halved twice: ~3x cheaper than one 4x area step (and equal to a gray level)
+            # halved twice: cheaper than one 4x area step (and equal to a gray level)
             roi = cv2.resize(roi, (2 * prep.size, 2 * prep.size), interpolation=cv2.INTER_AREA)
     elif quad is not None:
         roi = _crop_margin(gray, prep.margin)

@@ -79,9 +79,9 @@ BEYOND_THE_DOCUMENT: dict[str, tuple[frozenset[str], re.Pattern]] = {
                    "GET /instructors/{name}/suggest"}),
         re.compile(r"-?\d+ is out of range: the scene has cells|the trust component has shape|the trust component"
                    r" holds NaN|starts from the trust component|must be cells 0 to|session is required")),
-    "the camera's own checks across its fields (a range's low <= high, sizes): CameraModel's, not a schema's": (
+    "the camera's own check across the two ends of a range (low <= high): CameraModel's, not a schema's": (
         frozenset({"POST /sessions", "POST /experiments"}),
-        re.compile(r"^camera: model: Value error")),
+        re.compile(r"^(blur_sigma|gain|offset|run_gain|run_offset) range is reversed: ")),
 }
 
 

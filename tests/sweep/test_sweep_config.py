@@ -89,8 +89,8 @@ def test_a_scene_folder_is_found_beside_the_sweep_file(tmp_path):
 @pytest.mark.parametrize(("data", "message"), [
     ({"sweep": {"alpha": [1]}}, "unknown parameter 'alpha'; a sweep varies: runs, iterations"),
     ({"sweep": {"camera.zoom": [2]}}, r"camera.zoom = 2: unknown camera setting\(s\) \['zoom'\]; CameraModel has"),
-    ({"sweep": {"camera.noise_sigma": [8, 99]}}, r"camera.noise_sigma = 99: noise_sigma must be in \[0, 40.0\]"),
-    ({"fixed": {"camera": {"width": 640.5}}}, "camera.width: Input should be a valid integer"),
+    ({"sweep": {"camera.noise_sigma": [8, 99]}}, r"camera.noise_sigma = 99: noise_sigma must be in \[0, 40\], got 99"),
+    ({"fixed": {"camera": {"width": 640.5}}}, "camera.width = 640.5: width must be an integer in 16..2560"),
     ({"fixed": {"camera.blur_sigma": [2, 1]}}, r"camera.blur_sigma = \[2, 1\]: blur_sigma range is reversed"),
     ({"fixed": {"camera": 8}}, "camera must be a table of the camera's fields"),
     ({"fixed": {"camera": {"gain": [1, 1]}, "camera.gain": [1, 1]}}, "'camera.gain' is given twice"),

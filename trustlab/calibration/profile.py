@@ -16,13 +16,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from domain.errors import Invalid
+
 #: the profile the defaults were calibrated to (``trustlab calibrate --seed 0``)
 SHIPPED = Path(__file__).with_name("study-profile.json")
 #: the memory settings a profile may set (others are the service's own business)
 MEMORY_KEYS = ("perception", "energy_window")
 
 
-class ProfileError(ValueError):
+class ProfileError(Invalid, ValueError):
     """A profile file that cannot be read or holds what no camera or memory takes."""
 
 

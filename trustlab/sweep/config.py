@@ -31,18 +31,18 @@ from typing import Any
 
 import numpy as np
 import tomllib
-from pydantic import TypeAdapter, ValidationError
+from pydantic import ValidationError
 
-from clients.pepper.camera import CameraModel
 from clients.pepper.profiles import camera_model
 from domain.errors import Invalid
+from domain.params import explain
 from domain.sarsa import LearnerParams
 from services.agent.schemas import ExperimentCreate, Learner
 from services.instructors.strategies import STRATEGIES
 from services.memory.settings import PERCEPTIONS
 
 
-class SweepConfigError(ValueError):
+class SweepConfigError(Invalid, ValueError):
     """A sweep file that cannot be run; the message names the key and what is wrong."""
 
 
@@ -57,8 +57,6 @@ PERCEPTION = "perception"
 KNOWN = (*EXPERIMENT_KEYS, *LEARNER_KEYS, *INSTRUCTOR_KEYS, "scene", PERCEPTION, CAMERA + "<field>")
 SEARCHES = ("grid", "random", "optuna")
 DISTRIBUTIONS = ("uniform", "loguniform", "randint")
-#: the camera's fields in the types of their annotations (a float width, a bool sigma: refused)
-CAMERA_TYPES = TypeAdapter(CameraModel)
 
 
 @dataclass(frozen=True)
@@ -365,17 +363,11 @@ def _validated(p: dict[str, Any]) -> Trial:
         request = Trial({**p, **tuned}).request()
         LearnerParams(**request.learner.model_dump())
     except (ValidationError, ValueError, TypeError) as exc:
-        why = _errors(exc) if isinstance(exc, ValidationError) else str(exc)
+        why = explain(exc, ExperimentCreate) if isinstance(exc, ValidationError) else str(exc)
         shown = {k: v for k, v in p.items() if k != "scene"}
         raise SweepConfigError(f"trial {shown} is not a valid experiment: {why}") from exc
     return Trial({**p, **request.model_dump(include={"runs", "iterations", "seed", "instructors"}),
                   **request.learner.model_dump(), **tuned, **_camera(request.camera)})
-
-
-def _errors(exc: ValidationError, prefix: str = "", given: str = "") -> str:
-    """pydantic's errors as ``field: what (got value)``; one of no field (the model's own check) after ``given``."""
-    return "; ".join(f"{prefix}{'.'.join(map(str, e['loc']))}: {e['msg']} (got {e['input']!r})" if e["loc"]
-                     else f"{given}: {e['msg'].removeprefix('Value error, ')}" for e in exc.errors())
 
 
 def _instructor_params(p: Mapping[str, Any]) -> dict[str, float]:
@@ -405,11 +397,8 @@ def _camera(fields: dict[str, Any]) -> dict[str, Any]:
     if not fields:
         return {}
     given = ", ".join(f"{CAMERA}{k} = {v!r}" for k, v in fields.items())
-    try:
-        model = CAMERA_TYPES.validate_json(json.dumps(fields), strict=True)
-        camera_model(fields)  # the agent's own check: it also refuses fields CameraModel lacks
-    except ValidationError as exc:  # a field's type, or a range CameraModel refuses
-        raise SweepConfigError(_errors(exc, CAMERA, given)) from exc
+    try:  # the agent's own check: the types as JSON reads them, the bounds, unknown fields
+        model = camera_model(fields)
     except (TypeError, ValueError) as exc:
         raise SweepConfigError(f"{given}: {exc}") from exc
     return {CAMERA + k: list(v) if isinstance(v := getattr(model, k), tuple) else v for k in fields}

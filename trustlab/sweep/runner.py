@@ -25,6 +25,8 @@ from rich.console import Console
 from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+from domain.errors import Unavailable
+
 from .config import Sweep, SweepConfigError, Trial, resolve
 from .table import plot_margin, write_tables
 from .trial import DEFAULT_TRANSPORT, cell, run_trial, trial_row
@@ -40,7 +42,7 @@ TUNE_ENV = {"RAY_AIR_NEW_OUTPUT": "0", "TUNE_DISABLE_AUTO_CALLBACK_LOGGERS": "1"
             "TUNE_GLOBAL_CHECKPOINT_S": str(STATE_PERIOD_S)}
 
 
-class SweepError(RuntimeError):
+class SweepError(Unavailable):
     """The sweep could not run (Ray missing or unreachable, an unwritable folder)."""
 
 

@@ -18,6 +18,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+from domain.errors import UpstreamError
 from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentInfo
 from trustlab.core import core_system
@@ -32,8 +33,8 @@ TRANSPORTS = ("core", "inprocess")
 DEFAULT_TRANSPORT = "core"
 
 
-class TrialFailed(RuntimeError):
-    """An experiment whose sessions failed; the message lists them."""
+class TrialFailed(UpstreamError):
+    """An experiment whose sessions failed in the agent; the message lists them."""
 
 
 async def run_experiment(trial: Trial, db: Path, transport: str = DEFAULT_TRANSPORT) -> dict[str, Any]:
