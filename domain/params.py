@@ -22,6 +22,8 @@ from pydantic.fields import FieldInfo
 from domain.errors import Invalid
 
 BOUNDS = ("ge", "gt", "le", "lt")
+#: pydantic's error types of a value of the right type out of its bounds
+_BOUND_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
 #: how many items a short tuple has, in words
 _COUNT = {2: "two", 3: "three", 4: "four"}
 
@@ -131,8 +133,6 @@ def _line(error: Mapping[str, Any], loc: tuple, cls: type, given: Any, prefix: s
 def _is_set(tp: Any) -> bool:
     return isinstance(tp, type) and (hasattr(tp, "__pydantic_fields__") or hasattr(tp, "model_fields"))
 
-
-_BOUND_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal"}
 
 
 def _phrase_of(metadata: list[Any]) -> str | None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from domain.errors import Unavailable, UpstreamError
 from services.agent.client import AgentClient
 from services.agent.schemas import SessionInfo
-from services.common.client import ServiceError, ServiceRefused
+from services.common.client import ServiceError
 from trustlab.experiment import configured_urls
 
 
@@ -78,7 +78,7 @@ async def _cancel_one(agent: AgentClient, target: str) -> str:
         session = await agent.cancel(target)
     except ServiceError as exc:
         if exc.status == 404:
-            raise ServiceRefused(f"no session or experiment {target!r} at {agent.base_url}", url=exc.url,
-                                 status=404, detail=f"no session or experiment {target!r} at {agent.base_url}") from exc
+            raise ServiceError(f"no session or experiment {target!r} at {agent.base_url}", url=exc.url,
+                               status=404, detail=f"no session or experiment {target!r} at {agent.base_url}") from exc
         raise
     return f"session {target}: {session.status} after {session.steps_done} of {session.iterations} steps (kept)"

@@ -4,8 +4,8 @@ Each service's ``client.py`` subclasses :class:`ServiceClient` and adds typed me
 over its own pydantic schemas; this class owns the connection pool (an
 ``httpx.AsyncClient``: over the network on aiohttp's pool through httpx-aiohttp's
 transport, in-process on the transport it is given), the timeouts and the translation of
-transport failures and error answers into :class:`ServiceError` (of the kind Unavailable when
-nothing answered, UpstreamError when the service answered an error).
+transport failures and error answers into :class:`ServiceError` (an UpstreamError; a
+:class:`ServiceUnreachable`, an Unavailable, when nothing answered).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from typing import Any
 import httpx
 from httpx_aiohttp import AiohttpTransport
 
-from domain.errors import DomainError, Unavailable, UpstreamError
+from domain.errors import Unavailable, UpstreamError
 from services.common.auth import auth_headers
 
 DEFAULT_TIMEOUT = httpx.Timeout(10.0, connect=3.0)
@@ -29,16 +29,14 @@ def transport_failure(exc: httpx.TransportError) -> str:
     return f"{type(exc).__name__}: {reason}" if reason else type(exc).__name__
 
 
-class ServiceError(DomainError):
-    """A call to a TrustLab service failed; ``status`` is None when nothing answered.
-
-    Made as one of its two kinds: :class:`ServiceUnreachable` (an Unavailable) when nothing
-    answered, :class:`ServiceRefused` (an UpstreamError) when the service answered an error.
-    """
+class ServiceError(UpstreamError):
+    """A call to a TrustLab service failed: it answered an error (``status``, its ``detail``), an
+    UpstreamError; or nothing answered (``status`` None, :attr:`unreachable`), and the error is
+    made as a :class:`ServiceUnreachable`, an Unavailable: the kind is the failure's."""
 
     def __new__(cls, message: str = "", *, url: str = "", status: int | None = None, detail: Any = None):
-        if cls is ServiceError:  # the kind is the failure's: whether anything answered
-            cls = ServiceUnreachable if status is None else ServiceRefused
+        if cls is ServiceError and status is None:
+            cls = ServiceUnreachable
         return super().__new__(cls, message)
 
     def __init__(self, message: str = "", *, url: str = "", status: int | None = None, detail: Any = None):
@@ -51,13 +49,16 @@ class ServiceError(DomainError):
     def unreachable(self) -> bool:
         return self.status is None
 
+    def __reduce__(self):  # pickled whole (a failed trial's error crosses processes), of the same kind
+        return _service_error, (type(self), self.message, self.url, self.status, self.detail)
 
-class ServiceUnreachable(ServiceError, Unavailable):
+
+class ServiceUnreachable(Unavailable, ServiceError):
     """Nothing answered: the service is down, or not where its URL says."""
 
 
-class ServiceRefused(ServiceError, UpstreamError):
-    """The service answered with an error status (``status``; its ``detail``)."""
+def _service_error(cls: type[ServiceError], message: str, url: str, status: int | None, detail: Any) -> ServiceError:
+    return cls(message, url=url, status=status, detail=detail)
 
 
 class ServiceClient:

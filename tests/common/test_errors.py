@@ -43,8 +43,8 @@ def test_only_unauthorized_sends_a_header():
 
 #: exceptions that must be the framework's own to work: raised inside Starlette's body reading
 FRAMEWORK_OWN = {"services.common.http._BodyTooLarge"}
-#: the root, and a family whose instances are made as one of its kinds (ServiceError: below)
-ROOTS = {"domain.errors.DomainError", "services.common.client.ServiceError"}
+#: the root of them all
+ROOTS = {"domain.errors.DomainError"}
 
 
 def _exception_classes() -> list[tuple[str, type]]:
@@ -81,15 +81,17 @@ def test_every_project_exception_is_of_one_kind_under_the_one_root():
 def test_a_service_error_is_of_the_kind_of_its_failure():
     import pickle
 
-    from services.common.client import ServiceError, ServiceRefused, ServiceUnreachable
+    from services.common.client import ServiceError, ServiceUnreachable
 
     down = ServiceError("memory at http://127.0.0.1:8001 unreachable", url="http://127.0.0.1:8001/recall")
     refused = ServiceError("memory answered 404", url="http://127.0.0.1:8001/x", status=404, detail="no x")
     assert isinstance(down, ServiceUnreachable) and down.unreachable and errors.kind_of(down) is errors.Unavailable
-    assert isinstance(refused, ServiceRefused) and not refused.unreachable and refused.detail == "no x"
+    assert type(refused) is ServiceError and not refused.unreachable and refused.detail == "no x"
+    assert errors.kind_of(refused) is errors.UpstreamError and isinstance(down, ServiceError)
     assert (status_of(down), status_of(refused)) == (503, 502)
     again = pickle.loads(pickle.dumps(refused))  # a failed trial's error crosses processes (Ray)
-    assert (type(again), again.status, again.url, again.message) == (ServiceRefused, 404, refused.url, refused.message)
+    assert (type(again), again.status, again.url, again.message) == (ServiceError, 404, refused.url, refused.message)
+    assert type(pickle.loads(pickle.dumps(down))) is ServiceUnreachable
 
 
 @pytest.mark.parametrize("error, kind", [
