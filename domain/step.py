@@ -37,11 +37,13 @@ from domain.sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa
 
 T = TypeVar("T")
 
-#: the kinds of draw of one step, each from its own child of the step's SeedSequence (the
-#: last four only at the start, step 0: the initial Q, the initial state, the root seed of
-#: a caregiver robot learning alongside (``domain.caregiver``) and the room's
-#: lighting of the run); new kinds go last, so the others' draws never move
-DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start", "caregiver", "lighting")
+#: the kinds of draw of one step, each from its own child of the step's SeedSequence (``q``
+#: to ``lighting`` only at the start, step 0: the initial Q, the initial state, the root seed
+#: of a caregiver robot learning alongside (``domain.caregiver``) and the room's lighting of
+#: the run; ``trust``: whom a choosing session asks, ``domain.trust.panel``); new kinds go
+#: last, so the others' draws never move
+DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "start", "caregiver", "lighting",
+         "trust")
 
 
 def draw_seed(seed: int, step: int, what: str) -> np.random.SeedSequence:
@@ -105,6 +107,11 @@ class StepDraws:
         """A fresh generator of the film's draws (the robot's ``capture`` takes it)."""
         return np.random.Generator(np.random.PCG64(self.camera))
 
+    def trust_rng(self) -> np.random.Generator:
+        """A fresh generator of the trust model's draws: whom a choosing session asks (drawn only
+        by a step that asks, in a session of several instructors)."""
+        return draw_rng(self.seed, self.step, "trust")
+
     def action(self, q_row: np.ndarray, epsilon: float) -> tuple[int, bool]:
         """(action, explored): ``sarsa.epsilon_greedy`` on ``q_row`` with this step's draws,
         the random action drawn only when it explores (-1 stands in for it otherwise)."""
@@ -152,10 +159,18 @@ class StepRecord:
     recalled: str | None
     overlap: float
     frame: int
+    #: a session of several instructors (``domain.trust``): whom the step asked (None: nobody) ...
+    asked_instructor: str | None = None
+    #: ... and every instructor's trust after the step, label -> {"mean", "low", "high"}; both
+    #: absent from the record of a session of one instructor (the study's protocol)
+    trust: dict[str, dict[str, float]] | None = None
 
     def as_dict(self) -> dict[str, Any]:
         # the fields in their order (dataclasses.asdict's deep copy costs ~0.5 ms a step)
-        return dict(self.__dict__)
+        d = dict(self.__dict__)
+        if d["trust"] is None:
+            del d["asked_instructor"], d["trust"]
+        return d
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> StepRecord:
@@ -206,8 +221,30 @@ def child_seed(seed: int, what: str) -> int:
 
 
 class Instructor(Protocol):
+    """An instructor whose advice may change over a session says so with a true ``takes_step``:
+    it is also given the learner's step, ``suggest(state, seed=..., step=k)``."""
+
     async def suggest(self, state: int, *, seed: int) -> int:
         """The next state this session's instructor suggests at ``state``, drawn from ``seed``."""
+
+
+def _advice_kwargs(instructor: Any, draws: StepDraws) -> dict[str, int]:
+    kwargs = {"seed": draws.instructor_seed}
+    if getattr(instructor, "takes_step", False):
+        kwargs["step"] = draws.step
+    return kwargs
+
+
+@runtime_checkable
+class Chooser(Protocol):
+    """Several instructors and a trust model that chooses whom to ask (``domain.trust.panel.Panel``)."""
+
+    def consult(self, step: int, reward: int, asks: bool, draws: StepDraws) -> tuple[str | None, dict]:
+        """Step ``step``'s reward (the outcome of the advice before) and, if it asks, whom: (label or
+        None, every instructor's trust)."""
+
+    def instructor(self, label: str) -> Instructor:
+        """The instructor of that label."""
 
 
 @runtime_checkable
@@ -350,34 +387,39 @@ class LearnerState:
         r = reward(self.energy, seen.energy)
         return Outcome(seen, r, not alone and asks(r))
 
-    def record(self, outcome: Outcome, draws: StepDraws, advice: int | None = None) -> StepRecord:
+    def record(self, outcome: Outcome, draws: StepDraws, advice: int | None = None, *,
+               chosen: tuple[str | None, dict] | None = None) -> StepRecord:
         """The next step's record from the outcome of its look at the current action, its draws
-        and the instructor's advice (required when it asks, ignored otherwise). Pure."""
+        and the instructor's advice (required when it asks, ignored otherwise); ``chosen``, in a
+        session of several instructors: whom it asked and their trust (:meth:`Chooser.consult`). Pure."""
         if outcome.perception.cell != self.action:
             raise ValueError(f"the learner looked at cell {outcome.perception.cell}, not at its action {self.action}")
         if not outcome.asks:
             a_next, explored = self.choose(self.action, draws)
-            return self._record(outcome, self.action, a_next, None, explored)
+            return self._record(outcome, self.action, a_next, None, explored, chosen)
         if advice is None:
             raise ValueError("a negative reward asks the instructor: give its advice")
         if not 0 <= advice < self.n_states:
             raise BadAdvice(f"instructor suggested {advice}, outside 0..{self.n_states - 1}")
-        return self._record(outcome, self.action, int(advice), int(advice), False)
+        return self._record(outcome, self.action, int(advice), int(advice), False, chosen)
 
     def follow(self, seen: Perception, next_action: int) -> StepRecord:
         """Its record of a step along another learner's path: that learner's action (the cell
         ``seen`` looked at) and next action, its own perception and reward. Pure."""
         return self._record(self.outcome(seen, alone=True), seen.cell, int(next_action), None, False)
 
-    def _record(self, outcome: Outcome, a: int, a_next: int, suggestion: int | None, explored: bool) -> StepRecord:
+    def _record(self, outcome: Outcome, a: int, a_next: int, suggestion: int | None, explored: bool,
+                chosen: tuple[str | None, dict] | None = None) -> StepRecord:
         s, seen, r = self.state, outcome.perception, outcome.reward
         td = self.td_error(s, a, r, a, a_next)
+        asked_instructor, trust = chosen if chosen is not None else (None, None)
         return StepRecord(
             step=self.steps_done + 1, state=s, action=a, next_state=a, next_action=a_next,
             energy_state=self.energy, energy_next=seen.energy, reward=r, cumulative_reward=self.cumulative + r,
             td_error=td, asked=outcome.asks, suggestion=suggestion, explored=explored, relation=seen.relation,
             recalled=seen.recalled, overlap=seen.overlap, frame=seen.frame,
-            td_error_after=self.td_error_after(td, s, a, r, a, a_next),
+            td_error_after=self.td_error_after(td, s, a, r, a, a_next), asked_instructor=asked_instructor,
+            trust=trust,
         )
 
     def apply(self, record: Learnt) -> None:
@@ -426,13 +468,18 @@ OnStep = Callable[[StepRecord], Awaitable[None] | None]
 
 async def step(place: Place, learner: LearnerState, draws: StepDraws, calls: Calls = direct) -> StepRecord:
     """The learner's next step in ``place`` (not yet applied: see :meth:`LearnerState.apply`):
-    it looks at its action, asks the instructor when the outcome says so, and records."""
+    it looks at its action, asks the instructor when the outcome says so (of several, the one
+    the place's :class:`Chooser` names), and records."""
     outcome = learner.outcome(await calls("a perception", place.perceive, learner.action, draws),
                               alone=place.instructor is None)
+    instructor, chosen = place.instructor, None
+    if isinstance(instructor, Chooser):
+        chosen = instructor.consult(draws.step, outcome.reward, outcome.asks, draws)
+        instructor = instructor.instructor(chosen[0]) if chosen[0] is not None else None
     advice = None
     if outcome.asks:
-        advice = await calls("the instructor", place.instructor.suggest, learner.action, seed=draws.instructor_seed)
-    return learner.record(outcome, draws, advice)
+        advice = await calls("the instructor", instructor.suggest, learner.action, **_advice_kwargs(instructor, draws))
+    return learner.record(outcome, draws, advice, chosen=chosen)
 
 
 async def run_learner(place: Place, learner: LearnerState, iterations: int, *, calls: Calls = direct,

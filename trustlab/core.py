@@ -77,17 +77,19 @@ class CoreMemory:
 
 
 class CoreInstructor:
-    """The step's instructor: one strategy with its params, bound as the service binds a query's."""
+    """The step's instructor: one strategy with its params, bound as the service binds a query's
+    (a strategy on a schedule is told the learner's step: ``takes_step``)."""
 
     def __init__(self, view: SceneView, name: str, params: dict[str, Any]) -> None:
         strategy = STRATEGIES.get(name)
         if strategy is None:
             raise Invalid(f"unknown instructor {name!r} for the core: it runs {', '.join(STRATEGIES)}")
-        self.view, self.choose = view, strategy.choose
+        self.view, self.strategy = view, strategy
+        self.takes_step = strategy.uses_step
         self.params = strategy.bind({k: str(v) for k, v in params.items()})
 
-    async def suggest(self, state: int, *, seed: int) -> int:
-        return self.choose(self.view, advice_rng(seed), **self.params)
+    async def suggest(self, state: int, *, seed: int, step: int | None = None) -> int:
+        return self.strategy.advise(self.view, advice_rng(seed), self.params, step)
 
 
 @dataclass(frozen=True)

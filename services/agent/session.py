@@ -98,13 +98,17 @@ class ClientMemory:
 
 
 class ClientInstructor:
-    """The step's instructor over the instructor service: one instructor with its params."""
+    """The step's instructor over the instructor service: one instructor with its params, told the
+    learner's step (``?step=``: advice on a schedule reads it, the others ignore it)."""
+
+    takes_step = True
 
     def __init__(self, client: InstructorsClient, name: str, params: dict[str, Any]) -> None:
         self.client, self.name, self.params = client, name, params
 
-    async def suggest(self, state: int, *, seed: int) -> int:
-        return (await self.client.suggest(self.name, state, seed=seed, **self.params)).next_state
+    async def suggest(self, state: int, *, seed: int, step: int | None = None) -> int:
+        extra = {} if step is None else {"step": step}
+        return (await self.client.suggest(self.name, state, seed=seed, **self.params, **extra)).next_state
 
 
 class ClientCaregiver:

@@ -56,7 +56,7 @@ from services.instructors.schemas import (
     Suggestion,
 )
 from services.instructors.settings import InstructorSettings
-from services.instructors.strategies import STRATEGIES, Strategy, advice_rng
+from services.instructors.strategies import MAX_STEP, STRATEGIES, STRATEGY_PARAMS, Strategy, advice_rng
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
 
@@ -91,7 +91,13 @@ SUGGEST_PARAMETERS = [
     {"name": "seed", "in": "query", "required": False, "schema": _INTEGER_TEXT,
      "description": "makes the answer repeat: 0 to 2**64-1"},
     {"name": "reliability", "in": "query", "required": False, "schema": {"type": "string"},
-     "description": "mixed only: P(reliable), a number in [0, 1]"},
+     "description": "mixed and scheduled only: P(reliable), a number in [0, 1]"},
+    *({"name": name, "in": "query", "required": False, "schema": {"type": "string"},
+       "description": f"scheduled only: {STRATEGIES['scheduled'].params[name].description}"}
+      for name in ("reliability_after", "after", "over")),
+    {"name": "step", "in": "query", "required": False, "schema": _INTEGER_TEXT,
+     "description": f"the learner's step, 0 to {MAX_STEP}: advice on a schedule (scheduled) reads it, the "
+                    "others ignore it"},
     {"name": "session", "in": "query", "required": False, "schema": {"type": "string"},
      "description": "caregivers only (required): the learner session the caregiver advises"},
     {"name": SEED_HEADER, "in": "header", "required": False, "schema": _INTEGER_TEXT,
@@ -113,9 +119,11 @@ class _Ask:
     state: int
     seed: int | None
     params: dict[str, float]
+    step: int | None = None
 
 
-def _parse_ask(name: str, state: str | None, seed: str | None, params: dict[str, str | None]) -> _Ask:
+def _parse_ask(name: str, state: str | None, seed: str | None, params: dict[str, str | None],
+               step: str | None = None) -> _Ask:
     """Check everything but the state's range (that needs the scene); unknown instructor first."""
     strategy = STRATEGIES.get(name)
     if strategy is None and name != HUMAN:
@@ -124,6 +132,9 @@ def _parse_ask(name: str, state: str | None, seed: str | None, params: dict[str,
     if state is None:
         raise Invalid("state is required: the cell the robot is at, e.g. ?state=4")
     current = _int("state", state)
+    learner_step = None if step is None else _int("step", step)
+    if learner_step is not None and not 0 <= learner_step <= MAX_STEP:
+        raise Invalid(f"step {learner_step} is out of range: steps are 0..{MAX_STEP}")
     if strategy is None:  # a person: no params, and a seed has nothing to repeat
         if any(v is not None for v in params.values()):
             raise Invalid("instructor 'human' takes no parameters")
@@ -131,7 +142,7 @@ def _parse_ask(name: str, state: str | None, seed: str | None, params: dict[str,
     given_seed = None if seed is None else _int("seed", seed)
     if given_seed is not None and not 0 <= given_seed <= MAX_SEED:
         raise Invalid(f"seed {given_seed} is out of range: seeds are 0..2**64-1")
-    return _Ask(strategy, current, given_seed, strategy.bind(params))
+    return _Ask(strategy, current, given_seed, strategy.bind(params), learner_step)
 
 
 async def _cache(request: Request) -> SceneCache:
@@ -203,7 +214,8 @@ def create_app(settings: InstructorSettings | None = None,
         if name in CAREGIVERS:
             return await _caregiver_suggestion(name, query, scenes, caregivers)
         seed = query.get("seed", request.headers.get(SEED_HEADER))
-        ask = _parse_ask(name, query.get("state"), seed, {"reliability": query.get("reliability")})
+        ask = _parse_ask(name, query.get("state"), seed, {k: query.get(k) for k in STRATEGY_PARAMS},
+                         query.get("step"))
         layout, view = await scenes.get()
         if not 0 <= ask.state < view.n_cells:
             raise Invalid(f"state {ask.state} is out of range: the scene has cells 0 to {view.n_cells - 1}")
@@ -214,7 +226,7 @@ def create_app(settings: InstructorSettings | None = None,
                 rng = request.app.state.rng
             else:
                 rng = advice_rng(ask.seed)
-            next_state = ask.strategy.choose(view, rng, **ask.params)
+            next_state = ask.strategy.advise(view, rng, ask.params, ask.step)
         return Suggestion(
             instructor=name,
             state=ask.state,

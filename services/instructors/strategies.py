@@ -2,8 +2,10 @@
 
 The study's three (DESIGN): ``reliable`` suggests a cell holding a clean stored pattern,
 ``less-reliable`` a noisy or occluded one, ``random`` any cell, each uniformly. Beyond
-the study: ``mixed`` (reliable with probability ``reliability``, else less reliable) and
-``adversarial`` (among the most degraded cells, which cost the memory the most energy).
+the study: ``mixed`` (reliable with probability ``reliability``, else less reliable),
+``adversarial`` (among the most degraded cells, which cost the memory the most energy) and
+``scheduled`` (mixed, its reliability changing over the session: swapped at a step, or
+drifting; the only advice that reads the learner's step).
 The human instructor is not here: it waits for a person (see ``console.py``).
 
 Advice never depends on the robot's current state beyond its range check: in the study
@@ -106,6 +108,22 @@ def adversarial(view: SceneView, rng: np.random.Generator) -> int:
     return _pick(view.worst, rng, "no noisy or occluded cell")
 
 
+def reliability_at(step: float, reliability: float, reliability_after: float, after: float, over: float) -> float:
+    """``scheduled``'s P(reliable) at learner step ``step``: ``reliability`` before step ``after``,
+    then moving linearly to ``reliability_after`` over ``over`` steps (0: at once, from step ``after``)."""
+    if step < after:
+        return reliability
+    if over <= 0:
+        return reliability_after
+    return reliability + (reliability_after - reliability) * min(1.0, (step - after) / over)
+
+
+def scheduled(view: SceneView, rng: np.random.Generator, reliability: float, reliability_after: float,
+              after: float, over: float, step: int = 0) -> int:
+    p = reliability_at(step, reliability, reliability_after, after, over)
+    return reliable(view, rng) if rng.random() < p else less_reliable(view, rng)
+
+
 @dataclass(frozen=True)
 class Param:
     description: str
@@ -129,6 +147,15 @@ class Strategy:
     description: str
     choose: Callable[..., int]
     params: Mapping[str, Param] = field(default_factory=dict)
+    #: its advice reads the learner's step (``choose(..., step=k)``); the others' never does
+    uses_step: bool = False
+
+    def advise(self, view: SceneView, rng: np.random.Generator, params: Mapping[str, float],
+               step: int | None = None) -> int:
+        """Its advice under bound ``params`` at learner step ``step`` (0 when not given)."""
+        if self.uses_step:
+            return self.choose(view, rng, **params, step=step or 0)
+        return self.choose(view, rng, **params)
 
     def bind(self, raw: Mapping[str, str | None]) -> dict[str, float]:
         """This strategy's params from the request (defaults filled); refuses ones it does not take."""
@@ -161,8 +188,26 @@ STRATEGIES: dict[str, Strategy] = {
             "occluded area), which tend to cost the memory the most energy",
             adversarial,
         ),
+        Strategy(
+            "scheduled",
+            "mixed on a schedule: reliable with probability `reliability` until step `after`, which then "
+            "moves to `reliability_after` over `over` steps (0: at once; a swap), e.g. 1 -> 0 at step 250, "
+            "or 1 -> 0 over 500 steps (a drift); the step is the learner's (?step=)",
+            scheduled,
+            {"reliability": Param("probability of reliable advice until step `after`", 0.5, 0.0, 1.0),
+             "reliability_after": Param("probability of reliable advice once the change is over", 0.5, 0.0, 1.0),
+             "after": Param("the learner step at which the change starts", 0.0, 0.0, 1e9),
+             "over": Param("steps the change takes (0: at once)", 0.0, 0.0, 1e9)},
+            uses_step=True,
+        ),
     )
 }
+
+#: every strategy's parameter names (a request's query is read for these; each strategy refuses
+#: the ones it does not take)
+STRATEGY_PARAMS: tuple[str, ...] = tuple(dict.fromkeys(p for s in STRATEGIES.values() for p in s.params))
+#: the largest learner step a suggestion takes
+MAX_STEP = 10**9
 
 
 def advice_rng(seed: int) -> np.random.Generator:

@@ -64,9 +64,11 @@ BEYOND_THE_DOCUMENT: dict[str, tuple[frozenset[str], re.Pattern]] = {
         frozenset({"POST /open/{cell}", "POST /monitors/{monitor}/open/{cell}", "POST /console/answer",
                    "GET /instructors/{name}/suggest"}),
         re.compile(r"there is no cell -?\d+; the grid has cells|-?\d+ is out of range: the scene has cells")),
-    "an instructor's parameters, and a seed's range as a decimal string, depend on the instructor named": (
+    "an instructor's parameters, and a seed's or a step's range as a decimal string, depend on the instructor "
+    "named": (
         frozenset({"GET /instructors/{name}/suggest"}),
-        re.compile(r"takes no parameters?|reliability must be|seed -?\d+ is out of range")),
+        re.compile(r"takes no parameters?|\b(reliability|reliability_after|after|over) must be"
+                   r"|(seed|step) -?\d+ is out of range")),
     "the instructors are those the instructor service offers, asked when the work is posted": (
         frozenset({"POST /sessions", "POST /experiments"}),
         re.compile(r"^unknown instructor .*; the instructor service offers")),

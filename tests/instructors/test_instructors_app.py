@@ -53,7 +53,7 @@ async def advice(client, name, states=range(20), seeds=(None,), **params):
 async def test_health_and_the_list_of_instructors(instructors, screen_url):
     assert await instructors.healthz() == {"status": "ok", "service": "instructors", "screen_url": screen_url}
     listed = {i.name: i for i in await instructors.list()}
-    assert list(listed) == ["reliable", "less-reliable", "random", "mixed", "adversarial", "human",
+    assert list(listed) == ["reliable", "less-reliable", "random", "mixed", "adversarial", "scheduled", "human",
                             "caregiver-tom", "caregiver-trust", "caregiver-base"]
     assert all(i.description for i in listed.values())
     assert "reliability" in listed["mixed"].params and listed["reliable"].params == {}
@@ -86,6 +86,13 @@ async def test_mixed_and_adversarial(instructors):
     both = set(await advice(instructors, "mixed", seeds=range(3), reliability=0.5))
     assert both & STORED and both & VARIANTS
     assert set(await advice(instructors, "adversarial", seeds=range(2))) == {2, 5, 10, 12, 18}
+
+
+async def test_scheduled_advice_reads_the_learners_step(instructors):
+    swap = {"reliability": 1.0, "reliability_after": 0.0, "after": 250}
+    assert set(await advice(instructors, "scheduled", seeds=range(2), step=249, **swap)) <= STORED
+    assert set(await advice(instructors, "scheduled", seeds=range(2), step=250, **swap)) <= VARIANTS
+    assert set(await advice(instructors, "reliable", seeds=range(2), step=900)) <= STORED  # the others ignore it
 
 
 async def test_seeded_answers_repeat_and_unseeded_ones_vary(instructors, http):
@@ -122,6 +129,10 @@ async def test_seeded_answers_repeat_and_unseeded_ones_vary(instructors, http):
         ("/instructors/mixed/suggest?state=1&reliability=nan", {}, 422, "reliability must be within"),
         ("/instructors/mixed/suggest?state=1&reliability=lots", {}, 422, "reliability must be a number"),
         ("/instructors/reliable/suggest?state=1&reliability=0.5", {}, 422, "takes no parameter 'reliability'"),
+        ("/instructors/reliable/suggest?state=1&after=5", {}, 422, "takes no parameter 'after'"),
+        ("/instructors/scheduled/suggest?state=1&over=-1", {}, 422, "over must be within [0, 1e+09]"),
+        ("/instructors/random/suggest?state=1&step=-2", {}, 422, "step -2 is out of range: steps are 0..1000000000"),
+        ("/instructors/random/suggest?state=1&step=x", {}, 422, "step must be an integer"),
         ("/instructors/human/suggest?state=1&reliability=0.5", {}, 422, "'human' takes no parameters"),
     ],
 )
