@@ -18,27 +18,25 @@ import contextlib
 import json
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from datetime import datetime
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import httpx
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from clients.pepper.profiles import is_simulated
 from domain.errors import Invalid, Unavailable
 from domain.metrics import STUDY_INSTRUCTORS
+from domain.perception import PERCEPTIONS
 from domain.records import RunRecord, run_path
-from services.agent.client import AgentClient
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
-from services.common.client import ServiceError
 from services.common.serve import URL_ENV, default_url
-from services.memory.client import MemoryClient
-from services.memory.settings import PERCEPTIONS
-from services.screen.client import ScreenClient
-from trustlab.launcher import ORDER, Launcher, LaunchError, healthy
+
+if TYPE_CHECKING:  # the clients (httpx, aiohttp) are imported where a transport needs them: not on the core
+    from services.agent.client import AgentClient
+    from services.screen.client import ScreenClient
 
 #: how the sessions reach the services: over HTTP (loopback or remote), in this process through
 #: the apps (ASGI, no sockets), or in this process through their core modules (no ASGI either)
@@ -100,6 +98,8 @@ class ExperimentOptions:
                 raise OptionsError("--workers is for --transport inprocess or core: over http the services "
                                    "are separate processes already (their agent runs every session)")
             return 1
+        from clients.pepper.profiles import is_simulated
+
         if not is_simulated(self.robot):
             if self.transport == "core":
                 raise OptionsError(f"--transport core runs the simulated robot only, not {self.robot}: "
@@ -123,6 +123,10 @@ class ExperimentOptions:
 
 def configured_urls() -> dict[str, str]:
     """The services' URLs from TRUSTLAB_*_URL (DESIGN's defaults otherwise), checked."""
+    import httpx
+
+    from trustlab.launcher import ORDER
+
     urls = {}
     for name in ORDER:
         url = os.environ.get(URL_ENV[name], default_url(name))
@@ -147,6 +151,9 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
         async with core_system(scene=opts.scene, db=out / db, perception=opts.perception) as pair:
             yield pair
         return
+    from services.agent.client import AgentClient
+    from services.screen.client import ScreenClient
+
     if opts.transport == "inprocess":
         from trustlab.system import inprocess_system
 
@@ -154,8 +161,12 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
             yield (AgentClient("http://agent.inprocess", http=clients["agent"]),
                    ScreenClient("http://screen.inprocess", http=clients["screen"]))
         return
+    import httpx
+
+    from trustlab.launcher import Launcher, LaunchError, answering
+
     urls = configured_urls()
-    up = {name: await asyncio.to_thread(healthy, url) for name, url in urls.items()}
+    up = await asyncio.to_thread(answering, urls)
     launcher = None
     if all(up.values()):
         console.print(f"using the running services: agent {urls['agent']}")
@@ -196,6 +207,8 @@ async def check_perception(memory_url: str, perception: str | None) -> None:
     the settings of a service started elsewhere."""
     if perception is None:
         return
+    from services.memory.client import MemoryClient
+
     async with MemoryClient(memory_url, timeout=10) as memory:
         running = (await memory.memories()).perception
     if running != perception:
@@ -266,6 +279,8 @@ async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptio
     An agent that stops answering is waited for, up to ``opts.agent_wait`` seconds, the wait on
     the progress display; back (restarted on its database), it has resumed the sessions itself.
     """
+    from services.common.client import ServiceError
+
     lost_at = None
     with RunsProgress(opts, console) as progress:
         while True:
@@ -305,36 +320,46 @@ async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo
                   scene: bool = True) -> int:
     """Write every run's steps so far, and the record of each finished run (and the scene's
     picture); returns how many runs finished (an interrupted run keeps its steps here and in
-    the agent's database)."""
-    written = 0
-    for s in info.sessions:
+    the agent's database). The runs are asked for at once: over HTTP the agent encodes one
+    while this process writes another."""
+
+    async def one(s: SessionInfo) -> bool:
         path = run_path(out, s.instructor, s.config.get("run") or 0)
         path.parent.mkdir(parents=True, exist_ok=True)
         steps = await agent.steps(s.id)
         tmp = path.with_name(path.stem + ".steps.jsonl.tmp")
         tmp.write_text("".join(json.dumps(step) + "\n" for step in steps), encoding="utf-8")
         tmp.replace(path.with_name(path.stem + ".steps.jsonl"))
-        if s.status == "done":
-            RunRecord.from_dict(await agent.record(s.id), source=f"session {s.id}").save(path)
-            written += 1
+        if s.status != "done":
+            return False
+        RunRecord.from_dict(await agent.record(s.id), source=f"session {s.id}").save(path)
+        return True
+
+    written = sum(await asyncio.gather(*(one(s) for s in info.sessions)))
     if scene:
         (out / "scene.png").write_bytes(await screen.scene_png())
     return written
 
 
-async def run_here(opts: ExperimentOptions, out: Path, console: Console) -> None:
-    """The whole experiment from this process: every run's files in ``out``."""
+async def run_here(opts: ExperimentOptions, out: Path, console: Console,
+                   on_start: Callable[[], None] | None = None) -> None:
+    """The whole experiment from this process: every run's files in ``out``; ``on_start`` is
+    called once the services answer and the experiment is posted."""
     async with connected(opts, out, console) as (agent, screen):
         info = await agent.create_experiment(opts.request())
         (out / "experiment.json").write_text(json.dumps({"id": info.id, **opts.request().model_dump()}, indent=2))
         console.print(f"experiment {info.id}: {len(info.sessions)} runs x {opts.iterations} steps -> {out}")
+        if on_start is not None:
+            on_start()
+        done = None  # the experiment as its last poll saw it finished: not asked for again
         try:
             info = await follow(agent, info, opts, console)
+            done = info if info.status == "done" else None
         except (asyncio.CancelledError, KeyboardInterrupt):  # Ctrl-C: the agent stops it too
             await cancel_posted(agent, info.id, console)
             raise
         finally:
-            written = await collect_what_there_is(agent, screen, info.id, out, console)
+            written = await collect_what_there_is(agent, screen, info.id, out, console, done)
         if info.status == "failed":
             raise runs_failed([failure(s) for s in info.sessions if s.status == "failed"], written, out)
         if info.status == "cancelled":
@@ -343,6 +368,8 @@ async def run_here(opts: ExperimentOptions, out: Path, console: Console) -> None
 
 
 async def cancel_posted(agent: AgentClient, experiment_id: str, console: Console) -> None:
+    from services.common.client import ServiceError
+
     try:
         info = await agent.cancel_experiment(experiment_id)
     except ServiceError as exc:
@@ -354,10 +381,13 @@ async def cancel_posted(agent: AgentClient, experiment_id: str, console: Console
 
 
 async def collect_what_there_is(agent: AgentClient, screen: ScreenClient, experiment_id: str, out: Path,
-                                console: Console) -> int:
-    """:func:`collect`, unless the agent is gone (then nothing is written, and it says so)."""
+                                console: Console, info: ExperimentInfo | None = None) -> int:
+    """:func:`collect` (of ``info``, else of the experiment as the agent has it now), unless the
+    agent is gone (then nothing is written, and it says so)."""
+    from services.common.client import ServiceError
+
     try:
-        return await collect(agent, screen, await agent.experiment(experiment_id), out)
+        return await collect(agent, screen, info or await agent.experiment(experiment_id), out)
     except ServiceError as exc:
         if not exc.unreachable:
             raise
@@ -370,6 +400,9 @@ async def post_detached(opts: ExperimentOptions, console: Console) -> Experiment
     if opts.transport != "http":
         raise OptionsError("--detach posts to running services: it is for --transport http")
     url = configured_urls()["agent"]
+    from services.agent.client import AgentClient
+    from trustlab.launcher import healthy
+
     if not await asyncio.to_thread(healthy, url):
         raise ExperimentError(f"--detach needs a running agent, and none answers at {url} (start the services "
                               "with `trustlab up`): services this command started would stop as it returns")

@@ -34,6 +34,9 @@ from services.common.serve import DEFAULT_HOST, SERVICES, URL_ENV
 ORDER = ("memory", "screen", "instructors", "agent")
 LOG_LEVEL = "warning"  #: uvicorn's level for launched services: errors, not one line per request
 TAIL = 20  #: lines of a service's output kept to explain a failed start
+#: seconds between two looks at the services while they start: a look at one still starting is a
+#: refused connection (uvicorn listens once the app's start-up is done), ~0.1 ms
+POLL = 0.01
 
 
 class LaunchError(Unavailable):
@@ -81,10 +84,29 @@ def port_free(host: str, port: int) -> bool:
     return True
 
 
-def healthy(url: str, timeout: float = 1.0) -> bool:
+def healthy(url: str, timeout: float = 1.0, client: httpx.Client | None = None) -> bool:
+    """Whether ``url`` answers ``GET /healthz`` with 200 (``client``: one to reuse, else a new one)."""
     try:
-        return httpx.get(f"{url}/healthz", timeout=timeout).status_code == 200
+        if client is None:
+            return httpx.get(f"{url}/healthz", timeout=timeout).status_code == 200
+        return client.get(f"{url}/healthz", timeout=timeout).status_code == 200
     except httpx.HTTPError:
+        return False
+
+
+def answering(urls: Mapping[str, str], timeout: float = 1.0) -> dict[str, bool]:
+    """:func:`healthy` for each of ``urls`` (by name), over one client."""
+    with httpx.Client() as client:
+        return {name: healthy(url, timeout, client) for name, url in urls.items()}
+
+
+def listening(url: str) -> bool:
+    """Whether something accepts a TCP connection at ``url``'s host and port (no request sent)."""
+    parts = urlsplit(url)
+    try:
+        with socket.create_connection((parts.hostname, parts.port or 80), timeout=0.5):
+            return True
+    except OSError:
         return False
 
 
@@ -175,21 +197,25 @@ class Launcher:
         return {name: self.urls[name] for name in names}
 
     def wait_healthy(self, names: Iterable[str], timeout: float, cancel: threading.Event | None = None) -> None:
+        """Until every one of ``names`` answers ``/healthz``: each is looked at every ``POLL``
+        seconds, asked (over one client) only once its port accepts connections."""
         deadline = time.monotonic() + timeout
         pending = list(names)
-        while pending:
-            if cancel is not None and cancel.is_set():
-                raise LaunchCancelled("stopped while starting")
-            for name in list(pending):
-                proc = self.processes[name]
-                if proc.poll() is not None:
-                    raise LaunchError(f"the {name} service exited with code {proc.returncode} while starting; "
-                                      f"its last output:\n{self.tail(name)}")
-                if healthy(self.urls[name]):
-                    pending.remove(name)
-            if pending and time.monotonic() > deadline:
-                raise LaunchError(f"no healthy answer from {', '.join(pending)} within {timeout:.0f}s")
-            time.sleep(0.1)
+        with httpx.Client() as client:
+            while pending:
+                if cancel is not None and cancel.is_set():
+                    raise LaunchCancelled("stopped while starting")
+                for name in list(pending):
+                    proc = self.processes[name]
+                    if proc.poll() is not None:
+                        raise LaunchError(f"the {name} service exited with code {proc.returncode} while starting; "
+                                          f"its last output:\n{self.tail(name)}")
+                    if listening(self.urls[name]) and healthy(self.urls[name], client=client):
+                        pending.remove(name)
+                if pending and time.monotonic() > deadline:
+                    raise LaunchError(f"no healthy answer from {', '.join(pending)} within {timeout:.0f}s")
+                if pending:
+                    time.sleep(POLL)
 
     def tail(self, name: str) -> str:
         """The last lines a service printed (complete once it has exited: its pump drains the pipe)."""

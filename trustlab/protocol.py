@@ -3,6 +3,11 @@
 The experiment runs from this process (trustlab/experiment.py) or split over worker
 processes with an in-process system each (trustlab/workers.py); either writes the results
 folder that `trustlab analyze` reads, and this adds summary.json, report.md and the figures.
+
+The figures are drawn by a pool of processes (trustlab/analysis/drawing.py) started while the
+protocol runs, so that their matplotlib is imported by then: from this process, once the
+experiment is posted (the steps run in the services, or on one core of this process); over
+worker processes, which use every core, once the first of them has finished its runs.
 """
 
 from __future__ import annotations
@@ -11,6 +16,7 @@ import asyncio
 
 from rich.console import Console
 
+from trustlab.analysis.drawing import FigurePool
 from trustlab.analysis.folder import analyze
 from trustlab.experiment import ExperimentError, ExperimentOptions, run_here
 from trustlab.workers import run_in_workers
@@ -27,8 +33,10 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
         probe.unlink()
     except OSError as exc:
         raise ExperimentError(f"cannot write results to {out}: {exc}") from exc
-    if workers > 1:
-        await run_in_workers(opts, out, workers, console)
-    else:
-        await run_here(opts, out, console)
-    return await asyncio.to_thread(analyze, out, out)
+    with FigurePool() as pool:
+        if workers > 1:
+            await run_in_workers(opts, out, workers, console, on_first_done=pool.start)
+        else:
+            await run_here(opts, out, console, on_start=pool.start)
+        pool.start()  # (started already, unless the experiment had nothing to run)
+        return await asyncio.to_thread(analyze, out, out, pool=pool.executor)

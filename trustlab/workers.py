@@ -17,6 +17,7 @@ import multiprocessing
 import queue
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.process import BaseProcess
 from multiprocessing.queues import Queue
@@ -46,8 +47,10 @@ class Report:
         return self.written is not None or self.error is not None
 
 
-async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, console: Console) -> None:
-    """Run the experiment in ``workers`` processes; every run's files in ``out``."""
+async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, console: Console,
+                         on_first_done: Callable[[], None] | None = None) -> None:
+    """Run the experiment in ``workers`` processes; every run's files in ``out``. ``on_first_done``
+    is called when the first worker has finished its runs (a core is free from then on)."""
     ctx = multiprocessing.get_context("spawn")
     reports, stop = ctx.Queue(), ctx.Event()
     procs = [ctx.Process(target=work, args=(opts, out, w, workers, reports, stop), name=f"trustlab-worker-{w}")
@@ -57,7 +60,7 @@ async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, conso
             p.start()
     console.print(f"experiment: {opts.total_runs} runs x {opts.iterations} steps in {workers} worker "
                   f"processes -> {out}")
-    watch = Watch(opts, procs, reports, stop)
+    watch = Watch(opts, procs, reports, stop, on_first_done)
     with RunsProgress(opts, console) as progress:
         try:
             await watch.until_ended(progress, out)
@@ -73,8 +76,10 @@ async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, conso
 class Watch:
     """The parent's view of its workers, from their reports."""
 
-    def __init__(self, opts: ExperimentOptions, procs: list[BaseProcess], reports: Queue, stop: Event) -> None:
+    def __init__(self, opts: ExperimentOptions, procs: list[BaseProcess], reports: Queue, stop: Event,
+                 on_first_done: Callable[[], None] | None = None) -> None:
         self.opts, self.procs, self.reports, self.stop = opts, procs, reports, stop
+        self.on_first_done = on_first_done
         self.last: dict[int, Report] = {}  #: by worker
         self.ids: dict[int, str] = {}  #: each worker's experiment, in its own agent
 
@@ -111,6 +116,9 @@ class Watch:
                     if len(self.ids) == len(self.procs):  # every worker has posted its shard
                         self.note(out)
             self.last[report.worker] = report
+            if report.ended and self.on_first_done is not None:
+                self.on_first_done()
+                self.on_first_done = None
             if report.error or (report.info is not None and report.info.status == "failed"):
                 self.stop.set()  # as in one process: a failed run ends the experiment
 

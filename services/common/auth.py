@@ -11,14 +11,9 @@ The token is compared in constant time and never logged or echoed: a refusal say
 what is missing, not what was sent.
 """
 
-from __future__ import annotations
-
 import hmac
 import logging
 import os
-
-from fastapi import Depends, Request
-from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from domain.errors import Unauthorized
 
@@ -48,6 +43,10 @@ def require_token(token: str | None = None) -> list:
     expected = (token or configured_token() or "").encode()
     if not expected:
         return []
+    # FastAPI only here (evaluated annotations: no __future__ import): a client reads the token, not a route
+    from fastapi import Depends, Request
+    from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
+
     bearer = HTTPBearer(auto_error=False, description=f"the shared token ({TOKEN_ENV})")
 
     async def check(request: Request,

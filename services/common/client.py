@@ -14,7 +14,6 @@ import re
 from typing import Any
 
 import httpx
-from httpx_aiohttp import AiohttpTransport
 
 from domain.errors import Unavailable, UpstreamError
 from services.common.auth import auth_headers
@@ -81,7 +80,11 @@ class ServiceClient:
         self._own = http is None
         # over the network aiohttp's pool: the protocol over HTTP runs faster on it than on httpx's
         # own (bench/bench_client.py; docs/performance.md)
-        self.http = http or httpx.AsyncClient(base_url=self.base_url, transport=transport or AiohttpTransport(),
+        if http is None and transport is None:  # aiohttp imported here: the core and in-process never load it
+            from httpx_aiohttp import AiohttpTransport
+
+            transport = AiohttpTransport()
+        self.http = http or httpx.AsyncClient(base_url=self.base_url, transport=transport,
                                               timeout=timeout, headers=headers)
 
     async def request(self, method: str, path: str, **kwargs) -> httpx.Response:

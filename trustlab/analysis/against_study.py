@@ -111,14 +111,31 @@ def has_study_shape(runs: Mapping[str, Sequence[RunRecord]]) -> bool:
 
 
 def rank_correlation(a: Sequence[float | None], b: Sequence[float | None]) -> float | None:
-    """Spearman's rank correlation over the cells known in both (None with fewer than 3)."""
-    from scipy.stats import spearmanr
+    """Spearman's rank correlation over the cells known in both (None with fewer than 3, or
+    where it is not defined: a NaN, or a side that is constant).
 
+    scipy.stats.spearmanr's figure, computed as it does (Pearson's correlation of the
+    average ranks, ``np.corrcoef``), without importing scipy.stats (1-1.5 s)."""
     pairs = [(x, y) for x, y in zip(a, b) if x is not None and y is not None]
     if len(pairs) < 3:
         return None
-    rho = spearmanr([x for x, _ in pairs], [y for _, y in pairs]).statistic
-    return None if math.isnan(rho) else float(rho)
+    values = np.array(pairs, dtype=np.float64)
+    if np.isnan(values).any() or (values == values[0]).all(axis=0).any():
+        return None
+    ranked = np.column_stack([_average_ranks(values[:, 0]), _average_ranks(values[:, 1])])
+    rho = float(np.corrcoef(ranked, rowvar=False)[1, 0])
+    return None if math.isnan(rho) else rho
+
+
+def _average_ranks(x: np.ndarray) -> np.ndarray:
+    """Ranks from 1, ties given the mean of their ranks (scipy.stats.rankdata's ``average``)."""
+    order = np.argsort(x, kind="mergesort")
+    sorted_x = x[order]
+    first = np.r_[True, sorted_x[1:] != sorted_x[:-1]]  # where each run of equal values starts
+    dense = np.empty(x.size, dtype=np.intp)
+    dense[order] = np.cumsum(first)
+    bounds = np.r_[np.nonzero(first)[0], x.size]
+    return 0.5 * (bounds[dense] + bounds[dense - 1] + 1)
 
 
 def gaps(simulated: Mapping[str, Any], recorded: Mapping[str, Any]) -> dict[str, float]:

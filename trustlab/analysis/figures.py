@@ -9,6 +9,9 @@ final states) share one drawing of their frame, ``_Sheet``: each instructor's ma
 drawn over a copy of it. Marks repeated per cell are one collection per panel, the
 scene under the final states is reduced once to the pixels it is shown at, and the PNGs
 are written by OpenCV's encoder (``_write_png``), twice as fast as Pillow's under savefig.
+
+Each kind of figure (:data:`KINDS`) is drawn by :func:`draw`, all in this process
+(:func:`render_all`) or each in a process of a pool (trustlab/analysis/drawing.py).
 """
 
 from __future__ import annotations
@@ -38,6 +41,7 @@ from PIL import Image
 from domain.imaging import encode_png
 from domain.metrics import average_energy, greedy_policy, instructor_order, policy_cycles, running_mean
 from domain.records import RunRecord
+from trustlab.analysis.report import cycle_text, label
 
 TD_WINDOW = 200
 #: the top of Fig. 6's axis in the study's plot (its ``plot_average_td_curve``: ylim 0 to 0.18)
@@ -51,11 +55,8 @@ DPI = 110
 COLORBAR_GAP, COLORBAR_W = 0.35, 0.18
 #: characters of a final-states panel's title line (9 pt in a 3.3 in panel)
 TITLE_CHARS = 44
-
-
-def label(name: str) -> str:
-    return {"less-reliable": "Less reliable"}.get(name, name.capitalize())
-
+#: the kinds of figure :func:`draw` makes, in the order of :func:`render_all`'s answer
+KINDS = ("cumulative", "mean_cumulative", "td_error", "td_error_before", "energy", "q", "final_states")
 
 def colour(name: str, names: Sequence[str]) -> str:
     if name in COLOURS:
@@ -72,19 +73,47 @@ def render_all(
 
     ``td_before``: also the TD error before the update (``td_error_before``; the study's
     recordings hold only the one after it, Fig. 6's)."""
+    runs = _in_order(runs)
+    return {kind: draw(kind, runs, out_dir, scene_png) for kind in KINDS if td_before or kind != "td_error_before"}
+
+
+def _in_order(runs: Mapping[str, Sequence[RunRecord]]) -> dict[str, list[RunRecord]]:
+    """The instructors in the figures' order, each one's runs by number."""
+    return {n: sorted(runs[n], key=lambda r: r.run) for n in instructor_order(list(runs))}
+
+
+def draw(kind: str, runs: Mapping[str, Sequence[RunRecord]], out_dir: str | Path,
+         scene_png: str | Path | None = None) -> Path | dict[str, Path]:
+    """The figure(s) of one kind (one of :data:`KINDS`) into ``out_dir``: its path, or its paths by
+    instructor (as :func:`render_all` has it under that kind)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    names = instructor_order(list(runs))
-    runs = {n: sorted(runs[n], key=lambda r: r.run) for n in names}
-    return {
-        "cumulative": cumulative_runs(runs, out_dir / "cumulative_reward_runs.png"),
-        "mean_cumulative": mean_cumulative(runs, out_dir / "fig5_mean_cumulative_reward.png"),
-        "td_error": td_error_as_recorded(runs, out_dir / "fig6_td_error.png"),
-        **({"td_error_before": td_error(runs, out_dir / "td_error_before_update.png")} if td_before else {}),
-        "energy": energy_heatmaps(runs, out_dir, _energy_norm(runs)),
-        "q": q_heatmaps(runs, out_dir),
-        "final_states": final_states(runs, out_dir, _read_scene(scene_png)),
-    }
+    runs = _in_order(runs)
+    if kind == "cumulative":
+        return cumulative_runs(runs, out_dir / "cumulative_reward_runs.png")
+    if kind == "mean_cumulative":
+        return mean_cumulative(runs, out_dir / "fig5_mean_cumulative_reward.png")
+    if kind == "td_error":
+        return td_error_as_recorded(runs, out_dir / "fig6_td_error.png")
+    if kind == "td_error_before":
+        return td_error(runs, out_dir / "td_error_before_update.png")
+    if kind == "energy":
+        return energy_heatmaps(runs, out_dir, _energy_norm(runs))
+    if kind == "q":
+        return q_heatmaps(runs, out_dir)
+    if kind == "final_states":
+        return final_states(runs, out_dir, _read_scene(scene_png))
+    raise ValueError(f"no figure of kind {kind!r}; the kinds are {', '.join(KINDS)}")
+
+
+def warm_up() -> None:
+    """What a process pays on its first figure, paid ahead: the Agg canvas, the font loaded, a text drawn."""
+    fig = Figure(figsize=(1.0, 1.0), dpi=DPI)
+    ax = fig.add_axes((0.2, 0.2, 0.6, 0.6))
+    ax.plot([0, 1], [0, 1])
+    ax.text(0.5, 0.5, "0* ⟲", fontsize=8)
+    axes_title(ax, "run 1")
+    FigureCanvasAgg(fig).draw()
 
 
 def save_figure(fig: Figure, path: Path) -> Path:
@@ -504,18 +533,6 @@ def _draw_cycles(ax: Axes, cycles: Sequence[Sequence[int]], cols: int) -> list[A
                 start, end, arrowstyle="-|>", color=c, lw=1.4, shrinkA=12, shrinkB=12, mutation_scale=10,
                 connectionstyle="arc3,rad=0.15")))  # fmt: skip
     return artists
-
-
-def cycle_text(cycles: Sequence[Sequence[int]], stored: set[int] | Sequence[int]) -> str:
-    """``0* → 12 → 0*; 7 ⟲``: each cycle closed on its first state, self-loops marked."""
-    stored = set(stored)
-
-    def cell(s: int) -> str:
-        return f"{s}*" if s in stored else str(s)
-
-    return "; ".join(
-        f"{cell(c[0])} ⟲" if len(c) == 1 else " → ".join(cell(s) for s in [*c, c[0]]) for c in cycles
-    )
 
 
 def _wrapped(text: str, width: int = TITLE_CHARS) -> str:

@@ -7,6 +7,7 @@ the study's ``Data/`` folder of pickles, or its successor's (robot-robot scaffol
 from __future__ import annotations
 
 import json
+from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
@@ -44,7 +45,8 @@ def load_runs(path: str | Path) -> tuple[dict[str, list[RunRecord]], dict[str, A
 
 
 def analyze(
-    path: str | Path, out_dir: str | Path, *, seed: int = 0, study_data: str | Path | None = None
+    path: str | Path, out_dir: str | Path, *, seed: int = 0, study_data: str | Path | None = None,
+    pool: Executor | None = None,
 ) -> dict[str, Any]:
     """Summarize the runs at ``path``; write summary.json, report.md and figures/ into ``out_dir``.
 
@@ -55,9 +57,11 @@ def analyze(
     recordings (``study_data``, else found in the shared folder; left out when absent). On
     its successor's (or a ``trustlab scaffold`` folder), the summary is that of
     :func:`trustlab.analysis.scaffolding.summarize_conditions`.
+
+    ``pool`` (a :class:`~trustlab.analysis.drawing.FigurePool`'s executor) draws a results
+    folder's figures while this process makes the summary; without one they are drawn here.
     """
-    # matplotlib only here: the CLI and the experiment import this package without drawing
-    from trustlab.analysis.figures import render_all
+    from trustlab.analysis.drawing import finished, submit_all
     from trustlab.analysis.report import write_report
     from trustlab.analysis.scaffolding import analyze_scaffolding, find_scaffolding_dir
 
@@ -69,6 +73,12 @@ def analyze(
     if scaffolding_dir is not None:
         return analyze_scaffolding(scaffolding_dir, out_dir, seed=seed)
     runs, source = load_runs(path)
+    out_dir = Path(out_dir)
+    scene_png = Path(path) / "scene.png" if source["kind"] == "results" else None
+    td_before = source["kind"] == "results"
+    drawing = None
+    if pool is not None:  # the figures first: the pool draws them while this process makes the summary
+        drawing = submit_all(pool, runs, out_dir / "figures", scene_png=scene_png, td_before=td_before)
     summary = summarize(runs, seed=seed)
     summary["source"] = source
     if source["kind"] == "study":
@@ -79,10 +89,14 @@ def analyze(
         summary["study_comparison"] = comparison
     else:
         summary["against_study"] = against_study(runs, summary, recorded_statistics(study_data))
-    out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
-    scene_png = Path(path) / "scene.png" if source["kind"] == "results" else None
-    figures = render_all(runs, out_dir / "figures", scene_png=scene_png, td_before=source["kind"] == "results")
+    if drawing is not None:
+        figures = finished(drawing)
+    else:  # matplotlib only here: the CLI and the experiment import this package without drawing
+        from trustlab.analysis.figures import render_all
+
+        figures = render_all(runs, out_dir / "figures", scene_png=scene_png, td_before=td_before)
     write_report(summary, figures, out_dir)
     return summary
+

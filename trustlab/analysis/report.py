@@ -2,11 +2,26 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from trustlab.analysis.figures import cycle_text, label
+
+def label(name: str) -> str:
+    """An instructor's name as the report and the figures write it."""
+    return {"less-reliable": "Less reliable"}.get(name, name.capitalize())
+
+
+def cycle_text(cycles: Sequence[Sequence[int]], stored: set[int] | Sequence[int]) -> str:
+    """``0* → 12 → 0*; 7 ⟲``: each cycle closed on its first state, self-loops marked."""
+    stored = set(stored)
+
+    def cell(s: int) -> str:
+        return f"{s}*" if s in stored else str(s)
+
+    return "; ".join(
+        f"{cell(c[0])} ⟲" if len(c) == 1 else " → ".join(cell(s) for s in [*c, c[0]]) for c in cycles
+    )
 
 
 def render_report(summary: Mapping[str, Any], figures: Mapping[str, Any], out_dir: str | Path) -> str:
@@ -211,7 +226,8 @@ def _against_study(section: Mapping[str, Any] | None) -> list[str]:
             f"mean energy, {_KIND_LABELS.get(kind, kind)} / stored cells",
             _ratio(sim["kind_ratios"][kind]), _ratio(recorded),
         ]))  # fmt: skip
-    for key, what in (("negative_share", "share of negative rewards"), ("plus_after_asking", "P(+1 on the step after asking)")):
+    for key, what in (("negative_share", "share of negative rewards"),
+                      ("plus_after_asking", "P(+1 on the step after asking)")):
         for name, value in sim[key].items():
             recorded = rec[key].get(name) if rec else None
             lines.append(table_row([f"{what}, {label(name)}", _ratio(value), _ratio(recorded)]))
@@ -219,7 +235,8 @@ def _against_study(section: Mapping[str, Any] | None) -> list[str]:
     if all(v is None for v in sim["kind_ratios"].values()):
         lines += ["These runs' records do not say what each cell shows, so the per-kind ratios are n/a.", ""]
     if not section["study_shape"]:
-        lines += ["The scene does not have the study's shape (20 cells, 5 stored patterns): no per-cell comparison.", ""]
+        lines += ["The scene does not have the study's shape (20 cells, 5 stored patterns): no per-cell "
+                  "comparison.", ""]
     elif section["rank_correlation"] is not None:
         lines += [
             f"Rank correlation (Spearman) of each cell's mean energy with the study's recorded per-cell means: "
