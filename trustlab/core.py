@@ -28,6 +28,7 @@ from clients.pepper.profiles import is_simulated
 from domain.command import parse_command
 from domain.errors import Invalid, NotFound
 from domain.step import Instructor, World
+from domain.trust.panel import build_panel
 from services.agent.manager import UNFINISHED, experiment_configs, session_camera
 from services.agent.results import experiment_info, run_record
 from services.agent.schemas import ExperimentCreate, ExperimentInfo
@@ -138,8 +139,12 @@ class CoreSystem:
     def session_world(self, config: SessionConfig) -> World:
         if not is_simulated(config.robot):
             raise Invalid(f"the core runs the simulated robot only, not {config.robot}: use --transport http")
-        return self.robot_world(CoreInstructor(self.view, config.instructor, config.instructor_params),
-                                robot=config.robot, camera=session_camera(config))
+        if config.choosing:
+            instructor = build_panel(config.instructors, config.trust_model,
+                                     lambda name, params: CoreInstructor(self.view, name, params))
+        else:
+            instructor = CoreInstructor(self.view, config.instructor, config.instructor_params)
+        return self.robot_world(instructor, robot=config.robot, camera=session_camera(config))
 
 
 class CoreAgent:

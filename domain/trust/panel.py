@@ -14,6 +14,8 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+from domain.errors import Invalid
+from domain.trust import make_model
 from domain.trust.base import TrustModel
 
 #: a step's consultation: who was asked (None: nobody), and every instructor's trust
@@ -63,3 +65,32 @@ class Panel:
             if asked != record.asked_instructor:
                 raise ValueError(f"step {record.step} asked {record.asked_instructor!r}, but the trust model "
                                  f"{self.model.name} chooses {asked!r}: the records are not this panel's")
+
+
+def panel_entries(instructors: Iterable[Any]) -> list[dict[str, Any]]:
+    """A choosing session's instructors as ``{"name", "label", "params"}`` (a plain name, a mapping, or
+    an object with those attributes); Invalid when two share a label or there are fewer than two."""
+    entries = []
+    for entry in instructors:
+        if isinstance(entry, str):
+            entry = {"name": entry}
+        elif not isinstance(entry, Mapping):
+            entry = {"name": entry.name, "label": entry.label, "params": entry.params}
+        entries.append({"name": entry["name"], "label": entry.get("label") or entry["name"],
+                        "params": dict(entry.get("params") or {})})
+    labels = [e["label"] for e in entries]
+    twice = sorted({label for label in labels if labels.count(label) > 1})
+    if twice:
+        raise Invalid(f"the instructors' labels must be distinct: {twice[0]!r} names two (give each a label)")
+    if len(entries) < 2:
+        raise Invalid(f"a choosing session needs two instructors or more, got {len(entries)}")
+    return entries
+
+
+def build_panel(entries: Iterable[Mapping[str, Any]], trust_model: Mapping[str, Any],
+                instructor: Callable[[str, dict[str, Any]], Any]) -> Panel:
+    """The panel of ``entries`` (:func:`panel_entries`' shape), each made by ``instructor(name, params)``,
+    and its model from ``trust_model`` (``{"name", "params"}``)."""
+    entries = list(entries)
+    model = make_model(trust_model["name"], len(entries), trust_model.get("params"))
+    return Panel({e["label"]: instructor(e["name"], e["params"]) for e in entries}, model)

@@ -15,6 +15,8 @@ from clients.pepper.profiles import camera_model, is_simulated, run_camera
 from domain.errors import Conflict, Invalid, NotFound, TooLarge, Unavailable
 from domain.sarsa import LearnerParams
 from domain.step import run_seed
+from domain.trust import model_params
+from domain.trust.panel import panel_entries
 from services.common.client import ServiceError
 from services.common.scene import session_scene
 from services.instructors.client import InstructorsClient
@@ -50,11 +52,37 @@ def session_config(req: SessionCreate | ExperimentCreate, instructor: str, seed:
         instructor_params |= req.params_by_instructor.get(instructor, {})
     params = LearnerParams(**learner)  # InvalidParams (an Invalid) naming what is wrong
     camera_model(req.camera, req.robot or default_robot)
+    entries, trust_model = choosing(req)
+    if trust_model is not None:
+        instructor = trust_model["name"]
     return SessionConfig(instructor=instructor, iterations=iterations, seed=seed,
                          n_states=scene["rows"] * scene["cols"], scene=scene,
                          robot=req.robot or default_robot, learner=params,
                          instructor_params=instructor_params, run=run, camera=dict(req.camera),
-                         memory=dict(memory or {}))
+                         memory=dict(memory or {}), instructors=entries, trust_model=trust_model)
+
+
+def choosing(req: SessionCreate | ExperimentCreate) -> tuple[list[dict], dict | None]:
+    """(instructors, trust model) of a choosing request, checked (Invalid naming what is wrong);
+    ([], None) for one instructor a session."""
+    if isinstance(req, ExperimentCreate):
+        if req.trust_model is None:
+            return [], None
+        raw = [{"name": name, "params": req.instructor_params | req.params_by_instructor.get(name, {})}
+               for name in dict.fromkeys(req.instructors)]
+    else:
+        if req.instructors is None and req.trust_model is None:
+            return [], None
+        if req.trust_model is None:
+            raise Invalid("a session of several instructors needs the trust_model that chooses among them, "
+                          'e.g. "trust_model": {"name": "thompson"}')
+        if req.instructors is None:
+            raise Invalid("trust_model chooses among instructors: give two or more in instructors")
+        raw = req.instructors
+    entries = panel_entries(raw)
+    params = model_params(req.trust_model.name, req.trust_model.params)  # Invalid naming a bound
+    return entries, {"name": req.trust_model.name, "params": dict(req.trust_model.params), "resolved":
+                     {k: getattr(params, k) for k in params.__dataclass_fields__}}
 
 
 def experiment_configs(req: ExperimentCreate, experiment_id: str, scene: dict, *, default_robot: str = "sim",
@@ -62,7 +90,8 @@ def experiment_configs(req: ExperimentCreate, experiment_id: str, scene: dict, *
     """(session id, configuration) of each run of the experiment's shard, in the (instructor,
     run) order; each run seeded by its position alone (so a shard's runs are the whole's)."""
     configs = []
-    for k in shard_positions(len(req.instructors) * req.runs, *(req.shard or (0, 1))):
+    sessions = 1 if req.trust_model is not None else len(req.instructors)  # a choosing session asks them all
+    for k in shard_positions(sessions * req.runs, *(req.shard or (0, 1))):
         i, run = divmod(k, req.runs)
         configs.append((f"{experiment_id}-{i}-{run}", session_config(
             req, req.instructors[i], run_seed(req.seed, i, run), scene, req.iterations, run,
@@ -119,13 +148,14 @@ class SessionManager:
             return {"profile": info.perception, "order": info.order, "energy": info.energy}
         return info.pipeline.model_dump()
 
-    async def check_instructor(self, name: str) -> None:
+    async def check_instructor(self, *names: str) -> None:
         try:
             known = {i.name for i in await self.instructors.list()}
         except ServiceError as exc:
             raise Unavailable(f"cannot start a session: {exc}") from exc
-        if name not in known:
-            raise Invalid(f"unknown instructor {name!r}; the instructor service offers {sorted(known)}")
+        for name in names:
+            if name not in known:
+                raise Invalid(f"unknown instructor {name!r}; the instructor service offers {sorted(known)}")
 
     def config_for(self, req: SessionCreate | ExperimentCreate, instructor: str, seed: int, scene: dict,
                    iterations: int, run: int | None = None, memory: dict | None = None) -> SessionConfig:
@@ -153,7 +183,8 @@ class SessionManager:
 
     async def create_session(self, req: SessionCreate) -> str:
         self.check_room(1, req.iterations, "this session")
-        await self.check_instructor(req.instructor)
+        entries, _ = choosing(req)
+        await self.check_instructor(*([e["name"] for e in entries] or [req.instructor]))
         config = self.config_for(req, req.instructor, req.seed, await self.scene(), req.iterations,
                                  memory=await self.perception())
         session_id = uuid.uuid4().hex[:12]
@@ -162,10 +193,11 @@ class SessionManager:
         return session_id
 
     async def create_experiment(self, req: ExperimentCreate) -> tuple[str, list[str]]:
-        positions = shard_positions(len(req.instructors) * req.runs, *(req.shard or (0, 1)))
+        sessions = 1 if req.trust_model is not None else len(req.instructors)
+        positions = shard_positions(sessions * req.runs, *(req.shard or (0, 1)))
         self.check_room(len(positions), req.iterations, "this experiment")
-        for name in dict.fromkeys(req.instructors):
-            await self.check_instructor(name)
+        choosing(req)
+        await self.check_instructor(*dict.fromkeys(req.instructors))
         scene, memory = await self.scene(), await self.perception()
         experiment_id = uuid.uuid4().hex[:12]
         configs = experiment_configs(req, experiment_id, scene, default_robot=self.settings.robot, memory=memory)

@@ -40,7 +40,9 @@ def run_record(row: dict, steps: list[dict]) -> RunRecord:
         suggestions=[s["suggestion"] for s in steps if s["asked"]], stored_cells=scene["stored_cells"],
         rows=scene["rows"], cols=scene["cols"], meta={"session": row["id"], "learner": config["learner"],
                                     "robot": config["robot"], "start": row["start"],
-                                    "perception": config.get("memory") or None},
+                                    "perception": config.get("memory") or None,
+                                    **({"instructors": config["instructors"], "trust_model": config["trust_model"]}
+                                       if config.get("trust_model") else {})},
         cell_kinds=scene.get("cell_kinds"),
     )
 

@@ -21,6 +21,7 @@ from pydantic import (
 from domain.metrics import STUDY_INSTRUCTORS
 from domain.params import bounds
 from domain.sarsa import learner_fields
+from domain.trust import MODELS
 from domain.values import SAFE_INT, whole_number
 
 #: queued: waiting for a slot; running: stepping; paused: waiting for a lost service;
@@ -71,6 +72,41 @@ Learner = create_model("Learner", __config__=STRICT,
                        **{name: (info.annotation, copy(info)) for name, info in learner_fields().items()})
 
 
+class InstructorEntry(BaseModel):
+    """One instructor of a choosing session: a name the instructor service offers, its label in the
+    records (default: its name; labels are distinct) and its query parameters."""
+
+    model_config = STRICT
+
+    name: str = Field(min_length=1, max_length=100, examples=["scheduled"])
+    label: str | None = Field(None, min_length=1, max_length=100,
+                              description="its name in the step records (asked_instructor, trust); default: name")
+    params: dict[str, float | int | str] = Field(
+        default_factory=dict, description='its query parameters, e.g. {"reliability": 1, "reliability_after": 0, '
+        '"after": 250} for scheduled')
+
+
+def _models_help() -> str:
+    return "; ".join(f"{name}: {cls.summary} ({', '.join(_field_help(cls))})" for name, cls in MODELS.items())
+
+
+def _field_help(cls) -> list[str]:
+    from domain.params import fields_of, interval
+
+    return [f"{k} {interval(bounds(f)) or f.annotation.__name__}, default {f.default}"
+            for k, f in fields_of(cls.Params).items()]
+
+
+class TrustModelSpec(BaseModel):
+    """The trust model of a choosing session (domain.trust.MODELS) and its parameters."""
+
+    model_config = STRICT
+
+    name: Literal[tuple(MODELS)] = Field(description="the model: " + ", ".join(MODELS))  # type: ignore[valid-type]
+    params: dict[str, float | int | bool] = Field(
+        default_factory=dict, description="the model's parameters (defaults for those left out): " + _models_help())
+
+
 def _shortcut(name: str) -> Any:
     return Field(None, description=f"shortcut for learner.{name}", **bounds(learner_fields()[name]))
 
@@ -92,6 +128,12 @@ class SessionCreate(BaseModel):
     epsilon: float | None = _shortcut("epsilon")
     mu: float | None = _shortcut("mu")
     gamma: float | None = _shortcut("gamma")
+    instructors: list[str | InstructorEntry] | None = Field(
+        None, min_length=2, max_length=20, description="a choosing session: the instructors the robot chooses "
+        "among on each negative reward (names, or entries with a label and params), with trust_model; "
+        "`instructor` is then ignored. Default: one instructor, the study's protocol")
+    trust_model: TrustModelSpec | None = Field(
+        None, description="the trust model that chooses whom to ask, with instructors", examples=[{"name": "thompson"}])
 
     def learner_params(self) -> dict:
         overrides = {k: v for k, v in (("epsilon", self.epsilon), ("mu", self.mu), ("gamma", self.gamma))
@@ -139,6 +181,9 @@ class ExperimentCreate(BaseModel):
         default_factory=dict, description="query parameters for every instructor of the experiment")
     params_by_instructor: dict[str, dict[str, float | int | str]] = Field(
         default_factory=dict, description='per instructor, on top: {"mixed": {"reliability": 0.7}}')
+    trust_model: TrustModelSpec | None = Field(
+        None, description="choosing sessions: each run is one session over all the instructors, this model "
+        "choosing whom to ask (runs sessions, not instructors x runs)")
     camera: dict[str, Any] = Field(default_factory=dict, description="the simulated camera's model",
                                    json_schema_extra=_camera_schema)
     shard: tuple[Whole, Whole] | None = Field(  # lax for the pair: JSON has arrays, not tuples
@@ -156,7 +201,8 @@ class ExperimentCreate(BaseModel):
         index, count = v
         if not 0 <= index < count <= 1000:
             raise ValueError(f"shard [{index}, {count}]: give [index, count] with 0 <= index < count <= 1000")
-        total = len(info.data.get("instructors", ())) * info.data.get("runs", 0)
+        sessions = 1 if info.data.get("trust_model") is not None else len(info.data.get("instructors", ()))
+        total = sessions * info.data.get("runs", 0)
         if total and index >= total:  # (instructors and runs are checked first; absent if invalid)
             raise ValueError(f"shard [{index}, {count}] holds no run: the experiment has {total} run(s), "
                              f"at positions 0 to {total - 1}")

@@ -25,6 +25,7 @@ from domain.caregiver import CAREGIVERS
 from domain.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
 from domain.sarsa import LearnerParams
 from domain.step import Follower, LearnerState, Perception, Robot, StepRecord, World, perceive, run_learner
+from domain.trust.panel import Panel, build_panel
 from services.common.client import ServiceError
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
@@ -51,12 +52,24 @@ class SessionConfig:
     #: the perception of the memory the session was created on (its PerceptionInfo; empty in
     #: sessions recorded before memories described it)
     memory: dict[str, Any] = field(default_factory=dict)
+    #: a choosing session: its instructors ({"name", "label", "params"}, domain.trust.panel's entries)
+    #: and the trust model choosing among them ({"name", "params"}); ``instructor`` is then the model's
+    #: name. Empty and None: one instructor, the study's protocol
+    instructors: list[dict[str, Any]] = field(default_factory=list)
+    trust_model: dict[str, Any] | None = None
+
+    @property
+    def choosing(self) -> bool:
+        return self.trust_model is not None
 
     def as_dict(self) -> dict:
-        return {"instructor": self.instructor, "iterations": self.iterations, "seed": self.seed,
-                "n_states": self.n_states, "robot": self.robot, "learner": self.learner.as_dict(),
-                "instructor_params": self.instructor_params, "run": self.run,
-                "scene": self.scene, "camera": self.camera, "memory": self.memory}
+        d = {"instructor": self.instructor, "iterations": self.iterations, "seed": self.seed,
+             "n_states": self.n_states, "robot": self.robot, "learner": self.learner.as_dict(),
+             "instructor_params": self.instructor_params, "run": self.run,
+             "scene": self.scene, "camera": self.camera, "memory": self.memory}
+        if self.choosing:  # (a session of one instructor keeps the configuration it always had)
+            d |= {"instructors": self.instructors, "trust_model": self.trust_model}
+        return d
 
     @classmethod
     def from_dict(cls, d: dict) -> SessionConfig:
@@ -131,7 +144,10 @@ class ClientCaregiver:
 def client_world(robot: Robot, screen: ScreenClient, memory: MemoryClient, instructors: InstructorsClient,
                  config: SessionConfig, image_format: str = "pnm", session_id: str | None = None) -> World:
     """A session's world over the services' clients (``session_id``: the session a caregiver advises)."""
-    if config.instructor in CAREGIVERS and session_id is not None:
+    if config.choosing:
+        instructor = build_panel(config.instructors, config.trust_model,
+                                 lambda name, params: ClientInstructor(instructors, name, params))
+    elif config.instructor in CAREGIVERS and session_id is not None:
         instructor = ClientCaregiver(instructors, config.instructor, session_id)
     else:
         instructor = ClientInstructor(instructors, config.instructor, config.instructor_params)
@@ -204,6 +220,8 @@ class SessionRunner:
         recorded = [StepRecord.from_dict(record) for record in self.store.steps(self.id)]
         for record in recorded:
             learner.apply(record)
+        if isinstance(self.world.instructor, Panel):  # its trust model, rebuilt by replaying the records
+            self.world.instructor.replay(recorded, learner.draws)
         follower = self.world.instructor if isinstance(self.world.instructor, Follower) else None
         if follower is not None:  # a caregiver: told the start and the steps so far (again, on resume)
             await self._call("the instructor", follower.begin, learner.initial_state, cfg.seed)

@@ -72,6 +72,11 @@ BEYOND_THE_DOCUMENT: dict[str, tuple[frozenset[str], re.Pattern]] = {
     "the instructors are those the instructor service offers, asked when the work is posted": (
         frozenset({"POST /sessions", "POST /experiments"}),
         re.compile(r"^unknown instructor .*; the instructor service offers")),
+    "a choosing session's instructors and trust_model go together, its labels are distinct (JSON Schema compares "
+    "no two items), and a trust model's parameters are the model's (which the name picks)": (
+        frozenset({"POST /sessions", "POST /experiments"}),
+        re.compile(r"needs the trust_model that chooses|trust_model chooses among instructors|labels must be distinct"
+                   r"|^trust model '[^']+' takes no parameter|^\w+ must be .*, got ")),
     "a rule across fields: the learner's q_low < q_high, a shard's index < count <= its runs": (
         frozenset({"POST /sessions", "POST /experiments"}),
         re.compile(r"q_low must be below q_high|shard \[-?\d+, -?\d+\]: give \[index, count\]|holds no run")),
