@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
@@ -113,6 +115,22 @@ def test_rank_correlation_over_the_cells_known_in_both():
     assert rank_correlation(a, [10, 20, 30, 40, 0]) == pytest.approx(1.0)
     assert rank_correlation(a, [4, 3, 2, 1, 99]) == pytest.approx(-1.0)
     assert rank_correlation([1.0, None], [1.0, 2.0]) is None
+
+
+def test_rank_correlation_is_scipys_to_the_bit():
+    """The same figure as scipy.stats.spearmanr (ties, NaN and constant sides included), without its import."""
+    stats = pytest.importorskip("scipy.stats")
+    rng = np.random.default_rng(7)
+    for k in range(400):
+        n = int(rng.integers(3, 21))
+        a = rng.integers(0, 5, n).astype(float) if k % 3 == 0 else rng.normal(size=n)
+        b = rng.integers(0, 3, n).astype(float) if k % 2 == 0 else rng.normal(size=n) * 40
+        if k % 50 == 0:
+            a[1] = np.nan
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # scipy warns of a constant side
+            rho = stats.spearmanr(a, b).statistic
+        assert rank_correlation(list(a), list(b)) == (None if np.isnan(rho) else float(rho)), (a, b)
 
 
 def test_statistics_and_their_gaps_to_a_target():

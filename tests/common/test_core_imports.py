@@ -61,3 +61,14 @@ def test_a_core_module_imports_without_the_framework(module):
 
 def test_the_probe_sees_the_framework_where_it_is():
     assert {"fastapi", "starlette"} <= {m.split(".")[0] for m in framework_after_import("services.common.http")}
+
+
+def test_the_core_transport_loads_no_web_stack():
+    """A worker of `--transport core` imports its system without FastAPI or aiohttp (0.5 s a process)."""
+    probe = ("import json, sys; import trustlab.workers, trustlab.core; "
+             "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
+             "('fastapi', 'starlette', 'aiohttp', 'uvicorn', 'matplotlib'))))")
+    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    assert json.loads(done.stdout) == []

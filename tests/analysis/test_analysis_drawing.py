@@ -1,0 +1,51 @@
+"""The figures drawn by a pool of processes: the same files as drawn in one process, and the
+analysis beside them unchanged."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from trustlab.analysis import drawing, figures
+from trustlab.analysis.folder import analyze
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    return {p.relative_to(folder).as_posix(): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_the_pool_draws_every_figure_as_one_process_does(results_dir, tmp_path):
+    results = results_dir
+    here = analyze(results, tmp_path / "here", seed=1)
+    with drawing.FigurePool(processes=2) as pool:
+        pool.start()
+        pooled = analyze(results, tmp_path / "pool", seed=1, pool=pool.executor)
+    assert pooled == here
+    drawn, expected = _files(tmp_path / "pool"), _files(tmp_path / "here")
+    assert sorted(drawn) == sorted(expected) and any(name.startswith("figures/") for name in drawn)
+    assert [name for name in expected if drawn[name] != expected[name]] == []
+
+
+def test_the_pool_knows_every_kind_of_figure():
+    assert sorted(drawing.LONGEST_FIRST) == sorted(figures.KINDS)
+
+
+def test_a_pool_not_started_draws_nothing_and_closes():
+    with drawing.FigurePool() as pool:
+        assert pool.executor is None
+    assert pool.executor is None
+
+
+def test_handing_the_figures_out_imports_no_matplotlib():
+    """The process that runs the protocol and makes the summary never pays matplotlib's import."""
+    probe = ("import json, sys; import trustlab.protocol, trustlab.analysis.drawing, trustlab.analysis.report; "
+             "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('matplotlib', 'scipy'))))")
+    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    assert [m for m in json.loads(done.stdout) if m.startswith("matplotlib") or m.startswith("scipy.stats")] == []
