@@ -14,7 +14,9 @@ from domain.metrics import STUDY_INSTRUCTORS
 from domain.params import bounds
 from domain.perception import DEFAULT_PERCEPTION, PERCEPTIONS
 from domain.sarsa import learner_fields
+from domain.trust import MODELS
 from services.common.serve import DEFAULT_HOST, SERVICES
+from trustlab.trust import DEFAULT_SCENARIOS
 
 #: the exit code of an error whose kind is Invalid (what was given is wrong: an option, a file or an
 #: id it names), as for a command line Click refuses; any other kind exits 1
@@ -202,8 +204,14 @@ def experiment(
                                 "command starts the services", exists=True, dir_okay=False),
     perception: str = _perception_option("the memory the runs recall with (over http: the services this "
                                          "command starts; running ones must run it already)"),
+    trust_model: str = typer.Option(None, help="choosing sessions: each run is one session over all the "
+                                    "--instructors, this trust model (name[:key=value...], e.g. thompson) choosing "
+                                    "whom to ask on each negative reward; default: one session per instructor"),
 ) -> None:
     """Run the study's protocol (instructors x runs x iterations) and decide whom the robot trusts.
+
+    With --trust-model, each run is one session in which the robot chooses whom to ask among the
+    instructors; it prints whom each run trusts at its end.
 
     Ctrl-C cancels the experiment in the agent and writes the runs' steps so far (exit code 130).
     """
@@ -231,7 +239,15 @@ def experiment(
         camera_fields = profile.camera
         os.environ.update(profile.memory_env())  # the services this command starts read it
     learner = LearnerParams(epsilon=epsilon, mu=mu, gamma=gamma)  # refused naming the bound (exit 2)
-    opts = ExperimentOptions(
+    chooser = None
+    if trust_model is not None:
+        from domain.trust import parse_spec
+
+        name, params = parse_spec(trust_model)  # an unknown model or a parameter out of bounds: exit 2
+        if len(set(names)) < 2:
+            _fail("--trust-model chooses among two instructors or more: name them with --instructors", 2)
+        chooser = {"name": name, "params": params}
+    opts = ExperimentOptions(trust_model=chooser,
         camera=camera_fields, runs=runs, iterations=iterations, seed=seed, out=out, instructors=names, scene=scene,
         robot=robot, transport=transport, learner=Learner(**learner.as_dict()),
         instructor_params={"reliability": reliability} if reliability is not None else {}, workers=workers,
@@ -251,6 +267,11 @@ def experiment(
     except KeyboardInterrupt:
         console.print(f"[yellow]interrupted: finished runs are kept in {out_dir}[/yellow]")
         raise typer.Exit(130) from None
+    if chooser is not None:
+        from trustlab.trust.choosing import print_choosing
+
+        print_choosing(out_dir, chooser["name"], runs, console)
+        return
     print_decision(summary, out_dir, console)
 
 
@@ -390,6 +411,39 @@ def sweep(
 
     _check_perception(perception)
     raise typer.Exit(run_sweep(config, address, out, parallel=parallel, cpus=cpus, perception=perception))
+
+
+trust_app = _Commands(no_args_is_help=True, help="Trust models: whom the robot trusts among several instructors.")
+app.add_typer(trust_app, name="trust")
+
+
+@trust_app.command("compare")
+def trust_compare(
+    scenarios: str = typer.Option(",".join(DEFAULT_SCENARIOS), help="comma-separated scenario names (files of "
+                                  "trustlab/trust/scenarios/) or .toml files"),
+    models: str = typer.Option(",".join(MODELS), help="comma-separated trust models, each name[:key=value...] "
+                               "(e.g. bayes-net:episodic=true)"),
+    runs: int = typer.Option(10, min=1, help="runs of each model in each scenario (paired seeds) and of each "
+                             "offline interleaving"),
+    iterations: int = typer.Option(500, min=2, help="learning steps per live run"),
+    seed: int = typer.Option(1, min=0, help="root seed (a run's seed derives from it, the scenario and the run)"),
+    out: Path = typer.Option(None, help="results folder (default results/trust-seed<S>)"),
+    address: str = typer.Option(None, help="an existing Ray cluster (auto, HOST:6379 or ray://HOST:10001); "
+                                           "default: worker processes on this machine"),
+    workers: int = typer.Option(None, min=1, help="local worker processes (default: the machine's cores)"),
+    offline: bool = typer.Option(True, help="also the offline track over the studies' recordings"),
+) -> None:
+    """Trust models compared on the same episodes: live (the robot choosing whom to ask, on the core) and
+    offline (the studies' recordings); writes summary.json, metrics.json, report.md and figures."""
+    from rich.console import Console
+
+    from trustlab.trust.compare import CompareOptions, run_compare
+
+    opts = CompareOptions(scenarios=tuple(s.strip() for s in scenarios.split(",") if s.strip()),
+                          models=tuple(m.strip() for m in models.split(",") if m.strip()), runs=runs,
+                          iterations=iterations, seed=seed, out=out or Path("results") / f"trust-seed{seed}",
+                          address=address, workers=workers, offline=offline)
+    run_compare(opts, Console())
 
 
 scene_app = typer.Typer(no_args_is_help=True, help="Scene folders (memory/, cells/, layout.json) for --scene.")

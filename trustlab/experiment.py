@@ -77,13 +77,21 @@ class ExperimentOptions:
     #: the memory's perception profile (one of PERCEPTIONS); None: the memory's own setting
     #: (TRUSTLAB_MEMORY_PERCEPTION, else services.memory.settings.DEFAULT_PERCEPTION)
     perception: str | None = None
+    #: choosing sessions ({"name", "params"} of a domain.trust model): each run one session over all the
+    #: instructors, the model choosing whom to ask; None: a session per instructor (the study's protocol)
+    trust_model: dict[str, Any] | None = None
 
     def out_dir(self) -> Path:
         return self.out or Path("results") / datetime.now().strftime("%Y%m%d-%H%M%S")
 
     @property
     def total_runs(self) -> int:
-        return len(self.instructors) * self.runs
+        return len(self.sessions_of_a_run) * self.runs
+
+    @property
+    def sessions_of_a_run(self) -> tuple[str, ...]:
+        """What each run's sessions are named: the instructors, or (choosing among them all) the trust model."""
+        return (self.trust_model["name"],) if self.trust_model else self.instructors
 
     def processes(self) -> int:
         """How many worker processes run the experiment (1: this process alone)."""
@@ -112,13 +120,13 @@ class ExperimentOptions:
 
     def run_label(self, k: int) -> str:
         """The run at position k of the (instructor, run) order, as the progress bars name it."""
-        return f"{self.instructors[k // self.runs]} run {k % self.runs + 1}"
+        return f"{self.sessions_of_a_run[k // self.runs]} run {k % self.runs + 1}"
 
     def request(self, shard: tuple[int, int] | None = None) -> ExperimentCreate:
         return ExperimentCreate(instructors=list(self.instructors), runs=self.runs, iterations=self.iterations,
                                 seed=self.seed, robot=self.robot, learner=self.learner,
                                 instructor_params=self.instructor_params, shard=shard,
-                                camera=dict(self.camera))
+                                camera=dict(self.camera), trust_model=self.trust_model)
 
 
 def configured_urls() -> dict[str, str]:
@@ -233,7 +241,7 @@ class RunsProgress:
         self.progress = Progress(*columns, console=console, transient=False, auto_refresh=False)
         self.overall = self.progress.add_task("[bold]all runs", total=opts.total_runs * opts.iterations, reward="")
         self.bars = [self.progress.add_task(f"{name:>13} run {run + 1}", total=opts.iterations, reward="")
-                     for name in opts.instructors for run in range(opts.runs)]
+                     for name in opts.sessions_of_a_run for run in range(opts.runs)]
         self.done = [0] * len(self.bars)
         self.waiting: str | None = None
 

@@ -1,5 +1,5 @@
-"""``cumulative``: the study's rule. Each instructor is asked in turn, ``rounds`` times (the
-study's sessions with each), then the robot trusts, once and for good, the one whose advice
+"""``cumulative``: the study's rule. The instructors are asked in turn, round after round, until
+each has advised ``rounds`` times (the study's sessions with each), then the robot trusts, once and for good, the one whose advice
 brought the highest mean reward (the study's highest average cumulative reward)."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ class Cumulative(TrustModel):
     name = "cumulative"
     Params = CumulativeParams
     reference = "Kirtay et al., ICDL 2021: trust the instructor with the highest average cumulative reward"
-    summary = ("asks each instructor `rounds` times in turn, then trusts for good the one whose advice "
+    summary = ("asks the instructors in turn, `rounds` times each, then trusts for good the one whose advice "
                "brought the highest mean reward")
 
     def __init__(self, n: int, params: CumulativeParams | None = None) -> None:
@@ -46,9 +46,8 @@ class Cumulative(TrustModel):
     def choose(self, rng: np.random.Generator, step: int) -> int:
         if self.decided is not None:
             return self.decided
-        short = np.flatnonzero(self.asked < self.params.rounds)
-        if short.size:  # the sessions with each, in order
-            choice = int(short[0])
+        if self.asked.min() < self.params.rounds:  # the sessions with each: in turn, the least asked first
+            choice = int(np.argmin(self.asked))
         else:
             self.decided = choice = argmax(self._mean_rewards(), rng)
         self.asked[choice] += 1

@@ -71,7 +71,7 @@ def test_cumulative_asks_each_in_turn_then_trusts_the_best_mean_reward_for_good(
         i = model.choose(rng(), 0)
         asked.append(i)
         model.observe(i, outcomes[i][asked.count(i) - 1])
-    assert asked == [0, 0, 1, 1, 2, 2]  # the study's sessions with each, in order
+    assert asked == [0, 1, 2, 0, 1, 2]  # the study's sessions with each, in turn
     z = 1.959963984540054
     half = z * math.sqrt(0.125 + z * z / 16) / (1 + z * z / 2)
     close(model.trust()[0], 0.5, 0.5 - half, 0.5 + half)
