@@ -124,7 +124,7 @@ def test_the_compare_writes_the_design_shape_report_and_figures_and_repeats(tmp_
     check_shape(first, ("study", "swap"), ("cumulative:rounds=2", "thompson"), present_datasets())
     assert json.loads((tmp_path / "a" / "summary.json").read_text()) == first
     report = (tmp_path / "a" / "report.md").read_text()
-    assert "## Live: swap" in report and "swap detected after" in report and "## Offline" in report
+    assert "## Live: swap" in report and "switch noticed after" in report and "## Offline" in report
     for figure in ("trust-study", "trust-swap", "regret", "calibration"):
         assert (tmp_path / "a" / "figures" / f"{figure}.png").read_bytes()[:4] == b"\x89PNG"
     details = json.loads((tmp_path / "a" / "metrics.json").read_text())

@@ -6,7 +6,8 @@
 - *regret*: the oracle's cumulative reward (same seeds) minus the model's, per step, averaged
   over runs; its final value, its area (summed over the steps) and what it gains after a switch;
 - *a switch* (swap, drift): the detection delay (steps from the switch until the choice stays on
-  the new best for W choices) and the false switches (choices off the best instructor of the
+  the new best for W choices), over the runs whose last choice before the switch was the old best
+  (the others had nothing to notice), and the false switches (choices off the best instructor of the
   moment after it was first identified, the best unchanged);
 - *calibration*: each choice's trust (P(helpful) of the instructor asked) against the outcome of
   its advice: Brier score, log loss, expected calibration error over ten bins, the reliability
@@ -123,6 +124,7 @@ def live_metrics(traces: Sequence[dict[str, Any]], oracle: Sequence[dict[str, An
     """Every measure of one model in one scenario from its runs (and the oracle's, paired by run)."""
     oracle_by_run = {t["run"]: t for t in oracle}
     ident, correct, delays, falses, regrets, final, interactions = [], [], [], [], [], [], []
+    on_old = 0
     p_all, y_all, trust_error = [], [], []
     end_best = best(iterations)
     for t in traces:
@@ -131,9 +133,11 @@ def live_metrics(traces: Sequence[dict[str, Any]], oracle: Sequence[dict[str, An
         first = identified_at(steps, choices, best, window=window)
         ident.append(first)
         correct.append(float(t["trusted"] == end_best))
-        if switch is not None:
+        before = choices[steps < switch] if switch is not None else choices[:0]
+        if before.size and before[-1] == best(switch - 1):  # on the old best: a switch to notice
             after = identified_at(steps, choices, best, start=switch, window=window)
             delays.append(None if after is None else after - switch)
+            on_old += 1
         falses.append(false_switches(steps, choices, best, first))
         cumulative = np.cumsum(t["rewards"].astype(np.int64))
         final.append(float(cumulative[-1]))
@@ -162,6 +166,6 @@ def live_metrics(traces: Sequence[dict[str, Any]], oracle: Sequence[dict[str, An
         "trust_error": float(np.mean(trust_error)),
     }
     if switch is not None:
-        out["detection_delay"] = median_ci(delays, len(traces), seed + 6)
+        out["detection_delay"] = median_ci(delays, on_old, seed + 6)
         out["regret_after_switch"] = float(regret[-1] - regret[switch - 1])
     return out

@@ -205,7 +205,7 @@ def render_report(details: dict[str, Any], figures: dict[str, Path], out: Path) 
         head = "| model | correct at the end | steps to identify (median, runs) | regret (final, area) |"
         rule = "| --- | --- | --- | --- |"
         if s["switch"]:
-            head += " swap detected after (median, runs) | regret after the switch |"
+            head += " switch noticed after (median, of the runs on the old best) | regret after the switch |"
             rule += " --- | --- |"
         head += " false switches | final reward | interactions | Brier | log loss | ECE |"
         rule += " --- | --- | --- | --- | --- | --- |"
@@ -224,7 +224,8 @@ def render_report(details: dict[str, Any], figures: dict[str, Path], out: Path) 
             noticed.sort(key=lambda x: x[1]["median"])
             said = "; ".join(f"{spec} in {d['median']:.0f} steps (median; mean {_ci(d, '{:.0f}')}, "
                              f"{d['n']}/{d['of']} runs)" for spec, d in noticed) or "none"
-            lines += ["", f"Who notices the switch, fastest first: {said}."]
+            lines += ["", "Who notices the switch (of the runs whose last choice before it was the old best: "
+                      f"the steps until its choices stay on the new best), fastest first: {said}."]
         lines += ["", f"![trust over time]({figures[f'trust-{name}'].relative_to(out)})", ""]
     if "regret" in figures:
         lines += ["## Regret", "", f"![regret]({figures['regret'].relative_to(out)})", ""]
