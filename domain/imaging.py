@@ -11,8 +11,8 @@ JPEG or PNM at all, :class:`ImageTooLarge` (413) when the declared dimensions ex
 caps, a plain ImageError (422) otherwise (empty, truncated, undecodable).
 
 PNM (binary PGM ``P5`` for gray, PPM ``P6`` for colour) is the camera's raw pixels
-behind a one-line header: encoding and decoding a 640x480 frame costs ~0.05 ms, where
-JPEG costs ~1 ms each way and PNG of a noisy frame ~20 ms. The agent sends its
+behind a one-line header: the cheapest to encode and decode by far (JPEG costs some twenty
+times more each way, PNG of a noisy frame hundreds of times more). The agent sends its
 camera images so; PNG and JPEG stay for people and for slow links.
 """
 

@@ -68,7 +68,7 @@ def _word(seed: int, step: int, what: str) -> int:
 class StepDraws:
     """Everything random in one step, each from its child of the step's SeedSequence.
 
-    Each is drawn when first read (a SeedSequence and its word cost ~9 us): a step that
+    Each is drawn when first read (a SeedSequence and its word cost microseconds): a step that
     asks the instructor never draws its exploration, one that does not ask never draws the
     instructor's seed, and the random action is drawn only when the learner explores.
     Drawn or not, each has its one value: a draw a step leaves out shifts no other.
@@ -166,7 +166,7 @@ class StepRecord:
     trust: dict[str, dict[str, float]] | None = None
 
     def as_dict(self) -> dict[str, Any]:
-        # the fields in their order (dataclasses.asdict's deep copy costs ~0.5 ms a step)
+        # the fields in their order (dataclasses.asdict's deep copy would cost more than the step's record)
         d = dict(self.__dict__)
         if d["trust"] is None:
             del d["asked_instructor"], d["trust"]

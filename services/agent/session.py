@@ -79,8 +79,8 @@ class SessionConfig:
 def encode_camera_image(image: np.ndarray, image_format: str) -> tuple[bytes, str]:
     """The camera image as bytes for the memory service, and their media type.
 
-    PNM is the raw pixels (~0.05 ms for 640x480); JPEG at quality 95 gives the same bits
-    after preprocessing at a third of the bytes (~1 ms); PNG of a noisy image is slow (~20 ms).
+    PNM is the raw pixels, the cheapest; JPEG at quality 95 gives the same bits after
+    preprocessing at a third of the bytes, for a slow link; PNG of a noisy image is slow.
     """
     if image_format == "pnm":
         return encode_pnm(image), pnm_media_type(image)
@@ -181,7 +181,7 @@ class SessionRunner:
 
     async def _call(self, what: str, fn, *args, **kwargs):
         # the first attempt outside the retry loop: it nearly always succeeds, and setting up
-        # tenacity's loop costs ~35 us a call (one or two calls a step)
+        # tenacity's loop costs more than the call itself on the core (one or two calls a step)
         try:
             return await fn(*args, **kwargs)
         except Exception as exc:

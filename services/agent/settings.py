@@ -41,7 +41,7 @@ class AgentSettings(BaseSettings):
     request_timeout: float = Field(10.0, gt=0, description="seconds one call to a service may take")
     image_format: Literal["pnm", "jpeg", "png"] = Field(
         "pnm", description="how camera images travel to the memory service: pnm (raw pixels, "
-        "~0.05 ms to encode), jpeg (quality 95, ~1 ms, 3x smaller: for a slow link) or png")
+        "the cheapest to encode), jpeg (quality 95, a third of the bytes: for a slow link) or png")
     resume_on_start: bool = Field(True, description="resume the sessions found running, paused or queued at start")
     max_steps: int = Field(5_000_000, ge=1, description="most steps one request may create in all (sessions x "
                            "iterations); larger requests get 413")

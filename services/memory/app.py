@@ -18,10 +18,10 @@ from .bank import MemoryBank, decode_b64
 from .schemas import MemoriesInfo, MemoriesUpdate, RecallRequest, RecallResponse
 from .settings import MemorySettings
 
-#: PNM (binary PGM/PPM) is the camera's raw pixels: what the agent sends, ~20x cheaper than JPEG
+#: PNM (binary PGM/PPM) is the camera's raw pixels: what the agent sends, far cheaper than JPEG
 IMAGE_TYPES = ("image/png", "image/jpeg", *PNM_TYPES.values())
 #: images up to this size (a VGA camera frame in any of those, raw PPM included) are recalled on
-#: the event loop: ~0.5 ms, less than a hop to the thread pool, and no threads contending for
+#: the event loop: a recall costs less than a hop to the thread pool, and no threads contend for
 #: the GIL with the caller's; bigger uploads go to the pool so that the loop keeps serving
 INLINE_IMAGE_BYTES = 1_000_000
 

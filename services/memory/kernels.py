@@ -225,7 +225,7 @@ def recall3_classes(classes, signs, steps, xi_by_pattern, state, seed, max_sweep
     classes: uint8 (N,) the units' classes; signs: float32 (CLASS_PATTERNS, 32), +-1 the
     classes' pattern values; steps: float32 (64, CLASS_PATTERNS), what a flip into each key
     adds to the overlaps (2 s_new xi^p, 0 past P); xi_by_pattern: the patterns (P, N), int8
-    (the overlaps' start reads a quarter of the bytes of int32: ~0.3 us less). The rest as
+    (the overlaps' start reads a quarter of the bytes of int32). The rest as
     :func:`recall3`.
     """
     n = classes.shape[0]

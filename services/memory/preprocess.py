@@ -197,7 +197,7 @@ def _intersect(p1: Point, p2: Point, p3: Point, p4: Point) -> Point | None:
     """Where line p1-p2 meets line p3-p4, or None when they are (nearly) parallel or
     either is a point.
 
-    Plain floats: for single points this is several times faster than numpy.
+    Plain floats: for single points numpy's call overhead dominates.
     """
     d1x, d1y = p2[0] - p1[0], p2[1] - p1[1]
     d2x, d2y = p4[0] - p3[0], p4[1] - p3[1]
