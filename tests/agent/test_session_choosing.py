@@ -128,3 +128,19 @@ def test_bad_choosing_sessions_are_refused_naming_the_problem(body, says):
 
     answer = asyncio.run(post())
     assert answer.status_code == 422 and says in answer.json()["detail"], answer.json()
+
+
+def test_the_openapi_documents_list_the_new_fields():
+    from domain.trust import MODELS
+    from services.agent.app import create_app as agent_app
+    from services.instructors.app import create_app as instructors_app
+
+    schemas = agent_app().openapi()["components"]["schemas"]
+    session = schemas["SessionCreate"]["properties"]
+    assert {"instructors", "trust_model"} <= set(session)
+    assert schemas["TrustModelSpec"]["properties"]["name"]["enum"] == list(MODELS)
+    assert "forgetting" in schemas["TrustModelSpec"]["properties"]["params"]["description"]
+    assert set(schemas["InstructorEntry"]["properties"]) == {"name", "label", "params"}
+    assert "trust_model" in schemas["ExperimentCreate"]["properties"]
+    suggest = instructors_app().openapi()["paths"]["/instructors/{name}/suggest"]["get"]["parameters"]
+    assert {"step", "reliability_after", "after", "over"} <= {p["name"] for p in suggest}

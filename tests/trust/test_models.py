@@ -182,3 +182,24 @@ def test_every_model_is_replayable_from_its_outcomes_and_draws():
             runs.append((choices, [t.as_dict() for t in model.trust()]))
         assert runs[0] == runs[1], name
         assert len(set(runs[0][0])) >= 2, name  # each model asks more than one instructor
+
+
+def test_the_docs_model_is_one_file_and_one_registry_entry(monkeypatch):
+    """docs/trust-models.md's 'Adding a model': its file, as the page shows it, and its entry."""
+    import re
+    from pathlib import Path
+
+    import domain.trust as trust
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "trust-models.md").read_text()
+    source = re.search(r"```python\n(# domain/trust/greedy.py.*?)```", page, re.S).group(1)
+    import sys
+    import types
+
+    module = types.ModuleType("domain.trust.greedy")
+    monkeypatch.setitem(sys.modules, module.__name__, module)
+    exec(compile(source, "domain/trust/greedy.py", "exec"), module.__dict__)
+    monkeypatch.setitem(trust.MODELS, "greedy", module.Greedy)
+    model = make_model("greedy", 3, parse_spec("greedy:explore=0")[1])
+    model.observe(2, True)
+    assert model.choose(rng(), 1) == 2 and model.trusted() == 2
