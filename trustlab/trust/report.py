@@ -144,19 +144,20 @@ def calibration_figure(live: dict[str, Any], offline: dict[str, Any], path: Path
     panels = [(f"live: {n}", s["metrics"]) for n, s in live.items()] + \
              [(f"offline: {n}", d["metrics"]) for n, d in offline.items()]
     fig, axes = plt.subplots(1, max(len(panels), 1), figsize=(3.2 * max(len(panels), 1), 3.3), squeeze=False)
-    for ax, (title, metrics) in zip(axes[0], panels):
+    for k_ax, (ax, (title, metrics)) in enumerate(zip(axes[0], panels)):
         ax.plot([0, 1], [0, 1], color="#cccccc", lw=0.8)
         for k, (spec, m) in enumerate(metrics.items()):
             bins = m["calibration"]["bins"]
             if bins:
                 ax.plot([b["forecast"] for b in bins], [b["observed"] for b in bins], marker="o", ms=3,
                         color=COLOURS[k % len(COLOURS)], ls="--" if spec == "cumulative" else "-", lw=1.1,
-                        label=f"{spec} (ECE {m['calibration']['ece']:.3f})")
+                        label=spec)
         ax.set_title(title, fontsize=9)
         ax.set_xlim(0, 1)
         ax.set_ylim(0, 1)
         ax.set_xlabel("trust when asked")
-        ax.legend(fontsize=6, loc="upper left")
+        if k_ax == 0:  # (each model's ECE is in the report's tables)
+            ax.legend(fontsize=7, loc="lower right")
     axes[0][0].set_ylabel("share of advice that helped")
     fig.suptitle("reliability diagrams: trust in the instructor asked against its advice's outcome", fontsize=10)
     fig.tight_layout()
