@@ -172,7 +172,7 @@ def ray_head(tmp_path):
                             env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     import socket
 
-    deadline = time.monotonic() + 90
+    deadline = time.monotonic() + 180  # a loaded machine takes its time
     while time.monotonic() < deadline:
         try:
             socket.create_connection(("127.0.0.1", port), timeout=1).close()
@@ -185,13 +185,15 @@ def ray_head(tmp_path):
     try:
         yield f"127.0.0.1:{port}"
     finally:  # the head and every process it started (they keep its process group)
-        os.killpg(head.pid, signal.SIGTERM)
-        try:
-            head.wait(timeout=5)
-        except subprocess.TimeoutExpired:
-            pass
-        os.killpg(head.pid, signal.SIGKILL)
-        head.wait()
+        for sig, grace in ((signal.SIGTERM, 5), (signal.SIGKILL, None)):
+            try:
+                os.killpg(head.pid, sig)
+            except ProcessLookupError:  # all gone already
+                break
+            try:
+                head.wait(timeout=grace)
+            except subprocess.TimeoutExpired:
+                pass
         shutil.rmtree(temp, ignore_errors=True)
 
 
