@@ -13,10 +13,10 @@ Modes (``--transports``, comma-separated):
 Each timing runs `trustlab experiment` in a fresh process with the tree's defaults (in-process and
 core: a worker per core). The protocol is read from the agent's database (its experiment's first
 session created to its last step written: what the protocol targets are about); the whole command
-is the process' wall time. Where the rest goes is read from outside the command: the time of its
-first line (start-up: imports), of the line announcing the services started (``http``), the
-protocol's bounds, and after its last step, the times the run records, summary.json, the last
-figure and report.md were written, then the exit.
+is the process' wall time, and the rest the difference. Where the rest goes is read from outside
+the command: the time of its first line (start-up: imports), of the line announcing the services
+started (``http``), the protocol's bounds, and after its last step, the times the run records,
+summary.json, the last figure and report.md were written, then the exit.
 
 ``--baseline REV`` times another tree too (checked out into a temporary git worktree and run with
 the same virtual environment), the two alternated within each round (the order flipped from one
@@ -94,9 +94,10 @@ def urls_env() -> dict[str, str]:
 class Tree:
     """A source tree to time: its environment, and its running services for ``http-running``."""
 
-    def __init__(self, path: Path, label: str, tmp: Path) -> None:
+    def __init__(self, path: Path, label: str, tmp: Path, before: tuple[str, ...] = ()) -> None:
+        """``before``: folders put before the tree on PYTHONPATH."""
         self.path, self.label, self.tmp = path, label, tmp
-        self.env = os.environ | {"PYTHONPATH": str(path), "PYTHONUNBUFFERED": "1"}
+        self.env = os.environ | {"PYTHONPATH": os.pathsep.join([*before, str(path)]), "PYTHONUNBUFFERED": "1"}
         self.up: subprocess.Popen | None = None
         self.up_env: dict[str, str] = {}
         self.up_db = tmp / f"{label}-up-agent.sqlite"
@@ -134,7 +135,8 @@ class Tree:
         env = self.up_env if mode == "http-running" else self.env | urls_env()
         transport = "http" if mode.startswith("http") else mode
         cmd = [sys.executable, "-m", "trustlab", "experiment", "--runs", str(args.runs), "--iterations",
-               str(args.iterations), "--transport", transport, "--seed", str(args.seed), "--out", str(out)]
+               str(args.iterations), "--transport", transport, "--seed", str(getattr(args, "seed", 1)),
+               "--out", str(out)]
         lines: list[tuple[float, str]] = []
         t0 = time.time()
         proc = subprocess.Popen(cmd, cwd=self.path, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
@@ -159,6 +161,13 @@ class Tree:
                       written=written)
 
 
+def run(tree: Path, transport: str, args, out: Path, path: tuple[str, ...] = ()) -> tuple[float, float]:
+    """(protocol seconds, whole command seconds) of one `trustlab experiment` in ``tree`` (over http:
+    the services started by the command); ``path``: folders put before the tree on PYTHONPATH."""
+    timing = Tree(tree, out.name, out.parent, before=path).run(transport, args, out)
+    return timing.protocol_seconds, timing.wall
+
+
 def median(values: list[float]) -> str:
     """The median, with the range when there is more than one value."""
     if not values:
@@ -172,8 +181,10 @@ def report(mode: str, label: str, timings: list[Timing], steps: int) -> list[str
     whole = [t.wall for t in timings]
     proto = [t.protocol_seconds for t in timings]
     ratio = [t.wall / t.protocol_seconds for t in timings]
+    rest = [t.wall - t.protocol_seconds for t in timings]
     lines = [f"{mode:>12} {label:>8}: whole command {median(whole)} s, protocol {median(proto)} s "
-             f"({steps / statistics.median(proto):.0f} steps/s), whole / protocol {median(ratio)}"]
+             f"({steps / statistics.median(proto):.0f} steps/s), the rest {median(rest)} s, "
+             f"whole / protocol {median(ratio)}"]
     before = [t.protocol[0] for t in timings]
     parts = [f"first line {median([t.first_line for t in timings])}"]
     launched = [t.launched[1] - t.launched[0] for t in timings if t.launched]
@@ -240,7 +251,8 @@ def main() -> None:
                         t = tree.run(mode, args, out)
                         timings.setdefault((mode, tree.label), []).append(t)
                         print(f"  round {r + 1} {mode:>12} {tree.label:>8}: whole command {t.wall:6.1f} s, "
-                              f"protocol {t.protocol_seconds:6.1f} s", flush=True)
+                              f"protocol {t.protocol_seconds:6.1f} s, the rest {t.wall - t.protocol_seconds:5.1f} s",
+                              flush=True)
         finally:
             for tree in trees:
                 tree.stop_services()
@@ -261,8 +273,10 @@ def main() -> None:
                 now, base = (statistics.median(t.wall for t in timings[(mode, tr.label)]) for tr in trees)
                 pnow, pbase = (statistics.median(t.protocol_seconds for t in timings[(mode, tr.label)])
                                for tr in trees)
+                rnow, rbase = (statistics.median(t.wall - t.protocol_seconds for t in timings[(mode, tr.label)])
+                               for tr in trees)
                 print(f"{'':>22}  {trees[1].label} / now: whole command {base / now:.2f}x, "
-                      f"protocol {pbase / pnow:.2f}x")
+                      f"protocol {pbase / pnow:.2f}x, the rest {rbase / rnow:.2f}x")
 
 
 if __name__ == "__main__":

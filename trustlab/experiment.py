@@ -17,6 +17,7 @@ import asyncio
 import contextlib
 import json
 import os
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -150,9 +151,11 @@ def configured_urls() -> dict[str, str]:
 
 
 @contextlib.asynccontextmanager
-async def connected(opts: ExperimentOptions, out: Path, console: Console, db: str = "agent.sqlite"):
+async def connected(opts: ExperimentOptions, out: Path, console: Console, db: str = "agent.sqlite",
+                    defer: Callable[[Callable[[], None]], Any] | None = None):
     """Yields (agent client, screen client), starting the services when needed (their
-    agent's database: ``out / db``)."""
+    agent's database: ``out / db``). Services it started are stopped on the way out; given
+    ``defer``, in a thread whose join is handed to it (the caller's analysis goes on meanwhile)."""
     if opts.transport == "core":
         from trustlab.core import core_system
 
@@ -206,7 +209,11 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
     finally:
         await agent.aclose()
         await screen.aclose()
-        if launcher is not None:
+        if launcher is not None and defer is not None:
+            stopping = threading.Thread(target=launcher.stop, name="trustlab-stop-services")
+            stopping.start()
+            defer(stopping.join)
+        elif launcher is not None:
             await asyncio.to_thread(launcher.stop)
 
 
@@ -350,10 +357,11 @@ async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo
 
 
 async def run_here(opts: ExperimentOptions, out: Path, console: Console,
-                   on_start: Callable[[], None] | None = None) -> None:
+                   on_start: Callable[[], None] | None = None,
+                   defer: Callable[[Callable[[], None]], Any] | None = None) -> None:
     """The whole experiment from this process: every run's files in ``out``; ``on_start`` is
-    called once the services answer and the experiment is posted."""
-    async with connected(opts, out, console) as (agent, screen):
+    called once the services answer and the experiment is posted; ``defer`` as :func:`connected`'s."""
+    async with connected(opts, out, console, defer=defer) as (agent, screen):
         info = await agent.create_experiment(opts.request())
         (out / "experiment.json").write_text(json.dumps({"id": info.id, **opts.request().model_dump()}, indent=2))
         console.print(f"experiment {info.id}: {len(info.sessions)} runs x {opts.iterations} steps -> {out}")

@@ -35,7 +35,7 @@ ORDER = ("memory", "screen", "instructors", "agent")
 LOG_LEVEL = "warning"  #: uvicorn's level for launched services: errors, not one line per request
 TAIL = 20  #: lines of a service's output kept to explain a failed start
 #: seconds between two looks at the services while they start: a look at one still starting is a
-#: refused connection (uvicorn listens once the app's start-up is done), ~0.1 ms
+#: refused connection (uvicorn listens once the app's start-up is done), next to nothing
 POLL = 0.01
 
 

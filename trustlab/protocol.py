@@ -7,12 +7,14 @@ folder that `trustlab analyze` reads, and this adds summary.json, report.md and 
 The figures are drawn by a pool of processes (trustlab/analysis/drawing.py) started while the
 protocol runs, so that their matplotlib is imported by then: from this process, once the
 experiment is posted (the steps run in the services, or on one core of this process); over
-worker processes, which use every core, once the first of them has finished its runs.
+worker processes, which use every core, once the first of them has finished its runs. The
+services an experiment started for itself are stopped while the analysis runs.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 
 from rich.console import Console
 
@@ -33,10 +35,10 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
         probe.unlink()
     except OSError as exc:
         raise ExperimentError(f"cannot write results to {out}: {exc}") from exc
-    with FigurePool() as pool:
+    with FigurePool() as pool, contextlib.ExitStack() as stopped:  # (the services stopped, then the pool)
         if workers > 1:
             await run_in_workers(opts, out, workers, console, on_first_done=pool.start)
         else:
-            await run_here(opts, out, console, on_start=pool.start)
+            await run_here(opts, out, console, on_start=pool.start, defer=stopped.callback)
         pool.start()  # (started already, unless the experiment had nothing to run)
         return await asyncio.to_thread(analyze, out, out, pool=pool.executor)

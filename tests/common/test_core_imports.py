@@ -64,7 +64,7 @@ def test_the_probe_sees_the_framework_where_it_is():
 
 
 def test_the_core_transport_loads_no_web_stack():
-    """A worker of `--transport core` imports its system without FastAPI or aiohttp (0.5 s a process)."""
+    """A worker of `--transport core` imports its system without FastAPI or aiohttp (docs/performance.md)."""
     probe = ("import json, sys; import trustlab.workers, trustlab.core; "
              "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
              "('fastapi', 'starlette', 'aiohttp', 'uvicorn', 'matplotlib'))))")

@@ -115,7 +115,8 @@ def rank_correlation(a: Sequence[float | None], b: Sequence[float | None]) -> fl
     where it is not defined: a NaN, or a side that is constant).
 
     scipy.stats.spearmanr's figure, computed as it does (Pearson's correlation of the
-    average ranks, ``np.corrcoef``), without importing scipy.stats (1-1.5 s)."""
+    average ranks, ``np.corrcoef``), without importing scipy.stats (most of an analysis'
+    time besides the figures: docs/performance.md)."""
     pairs = [(x, y) for x, y in zip(a, b) if x is not None and y is not None]
     if len(pairs) < 3:
         return None

@@ -13,6 +13,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import threading
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from pathlib import Path
@@ -69,14 +70,16 @@ class FigurePool:
             return
         # ignored in the children (an ignored signal stays ignored across exec): Ctrl-C is the
         # caller's to handle, and must not break the pool halfway through a figure
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        main = threading.current_thread() is threading.main_thread()  # (only it may set handlers)
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
         try:
             self.executor = ProcessPoolExecutor(self.processes, mp_context=multiprocessing.get_context("spawn"),
                                                 initializer=_warm_up)
             for _ in range(self.processes):  # a process is spawned per task submitted, up to the pool's size
                 self.executor.submit(_started)
         finally:
-            signal.signal(signal.SIGINT, previous)
+            if main:
+                signal.signal(signal.SIGINT, previous)
 
     def close(self) -> None:
         if self.executor is not None:
