@@ -69,7 +69,8 @@ def test_it_writes_the_summary_report_figures_and_records(first):
 
 
 def test_the_step_records_are_the_agents_and_the_caregiver_follows_the_learner(first):
-    fields = [f.name for f in dataclasses.fields(StepRecord)]
+    # a one-instructor session's record: every field but the choosing sessions' two
+    fields = [f.name for f in dataclasses.fields(StepRecord) if f.name not in ("asked_instructor", "trust")]
     cg_fields = [f.name for f in dataclasses.fields(CaregiverStep)]
     for name in CONDITIONS:
         steps = _lines(first / "runs" / name / "run_0.steps.jsonl")
