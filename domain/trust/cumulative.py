@@ -1,6 +1,7 @@
 """``cumulative``: the study's rule. The instructors are asked in turn, round after round, until
-each has advised ``rounds`` times (the study's sessions with each), then the robot trusts, once and for good, the one whose advice
-brought the highest mean reward (the study's highest average cumulative reward)."""
+each has advised ``rounds`` times (the study's sessions with each), then the robot trusts, once
+and for good, the one whose advice brought the highest mean reward (the study's highest average
+cumulative reward)."""
 
 from __future__ import annotations
 
