@@ -98,7 +98,7 @@ def test_a_scene_folder_is_found_beside_the_sweep_file(tmp_path):
     ({"fixed": {"epsilon": 0.3}, "sweep": {"epsilon": [0.1]}}, "'epsilon' is both in"),
     ({"sweep": {"epsilon": [0.1, 1.5]}}, "not a valid experiment.*epsilon"),
     ({"fixed": {"q_low": 0.0, "q_high": -1.0}}, "q_low must be below q_high"),
-    ({"sweep": {"reliability": [0.2, 0.8]}}, r"reliability is a parameter of mixed, and no instructor of the trial "
+    ({"sweep": {"reliability": [0.2, 0.8]}}, r"reliability is a parameter of mixed and scheduled; no instructor of the trial "
                                              r"\(reliable, less-reliable, random\) takes it"),
     ({"fixed": {"instructors": ["reliable", "mixed"]}, "sweep": {"reliability": [0.5, 1.5]}},
      r"reliability = 1.5 \(for 'mixed'\): reliability must be within \[0, 1\]"),

@@ -378,7 +378,7 @@ def _instructor_params(p: Mapping[str, Any]) -> dict[str, float]:
         takers = [name for name in dict.fromkeys(p["instructors"]) if key in STRATEGIES[name].params]
         if not takers:
             owners = [name for name, s in STRATEGIES.items() if key in s.params]
-            raise SweepConfigError(f"{key} is a parameter of {', '.join(owners)}, and no instructor of the trial "
+            raise SweepConfigError(f"{key} is a parameter of {' and '.join(owners)}; no instructor of the trial "
                                    f"({', '.join(p['instructors'])}) takes it: add {owners[0]!r} to instructors")
         if not isinstance(value, (int, float)) or isinstance(value, bool):
             raise SweepConfigError(f"{key} must be a number, got {value!r}")
