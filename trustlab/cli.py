@@ -196,7 +196,7 @@ def experiment(
     workers: int = typer.Option(None, min=1, help="processes sharing the runs, each with an in-process system "
                                 "of its own (inprocess and core only; default: min(cores, runs))"),
     detach: bool = typer.Option(False, "--detach", help="post the experiment to the running agent, print its id "
-                                "and return (follow it with `trustlab sessions`, stop it with `trustlab cancel`)"),
+                                "and return (follow it with `trustlab attach`, stop it with `trustlab cancel`)"),
     agent_wait: float = typer.Option(120.0, min=0, help="seconds to wait for an agent that stops answering "
                                      "(restarting) before giving up"),
     camera: Path = typer.Option(None, help="a calibrated profile (`trustlab calibrate`'s profile.json) or a JSON "
@@ -305,6 +305,40 @@ def cancel(
         typer.echo(line)
     if refused:
         _fail("\n  ".join(["not cancelled:", *refused]))
+
+
+@app.command()
+def attach(
+    experiment_id: str = typer.Argument(..., metavar="ID", help="the experiment's id (as `trustlab experiment "
+                                        "--detach` prints it, beside its sessions in `trustlab sessions`)"),
+    out: Path = typer.Option(None, help="results folder (default results/<timestamp>)"),
+    agent_wait: float = typer.Option(120.0, min=0, help="seconds to wait for an agent that stops answering "
+                                     "(restarting) before giving up"),
+) -> None:
+    """Follow an experiment posted earlier (at TRUSTLAB_AGENT_URL) and write its results folder.
+
+    The same progress and results folder as a foreground `trustlab experiment`, from the agent's
+    records; an experiment that ended is written at once, a cancelled one as far as it ran.
+    Ctrl-C detaches and leaves the experiment running (exit code 130).
+    """
+    from rich.console import Console
+
+    from trustlab.experiment import ExperimentOptions, print_decision
+    from trustlab.protocol import attach_experiment
+
+    console = Console()
+    out_dir = ExperimentOptions(out=out).out_dir()
+    try:
+        summary, info = asyncio.run(attach_experiment(experiment_id, out_dir, console, agent_wait))
+    except KeyboardInterrupt:
+        raise typer.Exit(130) from None
+    chooser = info.sessions[0].config.get("trust_model") if info.sessions else None
+    if chooser:
+        from trustlab.trust.choosing import print_choosing
+
+        print_choosing(out_dir, chooser["name"], len(info.sessions), console)
+        return
+    print_decision(summary, out_dir, console)
 
 
 @app.command()

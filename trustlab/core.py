@@ -197,8 +197,8 @@ class CoreAgent:
                 self.store.set_status(session_id, "cancelled")
         return experiment_info(self.store, experiment_id)
 
-    async def steps(self, session_id: str, offset: int = 0) -> list[dict]:
-        return self.store.steps(session_id, offset=offset)
+    async def steps(self, session_id: str, offset: int = 0, limit: int | None = None) -> list[dict]:
+        return self.store.steps(session_id, offset=offset, limit=limit)
 
     async def record(self, session_id: str) -> dict:
         row = self.store.session(session_id)

@@ -28,7 +28,7 @@ from typing import TYPE_CHECKING, Any
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
-from domain.errors import Invalid, Unavailable
+from domain.errors import Invalid, NotFound, Unavailable
 from domain.metrics import STUDY_INSTRUCTORS
 from domain.perception import PERCEPTIONS
 from domain.records import RunRecord, run_path
@@ -44,6 +44,8 @@ if TYPE_CHECKING:  # the clients (httpx, aiohttp) are imported where a transport
 TRANSPORTS = ("http", "inprocess", "core")
 #: the transports whose systems live in this process, so that worker processes can share the runs
 LOCAL_TRANSPORTS = ("inprocess", "core")
+#: steps asked of the agent at a time when a run's steps are written
+STEPS_PAGE = 10_000
 
 
 class ExperimentError(Unavailable):
@@ -53,6 +55,10 @@ class ExperimentError(Unavailable):
 
 class OptionsError(Invalid, ExperimentError):
     """Options of an experiment that do not go together (the command line's: its exit code is 2)."""
+
+
+class UnknownExperiment(NotFound, ExperimentError):
+    """The agent has no experiment of the id given."""
 
 
 @dataclass
@@ -336,14 +342,17 @@ async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo
     """Write every run's steps so far, and the record of each finished run (and the scene's
     picture); returns how many runs finished (an interrupted run keeps its steps here and in
     the agent's database). The runs are asked for at once: over HTTP the agent encodes one
-    while this process writes another."""
+    while this process writes another; their steps come :data:`STEPS_PAGE` at a time."""
 
     async def one(s: SessionInfo) -> bool:
         path = run_path(out, s.instructor, s.config.get("run") or 0)
         path.parent.mkdir(parents=True, exist_ok=True)
-        steps = await agent.steps(s.id)
         tmp = path.with_name(path.stem + ".steps.jsonl.tmp")
-        tmp.write_text("".join(json.dumps(step) + "\n" for step in steps), encoding="utf-8")
+        with tmp.open("w", encoding="utf-8") as f:  # page by page: a page of steps in memory at a time
+            offset = 0
+            while page := await agent.steps(s.id, offset=offset, limit=STEPS_PAGE):
+                f.write("".join(json.dumps(step) + "\n" for step in page))
+                offset = page[-1]["step"]
         tmp.replace(path.with_name(path.stem + ".steps.jsonl"))
         if s.status != "done":
             return False
@@ -426,9 +435,68 @@ async def post_detached(opts: ExperimentOptions, console: Console) -> Experiment
     async with AgentClient(url, timeout=30) as agent:
         info = await agent.create_experiment(opts.request())
     for line in (f"experiment {info.id} posted to the agent at {url}: {len(info.sessions)} runs x {opts.iterations} "
-                 "steps", f"  follow  trustlab sessions   or   curl {url}/experiments/{info.id}",
+                 "steps", f"  follow  trustlab attach {info.id}   (its results folder once it ends; or "
+                 f"trustlab sessions, curl {url}/experiments/{info.id})",
                  f"  cancel  trustlab cancel {info.id}"):
         console.print(line, soft_wrap=True, highlight=False)
+    return info
+
+
+def options_of(info: ExperimentInfo, out: Path, agent_wait: float) -> ExperimentOptions:
+    """What the progress display and the results folder need of a posted experiment, from the
+    agent's view of it: its sessions, named and ordered (instructor, run) as the request's."""
+    names = tuple(dict.fromkeys(s.instructor for s in info.sessions))
+    return ExperimentOptions(runs=max(len(info.sessions) // max(len(names), 1), 1), instructors=names,
+                             iterations=max(info.steps_total // max(len(info.sessions), 1), 1), out=out,
+                             agent_wait=agent_wait)
+
+
+async def attach(experiment_id: str, out: Path, console: Console, agent_wait: float = 120.0,
+                 on_start: Callable[[], None] | None = None) -> ExperimentInfo:
+    """`trustlab attach`: follow an experiment posted earlier (running, queued, paused or ended) in
+    the agent at TRUSTLAB_AGENT_URL with :func:`follow`'s display, then write its runs into
+    ``out`` with :func:`collect`, as :func:`run_here` does. Ctrl-C detaches: the experiment goes on."""
+    from services.agent.client import AgentClient
+    from services.common.client import ServiceError
+    from services.screen.client import ScreenClient
+    from trustlab.launcher import healthy
+
+    urls = configured_urls()
+    async with AgentClient(urls["agent"], timeout=30) as agent, ScreenClient(urls["screen"], timeout=30) as screen:
+        try:
+            info = await agent.experiment(experiment_id)
+        except ServiceError as exc:
+            if exc.status == 404:
+                raise UnknownExperiment(f"no experiment {experiment_id!r} at {agent.base_url} (`trustlab sessions` "
+                                        "shows the experiments beside their sessions)") from exc
+            if exc.unreachable:
+                raise ExperimentError(f"no agent answers at {agent.base_url}: point TRUSTLAB_AGENT_URL at the "
+                                      f"agent that runs experiment {experiment_id}") from exc
+            raise
+        opts = options_of(info, out, agent_wait)
+        (out / "experiment.json").write_text(json.dumps({"id": info.id, "agent": agent.base_url}, indent=2))
+        console.print(f"attached to experiment {info.id} at {agent.base_url}: {len(info.sessions)} runs x "
+                      f"{opts.iterations} steps -> {out}", soft_wrap=True, highlight=False)
+        if on_start is not None:
+            on_start()
+        try:
+            info = await follow(agent, info, opts, console)
+        except (asyncio.CancelledError, KeyboardInterrupt):
+            console.print(f"[yellow]detached: experiment {info.id} goes on in the agent; `trustlab attach "
+                          f"{info.id}` follows it again, `trustlab cancel {info.id}` stops it[/yellow]",
+                          soft_wrap=True, highlight=False)
+            raise
+        scene = await asyncio.to_thread(healthy, urls["screen"])
+        if not scene:
+            console.print(f"[yellow]no screen answers at {urls['screen']}: the scene's picture is left out "
+                          "(TRUSTLAB_SCREEN_URL)[/yellow]")
+        written = await collect(agent, screen, info, out, scene=scene)
+    if info.status == "failed":
+        raise runs_failed([failure(s) for s in info.sessions if s.status == "failed"], written, out)
+    if info.status == "cancelled":
+        raise ExperimentError(f"experiment {info.id} was cancelled in the agent: what ran is written to {out} "
+                              f"({written} finished run(s) and the steps of every run; `trustlab analyze {out}` "
+                              "summarises the finished ones)")
     return info
 
 

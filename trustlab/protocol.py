@@ -2,7 +2,8 @@
 
 The experiment runs from this process (trustlab/experiment.py) or split over worker
 processes with an in-process system each (trustlab/workers.py); either writes the results
-folder that `trustlab analyze` reads, and this adds summary.json, report.md and the figures.
+folder that `trustlab analyze` reads, and this adds summary.json, report.md and the figures;
+`trustlab attach` writes the same folder of an experiment posted earlier (``--detach``).
 
 The figures are drawn by a pool of processes (trustlab/analysis/drawing.py) started while the
 protocol runs, so that their matplotlib is imported by then: from this process, once the
@@ -15,19 +16,18 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from pathlib import Path
 
 from rich.console import Console
 
+from services.agent.schemas import ExperimentInfo
 from trustlab.analysis.drawing import FigurePool
 from trustlab.analysis.folder import analyze
-from trustlab.experiment import ExperimentError, ExperimentOptions, run_here
+from trustlab.experiment import ExperimentError, ExperimentOptions, attach, run_here
 from trustlab.workers import run_in_workers
 
 
-async def run_experiment(opts: ExperimentOptions, console: Console | None = None) -> dict:
-    console = console or Console()
-    out = opts.out_dir()
-    workers = opts.processes()
+def writable(out: Path) -> None:
     try:
         out.mkdir(parents=True, exist_ok=True)
         probe = out / ".write-test"
@@ -35,6 +35,13 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
         probe.unlink()
     except OSError as exc:
         raise ExperimentError(f"cannot write results to {out}: {exc}") from exc
+
+
+async def run_experiment(opts: ExperimentOptions, console: Console | None = None) -> dict:
+    console = console or Console()
+    out = opts.out_dir()
+    workers = opts.processes()
+    writable(out)
     with FigurePool() as pool, contextlib.ExitStack() as stopped:  # (the services stopped, then the pool)
         if workers > 1:
             await run_in_workers(opts, out, workers, console, on_first_done=pool.start)
@@ -42,3 +49,15 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
             await run_here(opts, out, console, on_start=pool.start, defer=stopped.callback)
         pool.start()  # (started already, unless the experiment had nothing to run)
         return await asyncio.to_thread(analyze, out, out, pool=pool.executor)
+
+
+async def attach_experiment(experiment_id: str, out: Path, console: Console | None = None,
+                            agent_wait: float = 120.0) -> tuple[dict, ExperimentInfo]:
+    """`trustlab attach`: an experiment posted earlier followed to its end, its runs written and
+    analysed into ``out`` as a foreground run's; returns the summary and the experiment."""
+    console = console or Console()
+    writable(out)
+    with FigurePool() as pool:
+        info = await attach(experiment_id, out, console, agent_wait, on_start=pool.start)
+        pool.start()
+        return await asyncio.to_thread(analyze, out, out, pool=pool.executor), info

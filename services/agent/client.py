@@ -17,8 +17,10 @@ class AgentClient(ServiceClient):
     async def session(self, session_id: str) -> SessionInfo:
         return SessionInfo.model_validate(await self.get_json(f"/sessions/{session_id}"))
 
-    async def steps(self, session_id: str, offset: int = 0) -> list[dict]:
-        return await self.get_json(f"/sessions/{session_id}/steps", params={"offset": offset})
+    async def steps(self, session_id: str, offset: int = 0, limit: int | None = None) -> list[dict]:
+        """The session's steps after step ``offset``, at most ``limit`` of them (None: all)."""
+        params = {"offset": offset} if limit is None else {"offset": offset, "limit": limit}
+        return await self.get_json(f"/sessions/{session_id}/steps", params=params)
 
     async def record(self, session_id: str) -> dict:
         """The finished session as a run record (trustlab.analysis.RunRecord.to_dict())."""
