@@ -158,10 +158,12 @@ def configured_urls() -> dict[str, str]:
 
 @contextlib.asynccontextmanager
 async def connected(opts: ExperimentOptions, out: Path, console: Console, db: str = "agent.sqlite",
-                    defer: Callable[[Callable[[], None]], Any] | None = None):
+                    defer: Callable[[Callable[[], None]], Any] | None = None,
+                    on_launch: Callable[[Any], None] | None = None):
     """Yields (agent client, screen client), starting the services when needed (their
-    agent's database: ``out / db``). Services it started are stopped on the way out; given
-    ``defer``, in a thread whose join is handed to it (the caller's analysis goes on meanwhile)."""
+    agent's database: ``out / db``; ``on_launch`` is handed the launcher that started them).
+    Services it started are stopped on the way out; given ``defer``, in a thread whose join is
+    handed to it (the caller's analysis goes on meanwhile)."""
     if opts.transport == "core":
         from trustlab.core import core_system
 
@@ -205,6 +207,8 @@ async def connected(opts: ExperimentOptions, out: Path, console: Console, db: st
         except LaunchError as exc:
             raise ExperimentError(f"cannot start the services: {exc}") from exc
         urls = launcher.urls
+        if on_launch is not None:
+            on_launch(launcher)
     else:
         down = ", ".join(f"{n} ({urls[n]})" for n, ok in up.items() if not ok)
         raise ExperimentError(f"some services answer but not all: {down} do not. Start them, or stop the "
@@ -294,11 +298,13 @@ def failure(s: SessionInfo) -> str:
     return f"{s.instructor} run {s.config.get('run', 0) + 1}: {s.error}"
 
 
-async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptions, console: Console) -> ExperimentInfo:
+async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptions, console: Console,
+                 gone: Callable[[], str | None] = lambda: None) -> ExperimentInfo:
     """Progress bars until every session has finished (or one failed, or was cancelled).
 
     An agent that stops answering is waited for, up to ``opts.agent_wait`` seconds, the wait on
     the progress display; back (restarted on its database), it has resumed the sessions itself.
+    An agent this command started is not waited for once ``gone()`` says its process exited.
     """
     from services.common.client import ServiceError
 
@@ -310,6 +316,9 @@ async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptio
             except ServiceError as exc:
                 if not exc.unreachable:
                     raise
+                exited = gone()
+                if exited is not None:
+                    raise ExperimentError(f"{exited}\nexperiment {info.id} stopped with it") from exc
                 now = time.monotonic()
                 if lost_at is None:
                     lost_at = now
@@ -370,7 +379,8 @@ async def run_here(opts: ExperimentOptions, out: Path, console: Console,
                    defer: Callable[[Callable[[], None]], Any] | None = None) -> None:
     """The whole experiment from this process: every run's files in ``out``; ``on_start`` is
     called once the services answer and the experiment is posted; ``defer`` as :func:`connected`'s."""
-    async with connected(opts, out, console, defer=defer) as (agent, screen):
+    launched = []  # the launcher, when this command starts the services itself
+    async with connected(opts, out, console, defer=defer, on_launch=launched.append) as (agent, screen):
         info = await agent.create_experiment(opts.request())
         (out / "experiment.json").write_text(json.dumps({"id": info.id, **opts.request().model_dump()}, indent=2))
         console.print(f"experiment {info.id}: {len(info.sessions)} runs x {opts.iterations} steps -> {out}")
@@ -378,7 +388,8 @@ async def run_here(opts: ExperimentOptions, out: Path, console: Console,
             on_start()
         done = None  # the experiment as its last poll saw it finished: not asked for again
         try:
-            info = await follow(agent, info, opts, console)
+            info = await follow(agent, info, opts, console,
+                                gone=lambda: launched[0].exited("agent") if launched else None)
             done = info if info.status == "done" else None
         except (asyncio.CancelledError, KeyboardInterrupt):  # Ctrl-C: the agent stops it too
             await cancel_posted(agent, info.id, console)

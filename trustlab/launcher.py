@@ -226,6 +226,15 @@ class Launcher:
     def dead(self) -> list[str]:
         return [name for name, proc in self.processes.items() if proc.poll() is not None]
 
+    def exited(self, name: str) -> str | None:
+        """What to tell of service ``name`` if the process this launcher started has exited
+        (its exit code and last output), else None."""
+        proc = self.processes.get(name)
+        if proc is None or proc.poll() is None:
+            return None
+        return (f"the {name} this command started exited (exit code {proc.returncode}); "
+                f"its last output:\n{self.tail(name)}")
+
     def _pump(self, name: str, proc: subprocess.Popen) -> None:
         width = max(len(n) for n in ORDER)
         for line in proc.stdout:
