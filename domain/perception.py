@@ -64,15 +64,18 @@ PERCEPTIONS: dict[str, PerceptionProfile] = {p.name: p for p in (
     PerceptionProfile(
         "clean", "the pipeline the memory service started with",
         Pipeline(crop="screen", resize="area", threshold="otsu", order=3, energy="flips"),
-        # the camera's defaults before the study's calibration set them: a centred screen,
-        # strong pose jitter, fixed room light
-        camera={"screen_fraction": 0.55, "screen_center": (0.5, 0.5), "max_yaw_deg": 4.0, "max_pitch_deg": 3.0,
-                "max_roll_deg": 3.0, "max_scale_jitter": 0.08, "gain": (0.8, 1.1), "offset": (-12.0, 12.0),
-                "run_gain": (1.0, 1.0), "run_offset": (0.0, 0.0), "noise_sigma": 4.0}),
+        # the camera before the study's calibration: a centred screen, strong pose jitter, fixed
+        # room light, and light taken as linear in the levels (no gammas; the panel's levels
+        # 28-235 of the camera's 255 at the mean gain)
+        camera={"screen_fraction": 0.55, "screen_center": (0.5, 0.5), "pixel_aspect": 1.0, "max_yaw_deg": 4.0,
+                "max_pitch_deg": 3.0, "max_roll_deg": 3.0, "max_scale_jitter": 0.08, "run_shift_px": 0.0,
+                "run_scale_jitter": 0.0, "display_gamma": 1.0, "camera_gamma": 1.0, "panel_black": 28 / 235,
+                "exposure": 235 / 255, "blur_sigma": (0.4, 1.2), "gain": (0.8, 1.1), "max_tint": 0.04,
+                "offset": (-12.0, 12.0), "noise_sigma": 4.0}),
     PerceptionProfile(
         "study", "what the study's robot did (its Source/hopfield_helpers.py), with the calibrated camera",
         # U: the calibration's (trustlab/calibration/study-profile.json)
-        Pipeline(crop="fixed", resize="linear", threshold=125, order=2, energy="study", energy_window=5593)),
+        Pipeline(crop="fixed", resize="linear", threshold=125, order=2, energy="study", energy_window=6500)),
 )}
 #: a profile's name, as settings, requests and answers take it (a ``Literal`` of the names above)
 PerceptionName = Literal[tuple(PERCEPTIONS)]

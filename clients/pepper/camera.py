@@ -1,32 +1,36 @@
 """The simulated robot's camera: what Pepper's top camera sees when it looks at the monitor.
 
-:meth:`CameraModel.film` places the monitor frame (the screen service's ``/frame.png``)
-as a bright screen inside a dark bezel in front of a dimmer room, seen from a small
-random head pose (a homography ``K R K^-1`` of the camera's rotation, plus a distance
-jitter), then blurs it, changes the lighting, adds sensor noise and optionally
-JPEG-compresses it. Every draw comes from the ``rng`` handed in, in one fixed order
-whatever the colour, so one seed gives one film, and a gray and a BGR film of the same
+:meth:`CameraModel.film` films the monitor frame (the screen service's ``/frame.png``) as
+light: the panel turns the frame's levels into luminance (its gamma and black level), the
+picture lands on the sensor reduced by area (each sensor pixel integrates the light on it)
+inside a dark bezel in front of a dimmer room, seen from the robot's pose (a homography
+``K R K^-1`` of the camera's rotation, plus its distance), blurred by the focus, exposed and
+encoded by the camera's gamma; the sensor's noise is added to the output levels and the
+film optionally JPEG-compressed. Every draw comes from the ``rng`` handed in, in one fixed
+order whatever the colour, so one seed gives one film, and a gray and a BGR film of the same
 draws show the same picture. The noise makes repeated perceptions of one cell differ a
 little, as on the robot.
 
-The defaults are the camera ``trustlab calibrate`` fitted to the study's recorded
-sessions (``trustlab/calibration/study-profile.json``): the robot sees the screen low and
-to the right, where the study's fixed crop takes it, holds its head almost still, and the
-room's light changes from run to run (:meth:`CameraModel.for_run`) and a little from look
-to look. A perception profile may film with other fields (:mod:`domain.perception`: the
-``clean`` profile's camera, a centred screen and strong head jitter).
+Every parameter is physical (the robot's pose and distance, the lens, the focus, exposure,
+sensor noise, the monitor's gamma and black): none is keyed to a cell, a grid position or a
+pattern. The defaults are the study's set-up: the picture where the study's fixed crop
+(rows 232:452, columns 238:464 of 640x480) was chosen to frame it, the robot standing
+still through a run (:meth:`CameraModel.for_run` draws where it stands, within a pixel, and
+the room's light, steady here), the camera's exposure and noise as ``trustlab calibrate``
+fitted them to the study's recorded sessions (``trustlab/calibration/study-profile.json``).
+A perception profile may film with other fields (:mod:`domain.perception`: the ``clean``
+profile's camera, a centred screen, strong head jitter, light linear in the levels).
 
-``color="gray"`` films the luma channel only, as NAOqi's kYuvColorSpace (0) gives it:
-one lighting curve whose gain is the white balance and tint weighed as a luma
-conversion weighs B, G and R. ``color="bgr"`` films kBGR: one curve per channel.
+``color="gray"`` films the luma channel only, as NAOqi's kYuvColorSpace (0) gives it: the
+luma of the three encoded channels, each exposed with its white balance and tint.
+``color="bgr"`` films kBGR.
 
-Speed (``bench/bench_camera.py``; its figures in docs/performance.md): the panel-levelled
-frame is kept per read-only frame; the room and the sensor noise bank are made once; a call
-warps only the screen's bounding box (with a constant border, which warps faster than a
-transparent one), blurs only the screen and bezel (the room
-around them is smooth), renders a gray frame in one channel, and lights each output
-channel and adds a randomly shifted window of the noise bank in one pass
-(``addWeighted``) instead of drawing fresh noise. All draws are one ``rng.random`` call.
+Speed (``bench/bench_camera.py``; its figures in docs/performance.md): the frame's luminance
+reduced to its size on the sensor is kept per read-only frame and size; the room is kept
+encoded per exposure; a call renders in light only the bezel's box and the blur's reach
+around it, and adds a randomly shifted window of a fixed noise bank in the same pass that
+saturates the output to uint8 (``addWeighted``) instead of drawing fresh noise. All draws are
+one ``rng.random`` call.
 """
 
 from __future__ import annotations
@@ -50,10 +54,11 @@ VFOV_DEG = 43.7
 Color = Literal["gray", "bgr"]
 COLORS: tuple[str, ...] = get_args(Color)
 
-# How the monitor looks: plastic bezel and panel black/white levels (uint8).
-_BEZEL = 22.0
-_PANEL_BLACK = 28.0
-_PANEL_WHITE = 235.0
+# The room's light as the camera saw it at the study's exposure (uint8 levels of the old
+# uint8 model, made luminances by :func:`_luminance_of_level`): the plastic bezel, the wall.
+_BEZEL_LEVEL = 22.0
+#: the exposure the room's levels were seen at
+_ROOM_EXPOSURE = 1.4
 # Warm indoor light as the camera's fixed white balance sees it (B, G, R gains).
 _WHITE_BALANCE = (0.93, 1.0, 1.06)
 # How luma weighs B, G, R (ITU-R BT.601, as cv2.COLOR_BGR2GRAY and a camera's Y).
@@ -70,8 +75,9 @@ _NOISE_BANK_SEED = 20210823
 _SHIFT = 4
 # Below this sigma the blur would not change a pixel.
 _MIN_BLUR = 0.05
-# Panel-levelled frames kept (a scene shows a handful of frames; several robots share them).
-_SCREENS_KEPT = 64
+# Screens kept, each a frame's luminance reduced to its size on one camera's image (a scene
+# shows a handful of frames, each run's camera sees them at its own size).
+_SCREENS_KEPT = 128
 
 #: a (low, high) range of draws, low <= high (each a uniform draw between them)
 Range = tuple[float, float]
@@ -91,28 +97,50 @@ class CameraModel:
     #: the lens's field of view, degrees (horizontal, vertical): Pepper's top camera by default
     hfov_deg: _Degrees = Field(HFOV_DEG, ge=1.0, lt=180.0)
     vfov_deg: _Degrees = Field(VFOV_DEG, ge=1.0, lt=180.0)
-    #: height of the screen in the image at the nominal distance, as a fraction of the image height
-    screen_fraction: float = Field(0.5059, ge=0.05, le=0.9)
-    #: where the screen's centre sits in the unrotated image, as fractions (x, y) of its width
-    #: and height (0.5, 0.5: straight ahead; the study's robot saw it low and to the right)
-    screen_center: tuple[_Fraction, _Fraction] = (0.5484375, 0.7125)
+    #: height of the lit picture in the image at the nominal distance, as a fraction of the
+    #: image height: the study's fixed crop (rows 232:452 of 480) framed it, 220/480
+    screen_fraction: float = Field(220 / 480, ge=0.05, le=0.9)
+    #: where the picture's centre sits in the unrotated image, as fractions (x, y) of its width
+    #: and height (0.5, 0.5: straight ahead); the study's robot saw it low and to the right,
+    #: at the centre of its crop (columns 238:464, rows 232:452)
+    screen_center: tuple[_Fraction, _Fraction] = (351 / 640, 342 / 480)
+    #: how much wider than the frame's own aspect ratio the picture appears in the image (the
+    #: study's square pictures filled its 226 x 220 crop: 226/220)
+    pixel_aspect: float = Field(226 / 220, gt=0.1, lt=10.0)
     #: bezel width as a fraction of the screen height
     bezel_fraction: float = 0.06
-    max_yaw_deg: float = 0.007
-    max_pitch_deg: float = 0.007
-    max_roll_deg: float = 0.007
-    #: relative distance jitter (0.08: the screen appears 8 % smaller or larger)
-    max_scale_jitter: float = Field(0.0054, ge=0.0, lt=0.5)
-    blur_sigma: tuple[Annotated[float, Field(ge=0.0)], float] = (0.4, 1.2)
-    #: multiplicative lighting change; each channel also gets a small white-balance tint
-    gain: tuple[Annotated[float, Field(gt=0.0)], float] = (0.8598, 0.9053)
-    max_tint: float = 0.04
-    offset: Range = (-3.71, 3.71)
+    #: the monitor: the panel's luminance is black + (1 - black) * (level / 255) ** gamma,
+    #: relative to its white
+    display_gamma: float = Field(2.2, ge=0.5, le=4.0)
+    panel_black: float = Field(0.004, ge=0.0, lt=0.5)
+    #: the camera: exposure (a luminance of 1 / exposure saturates) and the encoding gamma of
+    #: its output levels, 255 * (exposure * luminance) ** (1 / gamma)
+    exposure: float = Field(1.4, gt=0.0, le=100.0)
+    camera_gamma: float = Field(2.2, ge=0.5, le=4.0)
+    #: the head's pose jitter per look (degrees) and the distance's (relative size of the
+    #: screen; 0.08: 8 % smaller or larger)
+    max_yaw_deg: float = 0.0
+    max_pitch_deg: float = 0.0
+    max_roll_deg: float = 0.0
+    max_scale_jitter: float = Field(0.0, ge=0.0, lt=0.5)
+    #: where the robot stands in one run (drawn once by :meth:`for_run`): the picture shifted by
+    #: up to this many pixels each way, its size changed by up to this fraction
+    run_shift_px: float = Field(1.0, ge=0.0, le=50.0)
+    run_scale_jitter: float = Field(0.005, ge=0.0, lt=0.5)
+    #: focus blur, a Gaussian's sigma in pixels, drawn per look
+    blur_sigma: tuple[Annotated[float, Field(ge=0.0)], float] = (0.8, 0.8)
+    #: multiplicative light change per look (on the luminance); each channel also gets a small
+    #: white-balance tint
+    gain: tuple[Annotated[float, Field(gt=0.0)], float] = (1.0, 1.0)
+    max_tint: float = 0.0
+    #: added to the output levels per look (the sensor's black level)
+    offset: Range = (0.0, 0.0)
     #: the room's lighting of one run (a session), drawn once by :meth:`for_run`: it scales
     #: ``gain`` and shifts ``offset``, which then vary look by look around it
-    run_gain: tuple[Annotated[float, Field(gt=0.0)], float] = (0.9792, 1.0208)
-    run_offset: Range = (-18.79, 18.79)
-    noise_sigma: float = Field(15.96, ge=0.0, le=_MAX_NOISE_SIGMA)
+    run_gain: tuple[Annotated[float, Field(gt=0.0)], float] = (1.0, 1.0)
+    run_offset: Range = (0.0, 0.0)
+    #: the sensor's noise, sigma in output levels
+    noise_sigma: float = Field(8.0, ge=0.0, le=_MAX_NOISE_SIGMA)
     #: None: raw frames; an int 1-100: JPEG-compress each film at that quality
     jpeg_quality: Annotated[int, Field(ge=1, le=100)] | None = None
     #: "gray": uint8 (H, W), the Y of kYuvColorSpace; "bgr": uint8 (H, W, 3), kBGRColorSpace
@@ -126,13 +154,20 @@ class CameraModel:
         return pair
 
     def for_run(self, rng: np.random.Generator) -> CameraModel:
-        """This camera in one run's room: its lighting drawn once from ``rng`` (two uniform
-        draws: the run's gain, then its offset), looks then varying around it."""
-        g, o = rng.random(2).tolist()
+        """This camera in one run's room: its lighting and where the robot stands drawn once
+        from ``rng`` (five uniform draws: the run's gain, its offset, the picture's shift
+        across and down, its size), looks then varying around them."""
+        g, o, dx, dy, ds = rng.random(5).tolist()
         gain, offset = _between(g, *self.run_gain), _between(o, *self.run_offset)
+        shift = self.run_shift_px
+        cx = self.screen_center[0] + _between(dx, -shift, shift) / self.width
+        cy = self.screen_center[1] + _between(dy, -shift, shift) / self.height
+        size = 1.0 + _between(ds, -self.run_scale_jitter, self.run_scale_jitter)
         return dataclasses.replace(
             self, gain=(self.gain[0] * gain, self.gain[1] * gain),
-            offset=(self.offset[0] + offset, self.offset[1] + offset), run_gain=(1.0, 1.0), run_offset=(0.0, 0.0))
+            offset=(self.offset[0] + offset, self.offset[1] + offset), run_gain=(1.0, 1.0), run_offset=(0.0, 0.0),
+            screen_center=(min(max(cx, 0.0), 1.0), min(max(cy, 0.0), 1.0)),
+            screen_fraction=min(max(self.screen_fraction * size, 0.05), 0.9), run_shift_px=0.0, run_scale_jitter=0.0)
 
     @property
     def focal(self) -> tuple[float, float]:
@@ -143,12 +178,16 @@ class CameraModel:
         """The camera image of the monitor showing ``frame``: uint8 gray (height, width) for
         ``color="gray"``, uint8 BGR (height, width, 3) for ``color="bgr"``.
 
-        ``frame`` is a uint8 gray (H, W) or BGR (H, W, 3) image of any size; its aspect
-        ratio is kept on the screen. A read-only frame is taken to stay as it is: its
-        panel-levelled pixels are kept for the next film of it.
+        ``frame`` is a uint8 gray (H, W) or BGR (H, W, 3) image of any size; its aspect ratio
+        is kept on the screen (times ``pixel_aspect``). Light is added and blurred as light is:
+        the panel's levels become luminances (its gamma and black), the picture is reduced to
+        its size on the sensor by area (each pixel integrates the light on it), placed, blurred
+        and exposed, then encoded by the camera's gamma, and the sensor's noise is added to the
+        output levels. A
+        read-only frame is taken to stay as it is: its reduced luminance is kept for the next
+        film of it.
         """
         gray = self.color == "gray"
-        screen = _screen_pixels(frame, gray)
         # every draw in one call (a uniform draw is low + (high - low) * u, as in
         # Generator.uniform), in this order: yaw, pitch, roll, distance, blur, the three
         # channels' tints, gain, offset, the noise window's row and column
@@ -159,35 +198,59 @@ class CameraModel:
         sigma = _between(u[4], *self.blur_sigma)
         light = _between(u[8], *self.gain)
         gains = [
-            light * balance * (1.0 + _between(v, -self.max_tint, self.max_tint))
+            self.exposure * light * balance * (1.0 + _between(v, -self.max_tint, self.max_tint))
             for balance, v in zip(_WHITE_BALANCE, u[5:8])
         ]
-        if gray:  # one curve, weighed as the luma of the BGR film of these draws
-            gains = [sum(w * g for w, g in zip(_LUMA, gains))]
         offset = _between(u[9], *self.offset)
         shift_y, shift_x = int(u[10] * _NOISE_PAD), int(u[11] * _NOISE_PAD)
 
-        fh, fw = screen.shape[:2]
+        fw, fh = self._nominal_size(frame)
+        screen = _screen_luminance(frame, gray, self.display_gamma, self.panel_black, fw, fh)
         pose = self._pose_homography(yaw, pitch, roll)
         quad, bezel = self._outlines(fw, fh, scale, pose)
-        rim = _fixed(bezel)
 
-        # A gray frame is rendered in one channel (a third of the work) up to the lighting,
-        # which makes each output channel from it.
+        # Only the bezel's box (and the blur's reach) is rendered in light; the room around it
+        # is smooth and the same in every look of these gains: kept encoded.
         one_channel = screen.ndim == 2
-        image = _room(self.width, self.height, one_channel).copy()
-        colour = _BEZEL if one_channel else (_BEZEL,) * 3
-        cv2.fillConvexPoly(image, rim, colour, lineType=cv2.LINE_AA, shift=_SHIFT)
-        _warp_into(image, screen, pose @ self._placement(fw, fh, scale), quad, rim)
+        room = _room_luminance(self.width, self.height, one_channel)
+        size = round(6 * sigma + 1) | 1 if sigma > _MIN_BLUR else 1
+        x0, y0, x1, y1 = _box(bezel, size // 2 + 2, room)
+        patch = room[y0:y1, x0:x1].copy()
+        to_patch = np.array([[1, 0, -x0], [0, 1, -y0], [0, 0, 1]], dtype=np.float64)
+        bezel_light = float(_luminance_of_level(_BEZEL_LEVEL))
+        rim = _fixed(bezel - (x0, y0))
+        cv2.fillConvexPoly(patch, rim, (bezel_light,) * 3, lineType=cv2.LINE_AA, shift=_SHIFT)
+        _warp_into(patch, screen, to_patch @ pose @ self._placement(fw, fh, scale), quad - (x0, y0), rim,
+                   bezel_light)
         if sigma > _MIN_BLUR:
-            _blur_around(image, bezel, sigma)
-        bank = _noise_bank(self.width, self.height, self.noise_sigma, len(gains))
+            kernel = cv2.getGaussianKernel(size, sigma)
+            cv2.sepFilter2D(patch, -1, kernel, kernel, dst=patch, borderType=cv2.BORDER_REPLICATE)
+        planes = (patch,) * 3 if one_channel else cv2.split(patch)
+        encoded = [_encode(plane, gain, self.camera_gamma) for plane, gain in zip(planes, gains)]
+        if gray:  # the camera's Y: the luma of its encoded channels (kYuvColorSpace)
+            encoded = [sum(w * part for w, part in zip(_LUMA, encoded))]
+        levels = [level.copy() for level in _encoded_room(self.width, self.height, tuple(gains), self.camera_gamma,
+                                                           gray)]
+        for level, part in zip(levels, encoded):
+            level[y0:y1, x0:x1] = part
+        bank = _noise_bank(self.width, self.height, self.noise_sigma, len(levels))
         window = (slice(shift_y, shift_y + self.height), slice(shift_x, shift_x + self.width))
-        image = _expose(image, gains, offset, [plane[window] for plane in bank])
+        lit = [cv2.addWeighted(level, 1.0, plane[window], 1.0, offset - _NOISE_BIAS, dtype=cv2.CV_8U)
+               for level, plane in zip(levels, bank)]
+        image = lit[0] if len(lit) == 1 else cv2.merge(lit)
         if self.jpeg_quality is not None:
             _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             image = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
         return image
+
+    def _nominal_size(self, frame: np.ndarray) -> tuple[int, int]:
+        """The pixels (width, height) the picture covers on the sensor at the nominal distance:
+        what the frame is reduced to, by area, before it is placed."""
+        if not isinstance(frame, np.ndarray) or frame.ndim < 2:
+            raise ValueError("frame must be a uint8 numpy image")
+        h = self.screen_fraction * self.height
+        aspect = frame.shape[1] / max(frame.shape[0], 1) * self.pixel_aspect
+        return max(round(h * aspect), 2), max(round(h), 2)
 
     # -- geometry ---------------------------------------------------------------------
 
@@ -198,6 +261,8 @@ class CameraModel:
         return k @ r @ k_inv
 
     def _screen_size(self, fw: int, fh: int, scale: float) -> tuple[float, float]:
+        """The picture's size in the image at this look's distance (``fw`` x ``fh``: its
+        nominal size, in whole pixels, which the reduced frame has)."""
         h = self.screen_fraction * self.height * scale
         return h * fw / fh, h
 
@@ -266,7 +331,7 @@ def _box(points: np.ndarray, margin: int, image: np.ndarray) -> tuple[int, int, 
 
 
 def _warp_into(
-    image: np.ndarray, screen: np.ndarray, h: np.ndarray, quad: np.ndarray, rim: np.ndarray
+    image: np.ndarray, screen: np.ndarray, h: np.ndarray, quad: np.ndarray, rim: np.ndarray, bezel: float
 ) -> None:
     """Draw ``screen`` through homography ``h`` (its outline: ``quad``) onto ``image``, which
     already shows the bezel (polygon ``rim``, fixed point), touching only the screen's
@@ -294,7 +359,7 @@ def _warp_into(
         dst=roi if inside else None,
         flags=cv2.INTER_LINEAR,
         borderMode=cv2.BORDER_CONSTANT,
-        borderValue=(_BEZEL,) * 3,
+        borderValue=(bezel,) * 3,
     )
     if not inside:
         # the screen grown by its soft edge (1.5 px)
@@ -305,52 +370,21 @@ def _warp_into(
         cv2.copyTo(warped, mask, roi)
 
 
-def _blur_around(image: np.ndarray, polygon: np.ndarray, sigma: float) -> None:
-    """Gaussian-blur ``image`` in place inside ``polygon``'s bounding box and the kernel's
-    reach around it.
-
-    Outside lies only the room, whose light changes by a fraction of a level per pixel:
-    blurring it would change nothing, and the box's mirrored border stays as smooth. The
-    kernel is GaussianBlur's for uint8 (3 sigma each side); a separable float filter runs
-    it faster than GaussianBlur's fixed-point one.
-    """
-    size = round(6 * sigma + 1) | 1
-    x0, y0, x1, y1 = _box(polygon, size // 2 + 1, image)
-    if x1 > x0 and y1 > y0:
-        roi = image[y0:y1, x0:x1]
-        kernel = cv2.getGaussianKernel(size, sigma)
-        cv2.sepFilter2D(roi, -1, kernel, kernel, dst=roi)  # in place: the same pixels, no copy back
-
-
-def _expose(image: np.ndarray, gains: list[float], offset: float, noise: list[np.ndarray]) -> np.ndarray:
-    """Each output channel ``saturate(v * gain_c + offset + noise_c)`` in one pass.
-
-    ``image`` has one channel (made into ``len(gains)`` channels) or one per gain;
-    ``noise`` holds one plane per gain, around ``_NOISE_BIAS``.
-    """
-    if len(gains) == 1 and image.ndim == 2:  # lit in place: the film's own buffer, no second image
-        return cv2.addWeighted(image, gains[0], noise[0], 1.0, offset - _NOISE_BIAS, dst=image)
-    planes = (image,) * len(gains) if image.ndim == 2 else cv2.split(image)
-    lit = [
-        cv2.addWeighted(plane, gain, bank, 1.0, offset - _NOISE_BIAS)
-        for plane, gain, bank in zip(planes, gains, noise)
-    ]
-    return lit[0] if len(lit) == 1 else cv2.merge(lit)
-
-
 # -- the picture --------------------------------------------------------------------
 
 
-_SCREENS: dict[tuple[int, bool], tuple[np.ndarray, np.ndarray]] = {}
+_SCREENS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 _SCREENS_LOCK = threading.Lock()
 
 
-def _screen_pixels(frame: np.ndarray, gray: bool) -> np.ndarray:
-    """The frame as the panel emits it, with the panel's black and white levels: gray
-    (H, W) for a gray frame or a gray film, else BGR; kept for a read-only frame."""
+def _screen_luminance(frame: np.ndarray, gray: bool, gamma: float, black: float, width: int,
+                      height: int) -> np.ndarray:
+    """The frame as the panel emits it, in luminance relative to the panel's white, reduced by
+    area to ``width`` x ``height`` (the pixels it covers on the sensor): float32, gray (H, W)
+    for a gray frame or a gray film, else BGR; kept for a read-only frame."""
     if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8:
         raise ValueError("frame must be a uint8 numpy image")
-    key = (id(frame), gray)
+    key = (id(frame), gray, gamma, black, width, height)
     kept = _SCREENS.get(key)
     if kept is not None:  # the entry holds the frame, so its id is not reused meanwhile
         return kept[1]
@@ -361,7 +395,8 @@ def _screen_pixels(frame: np.ndarray, gray: bool) -> np.ndarray:
         raise ValueError(f"frame is too small to show: {image.shape[1]}x{image.shape[0]}")
     if gray and image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    screen = cv2.LUT(image, _PANEL_LUT)
+    light = _panel_table(gamma, black)[image]
+    screen = cv2.resize(light, (width, height), interpolation=cv2.INTER_AREA)
     screen.setflags(write=False)
     if not frame.flags.writeable:
         with _SCREENS_LOCK:
@@ -371,20 +406,53 @@ def _screen_pixels(frame: np.ndarray, gray: bool) -> np.ndarray:
     return screen
 
 
-_PANEL_LUT = np.round(np.linspace(_PANEL_BLACK, _PANEL_WHITE, 256)).astype(np.uint8)
+@functools.lru_cache(maxsize=16)
+def _panel_table(gamma: float, black: float) -> np.ndarray:
+    """Each panel level's luminance (float32, 256 entries), relative to the panel's white."""
+    table = (black + (1.0 - black) * (np.arange(256) / 255.0) ** gamma).astype(np.float32)
+    table.setflags(write=False)
+    return table
+
+
+def _luminance_of_level(level: float | np.ndarray) -> np.ndarray:
+    """The luminance that the study's exposure and a gamma of 2.2 film as ``level``: how the
+    room's fixed light is stated."""
+    return (np.asarray(level, dtype=np.float64) / 255.0) ** 2.2 / _ROOM_EXPOSURE
+
+
+def _encode(light: np.ndarray, gain: float, gamma: float) -> np.ndarray:
+    """Output levels (float32, 0-255) of ``light`` exposed by ``gain``, encoded by ``gamma``."""
+    lit = cv2.multiply(light, gain)
+    np.clip(lit, 0.0, 1.0, out=lit)
+    cv2.pow(lit, 1.0 / gamma, dst=lit)
+    return cv2.multiply(lit, 255.0, dst=lit)
 
 
 @functools.lru_cache(maxsize=8)
-def _room(width: int, height: int, gray: bool) -> np.ndarray:
-    """A dim, smoothly lit room wall (brighter towards the top left); read-only."""
+def _room_luminance(width: int, height: int, gray: bool) -> np.ndarray:
+    """A dim, smoothly lit room wall (brighter towards the top left), in luminance; read-only."""
     y, x = np.mgrid[0:height, 0:width].astype(np.float32)
-    light = 92 - 28 * (y / height) - 14 * (x / width)
+    level = 92 - 28 * (y / height) - 14 * (x / width)
     vignette = 1 - 0.25 * (((x - width / 2) / width) ** 2 + ((y - height / 2) / height) ** 2)
-    room = np.clip(np.round(light * vignette), 0, 255).astype(np.uint8)
+    room = _luminance_of_level(np.clip(level * vignette, 0, 255)).astype(np.float32)
     if not gray:
         room = cv2.cvtColor(room, cv2.COLOR_GRAY2BGR)
     room.setflags(write=False)
     return room
+
+
+@functools.lru_cache(maxsize=32)
+def _encoded_room(width: int, height: int, gains: tuple[float, ...], gamma: float,
+                  gray: bool) -> tuple[np.ndarray, ...]:
+    """The room's output levels (float32, B, G, R or their luma) under one exposure of its
+    three channels: the same in every look of it."""
+    room = _room_luminance(width, height, True)
+    planes = [_encode(room, gain, gamma) for gain in gains]
+    if gray:
+        planes = [sum(w * plane for w, plane in zip(_LUMA, planes))]
+    for plane in planes:
+        plane.setflags(write=False)
+    return tuple(planes)
 
 
 @functools.lru_cache(maxsize=8)
