@@ -4,7 +4,8 @@ The successor study's robots (``../shared/tcds2022/README.md``): Pepper's top ca
 640x480 (kVGA), 10 fps; Nao's at 320x240 (kQVGA), 5 fps. Both are OV5640 modules
 (Pepper; NAO V5 and V6) with the same optics, 56.3 x 43.7 degrees field of view, so the
 two films differ in resolution and rate: at a quarter of the pixels Nao's film of the
-monitor is coarser, its recalls cost other energies than Pepper's. The frame rate bounds
+monitor is coarser, its recalls cost other energies than Pepper's; its exposure, focus and
+noise are fitted to the Nao's own recordings (:data:`NAO_FITTED`). The frame rate bounds
 how often a real robot's camera can deliver a frame; a simulated film is drawn on demand,
 so it is carried for the record (and a NAOqi subscription's rate).
 """
@@ -24,6 +25,10 @@ from domain.step import draw_rng
 from domain.values import whole_number
 
 SIM = "sim"
+#: the Nao's camera as ``trustlab calibrate --robot sim:nao`` fitted it to the successor study's
+#: ``base`` runs (docs/calibration.md, "The Nao"): at the same distance as Pepper, a softer focus
+#: at its coarser pixels, a lower exposure and more sensor noise
+NAO_FITTED = {"screen_fraction": 0.456, "exposure": 0.996, "blur_sigma": (1.374, 1.374), "noise_sigma": 6.96}
 
 
 @dataclass(frozen=True)
@@ -44,7 +49,8 @@ PROFILES = {
     "pepper": RobotProfile("pepper", "Pepper's top camera: 640x480 (kVGA) at 10 fps",
                            CameraModel(width=640, height=480, hfov_deg=HFOV_DEG, vfov_deg=VFOV_DEG), fps=10.0),
     "nao": RobotProfile("nao", "Nao's top camera: 320x240 (kQVGA) at 5 fps",
-                        CameraModel(width=320, height=240, hfov_deg=HFOV_DEG, vfov_deg=VFOV_DEG), fps=5.0),
+                        CameraModel(width=320, height=240, hfov_deg=HFOV_DEG, vfov_deg=VFOV_DEG, **NAO_FITTED),
+                        fps=5.0),
 }
 #: what plain ``sim`` is
 DEFAULT_PROFILE = "pepper"
