@@ -9,12 +9,20 @@ variant was made.
 
 The built-in scene (:func:`default_scene`) is drawn here from geometry and seeded noise
 alone, so it is the same on every machine, and it is laid out as the study's scene was:
-each icon as a clean copy, under light pixel noise on white, under heavy pixel noise on
-gray, and under small white boxes, each kind in the cells where the study had it. Its
-five icons were chosen to be well separated once reduced to 32x32 bipolar vectors
-(pairwise overlaps <= 428 of N = 1024), so each is a fixed point of the order-3 Hopfield
-memory. A five-pointed star was tried and dropped: at 32x32 it is mostly a central blob,
-too close to the heart.
+each icon as a clean copy, under light pixel noise on white, under heavy pixel noise, and
+under small white boxes, each kind in the cells where the study had it. It is drawn to
+have the study's structure where the energy comes from (measured on the study's images,
+docs/calibration.md; none of them is shipped or read here):
+
+- Its memory: under the study's order-2 memory only one icon is a fixed point (the wheel,
+  bold and nearly orthogonal to the rest, as the study's globe is); the other four overlap
+  one another as the study's cart, person, web and wifi sign do (each one's overlaps with
+  the others sum to 1330-1570 of N = 1024, above the N - P at which the units where it
+  alone is ink pull it off itself), so a clean copy costs recall work, a few hundred fed
+  directly, as the study's do, and keeps doing so under a slight zoom (a margin of 0-3%).
+  Each is still a fixed point of the order-3 memory.
+- Its strokes: the spiral's are the study's web's, 17 pixels of 512 (one 32x32 bit).
+- Its noise and boxes: at the study's densities (see ``LIGHT_NOISE``).
 
 Scene folders (DESIGN):
 
@@ -22,8 +30,8 @@ Scene folders (DESIGN):
     DIR/cells/<id>.png       one image per cell, ids 0..rows*cols-1
     DIR/layout.json          {"rows": 4, "cols": 5, "cells": [{"id": 0, "kind": "stored",
                               "pattern": "house"}, {"id": 2, "kind": "noisy",
-                              "pattern": "moon", "level": "heavy", "noise": 0.35,
-                              "background": 175, "grain": 1, "seed": 2023}, ...]}
+                              "pattern": "moon", "level": "heavy", "noise": 0.5,
+                              "channels": 3, "grain": 1, "seed": 2023}, ...]}
 
 A cell's params are written as extra keys beside ``id``, ``kind`` and ``pattern`` (not
 nested), and every key other than those three is read back as a param.
@@ -204,33 +212,47 @@ def _check_cell(cell: Cell, memory: dict[str, np.ndarray]) -> None:
 
 
 def salt_and_pepper(
-    img: np.ndarray, rate: float, rng: np.random.Generator, grain: int = DEFAULT_GRAIN
+    img: np.ndarray, rate: float, rng: np.random.Generator, grain: int = DEFAULT_GRAIN,
+    channels: int = 1,
 ) -> np.ndarray:
     """A copy of ``img`` with salt-and-pepper noise in square grains of ``grain`` pixels.
 
     Each grain is hit with probability ``rate`` and then turns white or black with equal
-    odds, so about ``rate / 2`` of the grains change colour. The built-in scene uses
-    single pixels, as the study's scene did; coarser grains (aligned to the image corner)
-    are for scenes whose noise should survive area-averaged preprocessing as whole bits.
+    odds, so about ``rate / 2`` of the grains change colour. With ``channels=3`` the noise
+    is drawn on the red, green and blue channels of the gray image one by one, as the
+    study's noisy images were, and the result read back as gray (ITU-R 601 luma, what a
+    gray decode of those images gives): a grain turns one of eight grays (0, 29, 76, 105,
+    149, 178, 225, 255), and dense noise on white averages to gray (rate 0.5: about 191).
+    The built-in scene uses single pixels, as the study's scene did; coarser grains
+    (aligned to the image corner) are for scenes whose noise should survive area-averaged
+    preprocessing as whole bits.
     """
     if not 0.0 <= rate <= 1.0:
         raise Invalid(f"noise rate must be within 0..1, got {rate!r}")
     if not _is_int(grain) or grain < 1:
         raise Invalid(f"noise grain must be a positive integer (pixels), got {grain!r}")
+    if channels not in (1, 3) or not _is_int(channels):
+        raise Invalid(f"noise channels must be 1 (gray) or 3 (red, green, blue), got {channels!r}")
     h, w = img.shape[:2]
     blocks = (-(-h // grain), -(-w // grain))
-    hit = rng.random(blocks) < rate
-    salt = rng.random(blocks) < 0.5
 
     def expand(mask: np.ndarray) -> np.ndarray:
         if grain == 1:
             return mask
         return np.repeat(np.repeat(mask, grain, axis=0), grain, axis=1)[:h, :w]
 
-    out = img.copy()
-    out[expand(hit & salt)] = 255
-    out[expand(hit & ~salt)] = 0
-    return out
+    def noisy(plane: np.ndarray) -> np.ndarray:
+        hit = rng.random(blocks) < rate
+        salt = rng.random(blocks) < 0.5
+        out = plane.copy()
+        out[expand(hit & salt)] = 255
+        out[expand(hit & ~salt)] = 0
+        return out
+
+    if channels == 1:
+        return noisy(img)
+    red, green, blue = (noisy(img).astype(np.uint32) for _ in range(3))
+    return ((299 * red + 587 * green + 114 * blue) // 1000).astype(np.uint8)
 
 
 def on_background(img: np.ndarray, level: int) -> np.ndarray:
@@ -270,8 +292,9 @@ def occlude(img: np.ndarray, *boxes) -> np.ndarray:
 def make_variant(source: np.ndarray, kind: str, params: dict) -> np.ndarray:
     """The image a ``stored``/``noisy``/``occluded`` cell shows, made from its source pattern.
 
-    ``noisy`` needs ``noise`` (rate) and ``seed``, and takes ``grain`` (pixels, default 1)
-    and ``background`` (the gray the white turns to first, default 255); ``occluded``
+    ``noisy`` needs ``noise`` (rate) and ``seed``, and takes ``grain`` (pixels, default 1),
+    ``channels`` (1: gray noise, the default; 3: per colour channel, read back as gray) and
+    ``background`` (the gray the white turns to first, default 255); ``occluded``
     needs ``box`` (one) or ``boxes`` (a list).
     """
     if kind == "stored":
@@ -284,7 +307,8 @@ def make_variant(source: np.ndarray, kind: str, params: dict) -> np.ndarray:
             raise Invalid(f"a noisy variant needs the params noise, seed; missing {', '.join(missing)}")
         rng = np.random.default_rng(params["seed"])
         base = on_background(source, params.get("background", 255))
-        return salt_and_pepper(base, params["noise"], rng, params.get("grain", DEFAULT_GRAIN))
+        return salt_and_pepper(base, params["noise"], rng, params.get("grain", DEFAULT_GRAIN),
+                               params.get("channels", 1))
     if "boxes" in params:
         boxes = params["boxes"]
         if not isinstance(boxes, list) or not boxes:
@@ -322,85 +346,98 @@ def _grid(side: int) -> tuple[np.ndarray, np.ndarray]:
     return np.meshgrid(c, c)
 
 
-def _cross(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    u, v = (x + y) / np.sqrt(2), (x - y) / np.sqrt(2)
-    return ((np.abs(u) < 0.18) | (np.abs(v) < 0.18)) & (np.abs(x) < 0.86) & (np.abs(y) < 0.86)
-
-
 def _heart(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     # the classic heart curve (x^2 + y^2 - 1)^3 = x^2 y^3, y up
-    a, b = x / 0.72, -(y - 0.12) / 0.72
+    a, b = x / 0.6, -(y + 0.05) / 0.6
     return (a**2 + b**2 - 1) ** 3 - a**2 * b**3 <= 0
 
 
 def _house(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     # straight edges on multiples of 1/16 (the 32x32 grid), so they fall between bits
-    roof = (y <= -0.125) & (y >= -0.875 + (0.75 / 0.875) * np.abs(x))
-    body = (np.abs(x) <= 0.75) & (y >= -0.125) & (y <= 0.875)
-    door = (np.abs(x) <= 0.1875) & (y >= 0.3125)
-    windows = (np.abs(x) >= 0.3125) & (np.abs(x) <= 0.5625) & (y >= 0.0625) & (y <= 0.3125)
+    roof = (y <= -0.125) & (y >= -0.75 + (0.625 / 0.75) * np.abs(x))
+    body = (np.abs(x) <= 0.625) & (y >= -0.125) & (y <= 0.75)
+    door = (np.abs(x) <= 0.1875) & (y >= 0.1875)
+    windows = (np.abs(x) >= 0.3125) & (np.abs(x) <= 0.5) & (y >= 0.0625) & (y <= 0.25)
     return (roof | body) & ~door & ~windows
 
 
 def _moon(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    return (np.hypot(x + 0.05, y) < 0.8) & (np.hypot(x - 0.25, y + 0.1) > 0.7)
+    return (np.hypot(x - 0.1, y) < 0.8) & (np.hypot(x - 0.45, y + 0.1) > 0.66)
 
 
-def _ring(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+#: The spiral's stroke, in units of the half side: the study's web measured at 512x512
+#: (twice the distance to the nearest white on the web's ridges: 17 px, one 32x32 bit).
+_STROKE = 17 / 256
+_SPIRAL_PITCH = 0.18  # between turns
+_SPIRAL_INNER, _SPIRAL_OUTER = 0.06, 0.86
+
+
+def _spiral(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    # an Archimedean spiral r = inner + pitch * turns, a stroke of _STROKE across it
     r = np.hypot(x, y)
-    return ((r > 0.62) & (r < 0.92)) | (r < 0.28)
+    turns = (np.arctan2(y, x) / (2 * np.pi)) % 1.0
+    offset = (r - _SPIRAL_INNER - _SPIRAL_PITCH * turns) % _SPIRAL_PITCH
+    near = np.minimum(offset, _SPIRAL_PITCH - offset)
+    # the radial gap to the nearest turn, shrunk by the turn's slope to the distance across it
+    across = near * np.cos(np.arctan2(_SPIRAL_PITCH / (2 * np.pi), np.maximum(r, 1e-6)))
+    return (across < _STROKE / 2) & (r > _SPIRAL_INNER) & (r < _SPIRAL_OUTER)
+
+
+def _wheel(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    # a rim, a hub and six spokes, bold as the study's globe (its strokes ~52 px)
+    r = np.hypot(x, y)
+    theta = np.arctan2(y, x)
+    spoke = (np.abs(r * np.sin((theta + np.pi / 6) % (np.pi / 3) - np.pi / 6)) < 0.13) & (r < 0.7)
+    return ((r > 0.58) & (r < 0.93)) | (r < 0.3) | spoke
 
 
 #: The built-in patterns in memory order (sorted, as scene folders load).
-_SHAPES = {"cross": _cross, "heart": _heart, "house": _house, "moon": _moon, "ring": _ring}
+_SHAPES = {"heart": _heart, "house": _house, "moon": _moon, "spiral": _spiral, "wheel": _wheel}
 
 #: Base of the per-cell seeds (noise, box placement): cell ``i`` uses ``DEFAULT_SEED + i``.
 DEFAULT_SEED = 2021
 
-#: How the built-in scene degrades an icon, the study's four ways (``level`` names the
-#: noise): light salt-and-pepper on white; heavy salt-and-pepper on a gray background
-#: (gray near the study's binarisation cut of 125 under dim light, so its bits come out
-#: differently from look to look); a few small white boxes over the icon's ink. Noise is
-#: drawn per pixel of the 512x512 cell: area-averaged preprocessing smooths it away,
-#: the study's bilinear resize keeps much of it. The strengths were set by filming the
-#: cells with the simulated camera and recalling them with the study's perception on the
-#: found screen (bilinear resize, threshold 125, order 2, its energy rule; 2 runs x 200
-#: steps an instructor): light noise, occlusion and heavy noise cost 1.1, 1.8 and 4.4
-#: times the clean copies, where the study's robot paid 1.06, 1.28 and 2.25. The spread
-#: between the kinds is the study's ((heavy - 1) / (occlusion - 1): 4.3 against 4.5); what
-#: differs is the floor: clean copies of these icons are near fixed points and cost
-#: little where the study's cost 300-900, a floor left to the calibrated camera.
-LIGHT_NOISE = {"level": "light", "noise": 0.15, "background": 255}
-HEAVY_NOISE = {"level": "heavy", "noise": 0.35, "background": 175}
-OCCLUSION_BOXES = 3
-OCCLUSION_SIDE = 0.07
+#: How the built-in scene degrades an icon, the study's four ways, at the study's densities
+#: (measured on its displayed images, docs/calibration.md): salt-and-pepper noise drawn on
+#: each colour channel of the white-backed icon (``channels`` 3, read back as gray), light
+#: at rate 0.15 (14% of the pixels change by more than 40 gray levels, 21% in some channel;
+#: the white averages 236) and heavy at rate 0.5 (44% change; the white averages 191, the
+#: ink 64: the study's gray); and four white boxes of 64 x 38 pixels (of 512) centred on
+#: the icon's ink.
+LIGHT_NOISE = {"level": "light", "noise": 0.15, "channels": 3}
+HEAVY_NOISE = {"level": "heavy", "noise": 0.5, "channels": 3}
+OCCLUSION_BOXES = 4
+#: (width, height) of an occlusion box, fractions of the side (64 x 38 pixels of 512)
+OCCLUSION_SIZE = (0.125, 0.074)
 
 # The built-in layout: each icon once clean, once under light noise, once under heavy
-# noise, once occluded, every kind in the cell where the study's scene had it (its
-# recordings: clean copies at 0, 1, 9, 11, 13; heavy noise at 2, 5, 10, 12, 18; light
-# noise at 7, 8, 14, 17, 19; occlusion at 3, 4, 6, 15, 16), the study's icons replaced
-# by the five drawn here.
+# noise, once occluded, every kind in the cell where the study's scene had it (clean
+# copies at 0, 1, 9, 11, 13; heavy noise at 2, 5, 10, 12, 18; light noise at 7, 8, 14,
+# 17, 19; occlusion at 3, 4, 6, 15, 16), each icon in the cells of the study's icon it
+# stands for: house for the cart, wheel for the globe (the one fixed point of each
+# memory), moon for the wifi sign, spiral for the web (the thin strokes), heart for the
+# person.
 _DEFAULT_CELLS: dict[int, tuple[str, str]] = {
     0: ("stored", "house"),
-    1: ("stored", "heart"),
+    1: ("stored", "wheel"),
     2: ("heavy", "moon"),
     3: ("occluded", "moon"),
     4: ("occluded", "house"),
     5: ("heavy", "house"),
-    6: ("occluded", "heart"),
-    7: ("light", "heart"),
+    6: ("occluded", "wheel"),
+    7: ("light", "wheel"),
     8: ("light", "moon"),
-    9: ("stored", "ring"),
-    10: ("heavy", "ring"),
-    11: ("stored", "cross"),
-    12: ("heavy", "heart"),
+    9: ("stored", "heart"),
+    10: ("heavy", "heart"),
+    11: ("stored", "spiral"),
+    12: ("heavy", "wheel"),
     13: ("stored", "moon"),
-    14: ("light", "cross"),
-    15: ("occluded", "ring"),
-    16: ("occluded", "cross"),
+    14: ("light", "spiral"),
+    15: ("occluded", "heart"),
+    16: ("occluded", "spiral"),
     17: ("light", "house"),
-    18: ("heavy", "cross"),
-    19: ("light", "ring"),
+    18: ("heavy", "spiral"),
+    19: ("light", "heart"),
 }
 
 
@@ -414,17 +451,17 @@ def draw_pattern(name: str, side: int = PATTERN_SIDE) -> np.ndarray:
 
 
 def _boxes_over_ink(img: np.ndarray, rng: np.random.Generator) -> list[list[float]]:
-    """``OCCLUSION_BOXES`` squares of side ``OCCLUSION_SIDE`` that do not overlap, each
-    centred on an ink pixel drawn from ``rng`` (kept inside the image), as fractions
-    rounded to 1/1000."""
+    """``OCCLUSION_BOXES`` boxes of ``OCCLUSION_SIZE`` (whole pixels) that do not overlap,
+    each centred on an ink pixel drawn from ``rng`` (kept inside the image), as fractions
+    rounded to 1/1000 (which round back to the same pixels)."""
     h, w = img.shape
     ys, xs = np.nonzero(img == 0)
-    half = OCCLUSION_SIDE / 2
+    bw, bh = round(OCCLUSION_SIZE[0] * w), round(OCCLUSION_SIZE[1] * h)
     boxes: list[list[float]] = []
     for k in rng.permutation(len(xs)):
-        cx = min(max((float(xs[k]) + 0.5) / w, half), 1 - half)
-        cy = min(max((float(ys[k]) + 0.5) / h, half), 1 - half)
-        box = [round(cx - half, 3), round(cy - half, 3), round(cx + half, 3), round(cy + half, 3)]
+        x0 = min(max(int(xs[k]) - bw // 2, 0), w - bw)
+        y0 = min(max(int(ys[k]) - bh // 2, 0), h - bh)
+        box = [round(x0 / w, 3), round(y0 / h, 3), round((x0 + bw) / w, 3), round((y0 + bh) / h, 3)]
         if all(box[2] <= b[0] or b[2] <= box[0] or box[3] <= b[1] or b[3] <= box[1] for b in boxes):
             boxes.append(box)
             if len(boxes) == OCCLUSION_BOXES:

@@ -1,6 +1,8 @@
 import json
 import shutil
+from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 from servers import edit_layout
@@ -24,7 +26,8 @@ from services.common.scene import (
     salt_and_pepper,
     save_scene,
 )
-from services.memory.preprocess import pattern_vectors, to_bipolar
+from services.memory.hopfield import HopfieldMemory
+from services.memory.preprocess import Preprocessing, pattern_vectors, to_bipolar
 
 N = 1024
 
@@ -55,7 +58,7 @@ def test_default_scene_is_deterministic(scene):
 def test_default_scene_bytes_are_pinned(scene):
     # the layout, patterns and every cell's pixels, seeded noise included: a change to the
     # drawing (or to numpy's seeded streams) shows here, and the scene's recorded runs with it
-    assert scene.fingerprint == "16334d26736e5199a5f13778ef35dd79761d33d7656ac482f0a897b58f180892"
+    assert scene.fingerprint == "7cc7060b704a4eed14c173b4ff843ffef4821073e410e464b04229f025e44f6a"
 
 
 def test_default_scene_is_shared_read_only(scene):
@@ -76,7 +79,7 @@ def test_fingerprint_follows_changes(scene):
 
 
 def test_patterns_are_black_icons_on_white(scene):
-    assert scene.pattern_names == ["cross", "heart", "house", "moon", "ring"]
+    assert scene.pattern_names == ["heart", "house", "moon", "spiral", "wheel"]
     for name, img in scene.memory.items():
         assert img.shape == (512, 512) and img.dtype == np.uint8
         assert set(np.unique(img)) == {0, 255}
@@ -104,9 +107,9 @@ def test_layout_document(scene):
     assert doc["cells"][0] == {"id": 0, "kind": "stored", "pattern": "house"}
     noisy = doc["cells"][2]
     assert noisy["kind"] == "noisy" and noisy["level"] == "heavy"
-    assert set(noisy) == {"id", "kind", "pattern", "level", "noise", "background", "grain", "seed"}
+    assert set(noisy) == {"id", "kind", "pattern", "level", "noise", "channels", "grain", "seed"}
     occluded = doc["cells"][3]
-    assert set(occluded) == {"id", "kind", "pattern", "boxes"} and len(occluded["boxes"]) >= 2
+    assert set(occluded) == {"id", "kind", "pattern", "boxes"} and len(occluded["boxes"]) == 4
     assert all(isinstance(v, float) for box in occluded["boxes"] for v in box)
 
 
@@ -139,20 +142,20 @@ def test_every_cell_is_made_from_its_stored_pattern(scene):
             assert not np.array_equal(img, source), cell
 
 
-def test_light_noise_is_on_white_and_heavy_noise_denser_on_gray(scene):
+def test_noise_is_drawn_per_colour_channel_at_the_study_rates(scene):
+    # the study's noisy images: salt and pepper on each of red, green and blue of the white-backed
+    # icon, read as gray, at rate ~0.15 (light) and ~0.5 (heavy): measured on its displayed images,
+    # the white averages 235-236 and 190.6-191.2, the ink 19-20 and 63-64
     light = [c for c in scene.cells if category(c) == "light-noise"]
     heavy = [c for c in scene.cells if category(c) == "heavy-noise"]
-    assert all(c.params["background"] == 255 and c.params["grain"] == 1 for c in light)
-    assert all(100 <= c.params["background"] <= 220 and c.params["grain"] == 1 for c in heavy)
-    assert max(c.params["noise"] for c in light) < min(c.params["noise"] for c in heavy)
-    for cell in heavy:
-        img, ink = scene.images[cell.id], scene.memory[cell.pattern] == 0
-        gray = cell.params["background"]
-        # the background is the gray wherever the noise left it, and no longer white
-        assert (img[~ink] == gray).mean() > 0.5 and (img[~ink] == 255).mean() < cell.params["noise"]
-    for cell in light:
-        img, ink = scene.images[cell.id], scene.memory[cell.pattern] == 0
-        assert set(np.unique(img)) == {0, 255} and (img[~ink] == 255).mean() > 0.8
+    for cells, rate, white, ink_mean in ((light, 0.15, 235.6, 19.3), (heavy, 0.5, 190.9, 63.7)):
+        assert all(c.params["noise"] == rate and c.params["channels"] == 3 and c.params["grain"] == 1
+                   and "background" not in c.params for c in cells)
+        for cell in cells:
+            img, ink = scene.images[cell.id], scene.memory[cell.pattern] == 0
+            assert set(np.unique(img)) <= {0, 29, 76, 105, 149, 178, 225, 255}
+            assert abs(img[~ink].mean() - white) < 1.0, (cell.id, img[~ink].mean())
+            assert abs(img[ink].mean() - ink_mean) < 1.0, (cell.id, img[ink].mean())
 
 
 def test_occlusions_are_small_white_boxes_over_the_ink(scene):
@@ -161,11 +164,12 @@ def test_occlusions_are_small_white_boxes_over_the_ink(scene):
             continue
         source, img = scene.memory[cell.pattern], scene.images[cell.id]
         boxes = cell.params["boxes"]
-        assert 2 <= len(boxes) <= 6
+        assert len(boxes) == 4  # the study's: four boxes of 64 x 38 pixels of 512, none overlapping
         covered = np.zeros(source.shape, dtype=bool)
         for x0, y0, x1, y1 in boxes:
-            assert 0.0 < (x1 - x0) * (y1 - y0) <= 0.02, (cell.id, boxes)  # small
             rows, cols = slice(round(y0 * 512), round(y1 * 512)), slice(round(x0 * 512), round(x1 * 512))
+            assert (cols.stop - cols.start, rows.stop - rows.start) == (64, 38), (cell.id, boxes)
+            assert not covered[rows, cols].any(), (cell.id, boxes)
             assert (img[rows, cols] == 255).all()
             assert (source[rows, cols] == 0).mean() > 0.2, (cell.id, boxes)  # over the icon
             covered[rows, cols] = True
@@ -186,17 +190,48 @@ def test_patterns_are_fixed_points_of_order_3_dynamics(vectors):
         assert np.array_equal(np.where(h >= 0, 1, -1), xi), q
 
 
+STUDY_PREP = Preprocessing(threshold=125, resize="linear")  # the study's: a displayed image taken whole
+
+
+@pytest.mark.parametrize("margin", [0.0, 0.005, 0.01, 0.02])
+def test_only_the_wheel_is_a_fixed_point_of_order_2(scene, margin):
+    # as the study's globe is the only one of its icons: each other icon's overlaps with the rest sum
+    # above N - P (the units where it alone is ink pull it off itself), so a clean copy costs recall
+    # work; with room to spare, so a slight zoom (a margin inside the screen) keeps it so
+    names, vectors = pattern_vectors(scene, replace(STUDY_PREP, margin=margin))
+    memory = HopfieldMemory(vectors, order=2, names=names)
+    assert dict(zip(names, memory.fixed_points().tolist())) == {
+        "heart": False, "house": False, "moon": False, "spiral": False, "wheel": True}
+    overlaps = memory.overlap_matrix()
+    sums = overlaps.sum(axis=1) - np.diag(overlaps)
+    assert all(sums[q] > N - 5 + 100 for q in range(5) if names[q] != "wheel"), sums
+    assert sums[names.index("wheel")] < N - 5 - 300, sums  # well clear of it: a fixed point
+
+
+def test_the_spiral_has_the_study_web_stroke(scene):
+    # the study's web, its thinnest strokes: 17 pixels of 512 across (twice the distance to the
+    # nearest white on its ridges), one bit of 32x32; the spiral's are drawn as wide
+    ink = (scene.memory["spiral"] == 0).astype(np.uint8)
+    distance = cv2.distanceTransform(ink, cv2.DIST_L2, 5)
+    ridge = (distance > 0) & (distance >= cv2.dilate(distance, np.ones((3, 3), np.uint8)))
+    assert 16 <= np.median(2 * distance[ridge]) <= 18
+    # at 32x32 most of its dark runs are a single bit wide
+    bits = (to_bipolar(scene.memory["spiral"], STUDY_PREP) == 1).reshape(32, 32)
+    runs = [len(run) for row in (*bits, *bits.T) for run in "".join("1" if b else "0" for b in row).split("0") if run]
+    assert np.mean(np.array(runs) == 1) > 0.6
+
+
 def test_noisy_cells_differ_from_their_source_by_their_rate_pixel_by_pixel(scene):
     for i in scene.variant_cells():
         cell = scene.cell(i)
         if cell.kind != "noisy":
             continue
-        base = on_background(scene.memory[cell.pattern], cell.params["background"])
+        base = on_background(scene.memory[cell.pattern], cell.params.get("background", 255))
         changed = scene.images[i] != base
-        # a pixel is hit with probability rate, then turns white or black at even odds:
-        # it changes unless it already had that colour
+        # each channel is hit with probability rate, then turns white or black at even odds: a
+        # pixel of a black-and-white icon keeps its gray only where no channel changed colour
         rate = cell.params["noise"]
-        p = rate * (0.5 * (base != 255).mean() + 0.5 * (base != 0).mean())
+        p = 1 - (1 - rate / 2) ** cell.params.get("channels", 1)
         n = changed.size
         assert abs(changed.sum() - p * n) <= 5 * np.sqrt(n * p * (1 - p)), (i, changed.mean(), p)
         # single pixels, not blocks: a changed pixel's right neighbour changed about as
@@ -274,6 +309,20 @@ def test_salt_and_pepper_is_pure_grained_and_seeded(scene):
         salt_and_pepper(source, 0.1, np.random.default_rng(1), grain=0)
 
 
+def test_colour_noise_reads_back_as_gray(scene):
+    source = scene.memory["house"]
+    a = salt_and_pepper(source, 0.5, np.random.default_rng(5), channels=3)
+    assert np.array_equal(a, salt_and_pepper(source, 0.5, np.random.default_rng(5), channels=3))
+    assert set(np.unique(a)) == {0, 29, 76, 105, 149, 178, 225, 255}  # the 8 colours' luma
+    # each channel keeps its colour with probability 1 - rate / 2: on white, 255 * 0.75 on average
+    assert abs(a[source == 255].mean() - 191.25) < 1.0
+    gray = np.full((64, 64), 120, np.uint8)  # a gray pixel is gray in every channel: untouched stays
+    assert np.array_equal(salt_and_pepper(gray, 0.0, np.random.default_rng(1), channels=3), gray)
+    for bad in (2, 0, True, 3.0):
+        with pytest.raises(Invalid, match="channels"):
+            salt_and_pepper(source, 0.1, np.random.default_rng(1), channels=bad)
+
+
 def test_pixel_noise_is_the_default_grain(scene):
     source = scene.memory["house"]
     a = salt_and_pepper(source, 0.3, np.random.default_rng(5))
@@ -283,7 +332,7 @@ def test_pixel_noise_is_the_default_grain(scene):
 
 
 def test_on_background_turns_white_gray_and_keeps_black(scene):
-    source = scene.memory["ring"]
+    source = scene.memory["wheel"]
     gray = on_background(source, 170)
     assert set(np.unique(gray)) == {0, 170}
     assert np.array_equal(gray == 0, source == 0)
@@ -303,7 +352,7 @@ def test_occlude_paints_several_boxes(scene):
 
 
 def test_occlude_whitens_the_box_only(scene):
-    source = scene.memory["cross"]
+    source = scene.memory["spiral"]
     before = source.copy()
     out = occlude(source, [0.25, 0.5, 0.75, 1.0])
     assert np.array_equal(source, before)
@@ -318,13 +367,13 @@ def test_occlude_whitens_the_box_only(scene):
 
 def test_make_variant_needs_its_params(scene):
     with pytest.raises(Invalid, match="missing seed"):
-        make_variant(scene.memory["ring"], "noisy", {"noise": 0.1})
+        make_variant(scene.memory["wheel"], "noisy", {"noise": 0.1})
     with pytest.raises(Invalid, match="box or boxes"):
-        make_variant(scene.memory["ring"], "occluded", {})
+        make_variant(scene.memory["wheel"], "occluded", {})
     with pytest.raises(Invalid, match="non-empty list"):
-        make_variant(scene.memory["ring"], "occluded", {"boxes": []})
+        make_variant(scene.memory["wheel"], "occluded", {"boxes": []})
     with pytest.raises(Invalid, match="kind 'blurred'"):
-        make_variant(scene.memory["ring"], "blurred", {})
+        make_variant(scene.memory["wheel"], "blurred", {})
 
 
 def test_scene_checks_itself(scene):
@@ -336,7 +385,7 @@ def test_scene_checks_itself(scene):
     with pytest.raises(SceneError, match="unknown pattern 'star'"):
         Scene(4, 5, [Cell(0, "stored", "star", {})] + cells[1:], memory, images)
     with pytest.raises(SceneError, match="not a plain file stem"):
-        Scene(4, 5, cells, {**memory, "../evil": memory["ring"]}, images)
+        Scene(4, 5, cells, {**memory, "../evil": memory["wheel"]}, images)
     with pytest.raises(SceneError, match="cell 7 image must be a non-empty 2-D uint8"):
         Scene(4, 5, cells, memory, images[:7] + [images[7].astype(float)] + images[8:])
     with pytest.raises(SceneError, match="params may not use the keys"):
@@ -377,25 +426,25 @@ def folder(scene_folder):
 
 
 def test_other_kinds_and_differing_memory_sizes_load(folder):
-    edit_layout(folder, lambda d: d["cells"].__setitem__(4, {"id": 4, "kind": "blurred", "pattern": "cross", "sigma": 2}))
+    edit_layout(folder, lambda d: d["cells"].__setitem__(4, {"id": 4, "kind": "blurred", "pattern": "spiral", "sigma": 2}))
     small = np.full((200, 300), 255, np.uint8)
     small[50:150, 100:200] = 0
     (folder / "memory" / "house.png").write_bytes(encode_png(small))
     (folder / "memory" / ".DS_Store").write_bytes(b"junk")  # hidden files are ignored
     loaded = load_scene(folder)
-    assert loaded.cell(4) == Cell(4, "blurred", "cross", {"sigma": 2})
+    assert loaded.cell(4) == Cell(4, "blurred", "spiral", {"sigma": 2})
     assert 4 in loaded.variant_cells()
     assert loaded.memory["house"].shape == (200, 300)
 
 
 def test_noisy_cells_without_a_level_load(folder, scene):
-    # a folder written before the level existed: coarse grains, one box, no level
+    # a folder written before the level existed: gray noise in coarse grains, one box, no level
     def older(doc):
         for entry in doc["cells"]:
             entry.pop("level", None)
-            entry.pop("background", None)
+            entry.pop("channels", None)
         doc["cells"][3] = {"id": 3, "kind": "occluded", "pattern": "moon", "box": [0.55, 0.0, 1.0, 1.0]}
-        doc["cells"][2].update(grain=16)
+        doc["cells"][2].update(grain=16, noise=0.35)
 
     edit_layout(folder, older)
     loaded = load_scene(folder)
@@ -442,9 +491,9 @@ HUGE_PNG = b"\x89PNG\r\n\x1a\n\x00\x00\x00\rIHDR\x00\x01\x00\x00\x00\x01\x00\x00
         (lambda f: (f / "cells" / "3.png").write_text("hello"), "cells/3.png: not a PNG, JPEG or PNM"),
         (lambda f: (f / "cells" / "3.png").write_bytes((f / "cells" / "3.png").read_bytes()[:300]),
          "cells/3.png: image/png data could not be decoded"),
-        (lambda f: (f / "memory" / "ring.png").write_bytes(HUGE_PNG), "memory/ring.png: image too large: 65536x65536"),
-        (lambda f: (f / "memory" / "ring.png").rename(f / "memory" / "a..b.png"), "pattern name 'a..b' is not a plain file stem"),
-        (lambda f: (f / "memory" / "ring.png").rename(f / "memory" / "ring.jpg"), "memory/ring.jpg: memory/ may only hold"),
+        (lambda f: (f / "memory" / "wheel.png").write_bytes(HUGE_PNG), "memory/wheel.png: image too large: 65536x65536"),
+        (lambda f: (f / "memory" / "wheel.png").rename(f / "memory" / "a..b.png"), "pattern name 'a..b' is not a plain file stem"),
+        (lambda f: (f / "memory" / "wheel.png").rename(f / "memory" / "wheel.jpg"), "memory/wheel.jpg: memory/ may only hold"),
         (lambda f: [p.unlink() for p in (f / "memory").iterdir()], "memory: no stored patterns"),
         (lambda f: shutil.rmtree(f / "memory"), "missing memory/ folder"),
         (lambda f: shutil.rmtree(f / "cells"), "missing cells/ folder"),

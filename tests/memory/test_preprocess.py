@@ -151,7 +151,7 @@ def test_frames_without_a_screen_still_give_a_vector():
 def test_margin_trims_inside_the_screen_alike_for_both():
     rng = np.random.default_rng(7)
     prep = Preprocessing(margin=0.1)
-    img = SCENE.memory["ring"]
+    img = SCENE.memory["wheel"]
     frame, _ = film(img, rng)
     assert bits_apart(to_bipolar(frame, prep), to_bipolar(img, prep)) < 0.03 * N
     assert bits_apart(to_bipolar(img, prep), to_bipolar(img)) > 0.1 * N

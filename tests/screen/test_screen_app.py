@@ -55,7 +55,7 @@ async def test_scene_is_the_layout_with_fingerprint_and_stored_cells(screen, htt
     assert layout.stored_cells == [0, 1, 9, 11, 13]
     raw = (await http.get("/scene")).json()
     assert raw["cells"] == SCENE.layout()["cells"]  # params as extra keys, as in layout.json
-    assert layout.cells[2].params == {"level": "heavy", "noise": 0.35, "background": 175, "grain": 1, "seed": 2023}
+    assert layout.cells[2].params == {"level": "heavy", "noise": 0.5, "channels": 3, "grain": 1, "seed": 2023}
     assert layout.cells[3].params == {"boxes": SCENE.cell(3).params["boxes"]}
 
 

@@ -40,14 +40,14 @@ def sparse(path, size):
 
 
 @pytest.mark.parametrize("breakage, words", [
-    (lambda f: edit_layout(f, lambda d: d["cells"][3].update(pattern="../memory/ring")),
-     "cell 3 names unknown pattern '../memory/ring'"),
+    (lambda f: edit_layout(f, lambda d: d["cells"][3].update(pattern="../memory/wheel")),
+     "cell 3 names unknown pattern '../memory/wheel'"),
     (lambda f: edit_layout(f, lambda d: d["cells"][3].update(pattern="/etc/passwd")),
      "cell 3 names unknown pattern '/etc/passwd'"),
     (lambda f: ((f / "cells" / "3.png").unlink(), (f / "cells" / "3.png").symlink_to(outside_image(f))),
      "cells/3.png: points outside the scene folder"),
-    (lambda f: ((f / "memory" / "ring.png").unlink(), (f / "memory" / "ring.png").symlink_to("/etc/hostname")),
-     "memory/ring.png: points outside the scene folder"),
+    (lambda f: ((f / "memory" / "wheel.png").unlink(), (f / "memory" / "wheel.png").symlink_to("/etc/hostname")),
+     "memory/wheel.png: points outside the scene folder"),
     (lambda f: (shutil.move(f / "cells", f.parent / "cells-elsewhere"), (f / "cells").symlink_to(f.parent / "cells-elsewhere")),
      "cells/0.png: points outside the scene folder"),
     (lambda f: ((f / "layout.json").rename(f.parent / "layout.json"), (f / "layout.json").symlink_to(f.parent / "layout.json")),
