@@ -78,6 +78,8 @@ _MIN_BLUR = 0.05
 # Screens kept, each a frame's luminance reduced to its size on one camera's image (a scene
 # shows a handful of frames, each run's camera sees them at its own size).
 _SCREENS_KEPT = 128
+# Films kept before their noise, per read-only frame and draws (a run's cells, with room to spare).
+_LEVELS_KEPT = 32
 
 #: a (low, high) range of draws, low <= high (each a uniform draw between them)
 Range = tuple[float, float]
@@ -187,6 +189,8 @@ class CameraModel:
         read-only frame is taken to stay as it is: its reduced luminance is kept for the next
         film of it.
         """
+        if not isinstance(frame, np.ndarray) or frame.dtype != np.uint8:
+            raise ValueError("frame must be a uint8 numpy image")
         gray = self.color == "gray"
         # every draw in one call (a uniform draw is low + (high - low) * u, as in
         # Generator.uniform), in this order: yaw, pitch, roll, distance, blur, the three
@@ -204,6 +208,28 @@ class CameraModel:
         offset = _between(u[9], *self.offset)
         shift_y, shift_x = int(u[10] * _NOISE_PAD), int(u[11] * _NOISE_PAD)
 
+        draws = (yaw, pitch, roll, scale, sigma, tuple(gains))
+        levels = self._levels(frame, gray, draws)
+        bank = _noise_bank(self.width, self.height, self.noise_sigma, len(levels))
+        window = (slice(shift_y, shift_y + self.height), slice(shift_x, shift_x + self.width))
+        lit = [cv2.addWeighted(level, 1.0, plane[window], 1.0, offset - _NOISE_BIAS, dtype=cv2.CV_8U)
+               for level, plane in zip(levels, bank)]
+        image = lit[0] if len(lit) == 1 else cv2.merge(lit)
+        if self.jpeg_quality is not None:
+            _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
+            image = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
+        return image
+
+    def _levels(self, frame: np.ndarray, gray: bool, draws: tuple) -> tuple[np.ndarray, ...]:
+        """The film's output levels before the sensor's noise (float32, one plane per output
+        channel) for these draws of pose, distance, blur and exposure; kept for a read-only
+        frame, since a camera that holds still under steady light films a cell the same way
+        every look but for the noise."""
+        key = (id(frame), gray, self, draws) if not frame.flags.writeable else None
+        kept = _LEVELS.get(key) if key is not None else None
+        if kept is not None:  # the entry holds the frame, so its id is not reused meanwhile
+            return kept[1]
+        yaw, pitch, roll, scale, sigma, gains = draws
         fw, fh = self._nominal_size(frame)
         screen = _screen_luminance(frame, gray, self.display_gamma, self.panel_black, fw, fh)
         pose = self._pose_homography(yaw, pitch, roll)
@@ -229,19 +255,18 @@ class CameraModel:
         encoded = [_encode(plane, gain, self.camera_gamma) for plane, gain in zip(planes, gains)]
         if gray:  # the camera's Y: the luma of its encoded channels (kYuvColorSpace)
             encoded = [sum(w * part for w, part in zip(_LUMA, encoded))]
-        levels = [level.copy() for level in _encoded_room(self.width, self.height, tuple(gains), self.camera_gamma,
-                                                           gray)]
+        levels = tuple(level.copy() for level in _encoded_room(self.width, self.height, tuple(gains), self.camera_gamma,
+                                                           gray))
         for level, part in zip(levels, encoded):
             level[y0:y1, x0:x1] = part
-        bank = _noise_bank(self.width, self.height, self.noise_sigma, len(levels))
-        window = (slice(shift_y, shift_y + self.height), slice(shift_x, shift_x + self.width))
-        lit = [cv2.addWeighted(level, 1.0, plane[window], 1.0, offset - _NOISE_BIAS, dtype=cv2.CV_8U)
-               for level, plane in zip(levels, bank)]
-        image = lit[0] if len(lit) == 1 else cv2.merge(lit)
-        if self.jpeg_quality is not None:
-            _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
-            image = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
-        return image
+        for level in levels:
+            level.setflags(write=False)
+        if key is not None:
+            with _SCREENS_LOCK:
+                if len(_LEVELS) >= _LEVELS_KEPT:
+                    del _LEVELS[next(iter(_LEVELS))]
+                _LEVELS[key] = (frame, levels)
+        return levels
 
     def _nominal_size(self, frame: np.ndarray) -> tuple[int, int]:
         """The pixels (width, height) the picture covers on the sensor at the nominal distance:
@@ -375,6 +400,7 @@ def _warp_into(
 
 _SCREENS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
 _SCREENS_LOCK = threading.Lock()
+_LEVELS: dict[tuple, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
 
 
 def _screen_luminance(frame: np.ndarray, gray: bool, gamma: float, black: float, width: int,
@@ -395,7 +421,7 @@ def _screen_luminance(frame: np.ndarray, gray: bool, gamma: float, black: float,
         raise ValueError(f"frame is too small to show: {image.shape[1]}x{image.shape[0]}")
     if gray and image.ndim == 3:
         image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-    light = _panel_table(gamma, black)[image]
+    light = cv2.LUT(image, _panel_table(gamma, black))
     screen = cv2.resize(light, (width, height), interpolation=cv2.INTER_AREA)
     screen.setflags(write=False)
     if not frame.flags.writeable:
@@ -441,7 +467,7 @@ def _room_luminance(width: int, height: int, gray: bool) -> np.ndarray:
     return room
 
 
-@functools.lru_cache(maxsize=32)
+@functools.lru_cache(maxsize=8)
 def _encoded_room(width: int, height: int, gains: tuple[float, ...], gamma: float,
                   gray: bool) -> tuple[np.ndarray, ...]:
     """The room's output levels (float32, B, G, R or their luma) under one exposure of its
