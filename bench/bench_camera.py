@@ -5,17 +5,17 @@ robot decodes it (read-only, so the camera keeps its reduced luminance): the gri
 before any command (836x806) and one cell (512x512). The cameras, each at 640x480 and
 320x240:
 
-- "gray": :class:`CameraModel`'s defaults (the study's set-up), kYuv luma: after the first
-  film of a frame, its luminance reduced to the sensor is kept, and so is the room encoded
-  at the camera's one exposure;
+- "gray": :class:`CameraModel`'s defaults (the study's set-up), kYuv luma: a camera that holds
+  still under steady light, so after the first film of a frame its levels before the noise
+  are kept and a look adds the noise;
 - "bgr": the same camera in kBGR;
 - "clean": the ``clean`` perception's camera (``PERCEPTIONS["clean"].camera`` over the
   defaults, gray): its pose, distance, blur, gain and tint drawn per look, so the room is
   encoded anew at every look's exposure (that cache misses every look; the frame's reduced
   luminance, the same size in every look, is still kept);
 - "cold": "gray" filming a writeable copy of the frame (made before each timed film), so
-  nothing of the frame is kept: the panel's table over the whole frame and the reduction by
-  area every film. "cold" minus "gray" is what the kept luminance saves.
+  nothing of the frame is kept: the panel's table over the whole frame, the reduction by
+  area, the warp, blur and exposure every film. "cold" minus "gray" is what keeping saves.
 
 Rounds are interleaved (gray, bgr, clean, cold, ...) and the median of the round medians is
 printed, since other work on the machine makes single timings noisy.
