@@ -33,12 +33,12 @@ ROOT = Path(__file__).resolve().parents[1]
 MEMORY_VARIABLES = [k for k in os.environ if k.startswith("TRUSTLAB_MEMORY_")]
 
 PINNED = {
-    "core-experiment": "b66f3a9cfe346998687d7408c1a4b9a1ada1ccf72f80fbeb0b004a6b7463a4ee",
-    "inprocess-session": "4b55529ecc2c0c07be613cc86483c7042afdec5a0e16de9bf3f30db0d2fa77c4",
-    "scaffold": "b7e790976854eec66b364a18a283ffd97ed62302a9fc84aefcb82f4b60507960",
-    "study-learner": "cc2771990ccc6ecbbbe67b9a5442dbc349ce8eb3be88542a41c33691a27753fa",
-    "scaffolding-env": "ccdcfd12706bfd070d1eee5544517b5557009785e88f2e9632a87f981e7fd169",
-    "gym-compare": "ae92118f0ff91ecfa5fc1bab1eeea29181104c6ebc026a216e3b96dd8c4fcf9c",
+    "core-experiment": "988ff2c193eef29477b42d01b86e28433dd74270223384e4116ba3e340f7a0cb",
+    "inprocess-session": "1a25cbf42fdd4d6834d7a003208e59d2a26ba2af041fc15d97d053b1287831d4",
+    "scaffold": "4ffb9ef828854dc2d863f51a4df0e5478387df2a06a69813b89da123b1dac319",
+    "study-learner": "8f63ef5cf5395e9550be4c961c40f7de91de53d2d304b399edcf98c8f3113398",
+    "scaffolding-env": "87ee58f4263366283c915c24531b7b75e5d8fb4a8c74dc79651702e0cadd4551",
+    "gym-compare": "6eab118c20385edf5645fd044dbc51a49d41105d39341b1e0c69ba28093a9043",
 }
 
 
