@@ -16,6 +16,7 @@ from domain.perception import DEFAULT_PERCEPTION, PERCEPTIONS
 from domain.sarsa import learner_fields
 from domain.trust import MODELS
 from services.common.serve import DEFAULT_HOST, SERVICES
+from trustlab.calibration import DEFAULT_TRIALS
 from trustlab.trust import DEFAULT_SCENARIOS
 
 #: the exit code of an error whose kind is Invalid (what was given is wrong: an option, a file or an
@@ -345,17 +346,23 @@ def attach(
 def calibrate(
     data: Path = typer.Option(None, help="the study's Data/ folder (default: ../shared/icdl2021/Data if found)",
                               exists=True, file_okay=False),
+    scene: Path = typer.Option(None, help="scene folder to calibrate on (default: the built-in scene); on the "
+                               "study's scene (`trustlab scene import-study`) the fit also holds each cell's "
+                               "mean energy against the study's", exists=True, file_okay=False),
     out: Path = typer.Option(Path("results/calibration"), help="where the profile and the report go"),
     seed: int = typer.Option(0, min=0, help="seed of the search and of every trial's protocol"),
-    trials: int = typer.Option(200, min=1, help="trials of the search (each one full protocol on the core)"),
+    trials: int = typer.Option(DEFAULT_TRIALS, min=1, help="trials of the search (each one full protocol on the "
+                               "core); the default keeps a calibration under 30 minutes on two cores"),
     workers: int = typer.Option(2, min=1, help="trials run at once, each in a process of its own"),
     runs: int = typer.Option(5, min=1, help="runs per instructor in a trial (the study's 5)"),
     iterations: int = typer.Option(500, min=1, help="steps per run in a trial (the study's 500)"),
 ) -> None:
-    """Fit the simulated camera and the study profile's U to the study's recorded sessions.
+    """Fit the simulated camera's physical parameters and the study profile's U to the study's recorded sessions.
 
     Writes OUT/profile.json (load it with `trustlab experiment --camera FILE`), OUT/report.md
-    with each statistic beside its target, its figures, and OUT/trials.jsonl.
+    with each statistic beside its target, the out-of-sample checks (cross-validation over
+    cells on the study's scene, Pepper's later sessions, the full protocol on both scenes
+    beside Table I), its figures, and OUT/trials.jsonl.
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -368,7 +375,7 @@ def calibrate(
         def progress(done: int, value: float, best: float) -> None:
             bar.update(task, completed=done, description=f"objective {value:.3f}, best {best:.3f}")
 
-        profile = run(out, data=data, seed=seed, trials=trials, workers=workers, runs=runs,
+        profile = run(out, data=data, scene=scene, seed=seed, trials=trials, workers=workers, runs=runs,
                       iterations=iterations, progress=progress)
     typer.echo(f"profile: {out / 'profile.json'} (objective {profile.calibration['objective']:.4f})")
     typer.echo(f"report: {out / 'report.md'}")
