@@ -356,18 +356,27 @@ def calibrate(
     workers: int = typer.Option(2, min=1, help="trials run at once, each in a process of its own"),
     runs: int = typer.Option(5, min=1, help="runs per instructor in a trial (the study's 5)"),
     iterations: int = typer.Option(500, min=1, help="steps per run in a trial (the study's 500)"),
+    robot: str = typer.Option("sim", help="the simulated robot: sim (Pepper, fitted to the first study's sessions) "
+                              "or sim:nao (fitted, perception alone, to the successor study's base runs: --data "
+                              "its Data/ folder, --scene the study's scene)"),
 ) -> None:
     """Fit the simulated camera's physical parameters and the study profile's U to the study's recorded sessions.
 
     Writes OUT/profile.json (load it with `trustlab experiment --camera FILE`), OUT/report.md
     with each statistic beside its target, the out-of-sample checks (cross-validation over
     cells on the study's scene, Pepper's later sessions, the full protocol on both scenes
-    beside Table I), its figures, and OUT/trials.jsonl.
+    beside Table I), its figures, and OUT/trials.jsonl. With --robot sim:nao: the Nao's camera
+    fitted to its base runs' per-cell energies and judged on its runs held back.
     """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     from trustlab.calibration.run import calibrate as run
 
+    robot = _check_robot(robot)
+    if robot == "sim:nao":
+        return _calibrate_nao(data, scene, out, seed, trials)
+    if robot not in ("sim", "sim:pepper"):
+        _fail(f"--robot: calibrate fits a simulated robot, sim (Pepper) or sim:nao, not {robot!r}", 2)
     with Progress(TextColumn("calibrating"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.description}"),
                   TimeElapsedColumn()) as bar:
         task = bar.add_task("", total=trials)
@@ -378,6 +387,34 @@ def calibrate(
         profile = run(out, data=data, scene=scene, seed=seed, trials=trials, workers=workers, runs=runs,
                       iterations=iterations, progress=progress)
     typer.echo(f"profile: {out / 'profile.json'} (objective {profile.calibration['objective']:.4f})")
+    typer.echo(f"report: {out / 'report.md'}")
+
+
+def _calibrate_nao(data: Path | None, scene: Path | None, out: Path, seed: int, trials: int) -> None:
+    """``calibrate --robot sim:nao``: the Nao's camera, perception alone (trustlab.calibration.robot)."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from services.common.scene import load_scene
+    from trustlab.calibration.robot import calibrate_robot
+    from trustlab.scaffold import recorded_data
+
+    data = data or recorded_data()
+    if data is None:
+        _fail("no recordings of the Nao found: pass --data ../shared/tcds2022/Data", 2)
+    if scene is None:
+        _fail("--robot sim:nao needs the scene the Nao looked at: --scene DIR, the study's scene "
+              "(trustlab scene import-study ../shared/icdl2021 --out DIR)", 2)
+    with Progress(TextColumn("calibrating sim:nao"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("{task.description}"), TimeElapsedColumn()) as bar:
+        task = bar.add_task("", total=trials)
+
+        def progress(done: int, value: float, best: float) -> None:
+            bar.update(task, completed=done, description=f"objective {value:.3f}, best {best:.3f}")
+
+        profile = calibrate_robot(out, robot="sim:nao", data=data, scene=load_scene(scene), seed=seed, trials=trials,
+                                  progress=progress)
+    pooled = profile["calibration"]["judged"]["conditions"]["held back, pooled"]
+    typer.echo(f"profile: {out / 'profile.json'} (per-cell rho on the runs held back, pooled: {pooled['rho']:.2f})")
     typer.echo(f"report: {out / 'report.md'}")
 
 

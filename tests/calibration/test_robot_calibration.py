@@ -52,3 +52,32 @@ def test_the_nao_fit_writes_a_profile_judged_on_the_runs_held_back(tmp_path):
                                                                     "held back, pooled"}
     assert all(-1.0 <= row["rho"] <= 1.0 for row in judged.values())
     assert (tmp_path / "nao" / "report.md").read_text().startswith("# Calibration of sim:nao's camera")
+
+
+def test_the_cli_asks_for_the_scene_the_nao_looked_at(tmp_path):
+    from typer.testing import CliRunner
+
+    from trustlab.cli import app
+
+    result = CliRunner().invoke(app, ["calibrate", "--robot", "sim:nao", "--data", str(tmp_path), "--trials", "1",
+                                      "--out", str(tmp_path / "out")])
+    assert result.exit_code == 2 and "--scene DIR" in result.output
+    result = CliRunner().invoke(app, ["calibrate", "--robot", "tcp://10.0.0.5:9559", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "sim (Pepper) or sim:nao" in result.output
+
+
+@pytest.mark.skipif(not (TCDS.is_dir() and (ICDL / "Assets").is_dir()),
+                    reason="the studies' recordings and images (../shared/tcds2022, ../shared/icdl2021) are absent")
+def test_the_cli_calibrates_the_nao(tmp_path):
+    from typer.testing import CliRunner
+
+    from services.common.scene import save_scene
+    from trustlab.cli import app
+    from trustlab.study_scene import study_scene
+
+    save_scene(study_scene(ICDL), tmp_path / "scene")
+    result = CliRunner().invoke(app, ["calibrate", "--robot", "sim:nao", "--data", str(TCDS), "--scene",
+                                      str(tmp_path / "scene"), "--trials", "2", "--out", str(tmp_path / "nao")])
+    assert result.exit_code == 0, result.output
+    assert "per-cell rho on the runs held back" in result.output
+    assert (tmp_path / "nao" / "profile.json").is_file()
