@@ -75,7 +75,7 @@ PERCEPTIONS: dict[str, PerceptionProfile] = {p.name: p for p in (
     PerceptionProfile(
         "study", "what the study's robot did (its Source/hopfield_helpers.py), with the calibrated camera",
         # U: the calibration's (trustlab/calibration/study-profile.json)
-        Pipeline(crop="fixed", resize="linear", threshold=125, order=2, energy="study", energy_window=6500)),
+        Pipeline(crop="fixed", resize="linear", threshold=125, order=2, energy="study", energy_window=6858)),
 )}
 #: a profile's name, as settings, requests and answers take it (a ``Literal`` of the names above)
 PerceptionName = Literal[tuple(PERCEPTIONS)]

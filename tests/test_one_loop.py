@@ -33,12 +33,12 @@ ROOT = Path(__file__).resolve().parents[1]
 MEMORY_VARIABLES = [k for k in os.environ if k.startswith("TRUSTLAB_MEMORY_")]
 
 PINNED = {
-    "core-experiment": "988ff2c193eef29477b42d01b86e28433dd74270223384e4116ba3e340f7a0cb",
-    "inprocess-session": "1a25cbf42fdd4d6834d7a003208e59d2a26ba2af041fc15d97d053b1287831d4",
-    "scaffold": "4ffb9ef828854dc2d863f51a4df0e5478387df2a06a69813b89da123b1dac319",
-    "study-learner": "8f63ef5cf5395e9550be4c961c40f7de91de53d2d304b399edcf98c8f3113398",
-    "scaffolding-env": "87ee58f4263366283c915c24531b7b75e5d8fb4a8c74dc79651702e0cadd4551",
-    "gym-compare": "6eab118c20385edf5645fd044dbc51a49d41105d39341b1e0c69ba28093a9043",
+    "core-experiment": "884ee95e25fbfa4049983893bb4809fedce28a8ed41ee3f36ecf17107f6e7b00",
+    "inprocess-session": "1ad4567dcb142504270804b4165da8f3c819e0e4d266f149482015038369bbb0",
+    "scaffold": "73d7f82bf368a6bd34c1a13175ecad72a781ec6d41c550b10dae867f186ccedb",
+    "study-learner": "6efd8cf362574d0c97938b186d1d568087b28dbd60b7c6d8e0ca20914d801732",
+    "scaffolding-env": "bced57649ea7b8bd23132701e3912d22f9360604beb83567a9ecab5dbb80c6db",
+    "gym-compare": "4a431b0e6eb275e88523a8f6a4778091ec38b973029098b5741c8fe8cda46d22",
 }
 
 

@@ -117,7 +117,7 @@ class CameraModel:
     panel_black: float = Field(0.004, ge=0.0, lt=0.5)
     #: the camera: exposure (a luminance of 1 / exposure saturates) and the encoding gamma of
     #: its output levels, 255 * (exposure * luminance) ** (1 / gamma)
-    exposure: float = Field(1.4, gt=0.0, le=100.0)
+    exposure: float = Field(1.6064, gt=0.0, le=100.0)
     camera_gamma: float = Field(2.2, ge=0.5, le=4.0)
     #: the head's pose jitter per look (degrees) and the distance's (relative size of the
     #: screen; 0.08: 8 % smaller or larger)
@@ -127,10 +127,10 @@ class CameraModel:
     max_scale_jitter: float = Field(0.0, ge=0.0, lt=0.5)
     #: where the robot stands in one run (drawn once by :meth:`for_run`): the picture shifted by
     #: up to this many pixels each way, its size changed by up to this fraction
-    run_shift_px: float = Field(1.0, ge=0.0, le=50.0)
+    run_shift_px: float = Field(1.972, ge=0.0, le=50.0)
     run_scale_jitter: float = Field(0.005, ge=0.0, lt=0.5)
     #: focus blur, a Gaussian's sigma in pixels, drawn per look
-    blur_sigma: tuple[Annotated[float, Field(ge=0.0)], float] = (0.8, 0.8)
+    blur_sigma: tuple[Annotated[float, Field(ge=0.0)], float] = (0.3, 0.3)
     #: multiplicative light change per look (on the luminance); each channel also gets a small
     #: white-balance tint
     gain: tuple[Annotated[float, Field(gt=0.0)], float] = (1.0, 1.0)
@@ -142,7 +142,7 @@ class CameraModel:
     run_gain: tuple[Annotated[float, Field(gt=0.0)], float] = (1.0, 1.0)
     run_offset: Range = (0.0, 0.0)
     #: the sensor's noise, sigma in output levels
-    noise_sigma: float = Field(8.0, ge=0.0, le=_MAX_NOISE_SIGMA)
+    noise_sigma: float = Field(3.1, ge=0.0, le=_MAX_NOISE_SIGMA)
     #: None: raw frames; an int 1-100: JPEG-compress each film at that quality
     jpeg_quality: Annotated[int, Field(ge=1, le=100)] | None = None
     #: "gray": uint8 (H, W), the Y of kYuvColorSpace; "bgr": uint8 (H, W, 3), kBGRColorSpace

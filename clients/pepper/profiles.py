@@ -27,8 +27,9 @@ from domain.values import whole_number
 SIM = "sim"
 #: the Nao's camera as ``trustlab calibrate --robot sim:nao`` fitted it to the successor study's
 #: ``base`` runs (docs/calibration.md, "The Nao"): at the same distance as Pepper, a softer focus
-#: at its coarser pixels, a lower exposure and more sensor noise
-NAO_FITTED = {"screen_fraction": 0.456, "exposure": 0.996, "blur_sigma": (1.374, 1.374), "noise_sigma": 6.96}
+#: at its coarser pixels, a lower exposure
+NAO_FITTED = {"screen_fraction": 0.4595, "exposure": 1.004, "blur_sigma": (1.482, 1.482), "noise_sigma": 1.7,
+              "run_shift_px": 1.972 / 2}  # where it stands: Pepper's fitted shift, in its half-size pixels
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,7 @@ def test_profiles_set_every_part_and_parts_override_them(monkeypatch):
     monkeypatch.setenv("TRUSTLAB_MEMORY_PERCEPTION", "study")
     study = MemorySettings().resolved()
     assert study == Pipeline(crop="fixed", resize="linear", threshold=125, order=2, energy="study",
-                             energy_window=6500) == PERCEPTIONS["study"].pipeline
+                             energy_window=6858) == PERCEPTIONS["study"].pipeline
     monkeypatch.setenv("TRUSTLAB_MEMORY_ENERGY_WINDOW", "1500")
     assert MemorySettings().resolved().energy_window == 1500
     monkeypatch.delenv("TRUSTLAB_MEMORY_ENERGY_WINDOW")
