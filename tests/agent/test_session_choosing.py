@@ -81,8 +81,8 @@ def test_every_transport_gives_the_same_choosing_session(services):
 
     async def core() -> list[dict]:  # the core runs experiments: one run of one choosing session
         async with core_system() as (agent, _):
-            req = ExperimentCreate(instructors=["reliable", "random"], runs=1, iterations=10, seed=1,
-                                   trust_model={"name": "latent"})
+            req = ExperimentCreate(instructors=["reliable", "random"], runs=1, iterations=60, seed=1,
+                                   trust_model={"name": "thompson"})
             info = await agent.create_experiment(req)
             await asyncio.gather(*agent.tasks.values())
             assert agent.store.session(info.sessions[0].id)["config"]["instructors"][1]["label"] == "random"
@@ -105,7 +105,7 @@ def test_every_transport_gives_the_same_choosing_session(services):
             reliable_now = (s["asked_instructor"] == "first") == (s["step"] < 40)
             assert (s["suggestion"] in {0, 1, 9, 11, 13}) == reliable_now, s
     steps = asyncio.run(core())
-    check_choosing(steps, 10, ["reliable", "random"]) if any(s["asked"] for s in steps) else None
+    check_choosing(steps, 60, ["reliable", "random"])
 
 
 @pytest.mark.parametrize("body, says", [
