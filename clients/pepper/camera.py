@@ -39,7 +39,7 @@ import dataclasses
 import functools
 import math
 import threading
-from typing import Annotated, Literal, get_args
+from typing import Annotated, Any, Literal, get_args
 
 import cv2
 import numpy as np
@@ -75,11 +75,14 @@ _NOISE_BANK_SEED = 20210823
 _SHIFT = 4
 # Below this sigma the blur would not change a pixel.
 _MIN_BLUR = 0.05
-# Screens kept, each a frame's luminance reduced to its size on one camera's image (a scene
-# shows a handful of frames, each run's camera sees them at its own size).
-_SCREENS_KEPT = 128
-# Films kept before their noise, per read-only frame and draws (a run's cells, with room to spare).
-_LEVELS_KEPT = 32
+# Bytes of screens kept, each a frame's luminance reduced to its size on one camera's image (a
+# scene shows a handful of frames, each run's camera sees them at its own size): ~200 KB each at
+# 640x480.
+_SCREENS_BYTES = 32 * 2**20
+# Bytes of films kept before their noise (the bezel's box in light, ~250 KB at 640x480), per
+# read-only frame and draws: every cell of the runs that film at once in one process (the agent
+# runs the protocol's 15 together: 300 at 20 cells), with room to spare.
+_LEVELS_BYTES = 128 * 2**20
 
 #: a (low, high) range of draws, low <= high (each a uniform draw between them)
 Range = tuple[float, float]
@@ -209,26 +212,34 @@ class CameraModel:
         shift_y, shift_x = int(u[10] * _NOISE_PAD), int(u[11] * _NOISE_PAD)
 
         draws = (yaw, pitch, roll, scale, sigma, tuple(gains))
-        levels = self._levels(frame, gray, draws)
-        bank = _noise_bank(self.width, self.height, self.noise_sigma, len(levels))
+        (x0, y0, x1, y1), parts = self._lit_box(frame, gray, draws)
+        # the room around the box is the same in every look of these gains: kept encoded
+        room = _encoded_room(self.width, self.height, draws[-1], self.camera_gamma, gray)
+        bank = _noise_bank(self.width, self.height, self.noise_sigma, len(parts))
         window = (slice(shift_y, shift_y + self.height), slice(shift_x, shift_x + self.width))
-        lit = [cv2.addWeighted(level, 1.0, plane[window], 1.0, offset - _NOISE_BIAS, dtype=cv2.CV_8U)
-               for level, plane in zip(levels, bank)]
+        lit = []
+        for level, part, plane in zip(room, parts, bank):  # levels + noise, pixel by pixel
+            noise, bias = plane[window], offset - _NOISE_BIAS
+            out = cv2.addWeighted(level, 1.0, noise, 1.0, bias, dtype=cv2.CV_8U)
+            cv2.addWeighted(part, 1.0, noise[y0:y1, x0:x1], 1.0, bias, dst=out[y0:y1, x0:x1], dtype=cv2.CV_8U)
+            lit.append(out)
         image = lit[0] if len(lit) == 1 else cv2.merge(lit)
         if self.jpeg_quality is not None:
             _, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             image = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE if gray else cv2.IMREAD_COLOR)
         return image
 
-    def _levels(self, frame: np.ndarray, gray: bool, draws: tuple) -> tuple[np.ndarray, ...]:
-        """The film's output levels before the sensor's noise (float32, one plane per output
+    def _lit_box(self, frame: np.ndarray, gray: bool, draws: tuple) -> tuple[tuple[int, int, int, int],
+                                                                              tuple[np.ndarray, ...]]:
+        """The box (x0, y0, x1, y1) that the bezel and the blur's reach cover in the film, and its
+        output levels before the sensor's noise (float32, read-only, one plane per output
         channel) for these draws of pose, distance, blur and exposure; kept for a read-only
         frame, since a camera that holds still under steady light films a cell the same way
         every look but for the noise."""
         key = (id(frame), gray, self, draws) if not frame.flags.writeable else None
         kept = _LEVELS.get(key) if key is not None else None
-        if kept is not None:  # the entry holds the frame, so its id is not reused meanwhile
-            return kept[1]
+        if kept is not None:
+            return kept
         yaw, pitch, roll, scale, sigma, gains = draws
         fw, fh = self._nominal_size(frame)
         screen = _screen_luminance(frame, gray, self.display_gamma, self.panel_black, fw, fh)
@@ -236,7 +247,7 @@ class CameraModel:
         quad, bezel = self._outlines(fw, fh, scale, pose)
 
         # Only the bezel's box (and the blur's reach) is rendered in light; the room around it
-        # is smooth and the same in every look of these gains: kept encoded.
+        # is smooth.
         one_channel = screen.ndim == 2
         room = _room_luminance(self.width, self.height, one_channel)
         size = round(6 * sigma + 1) | 1 if sigma > _MIN_BLUR else 1
@@ -255,18 +266,12 @@ class CameraModel:
         encoded = [_encode(plane, gain, self.camera_gamma) for plane, gain in zip(planes, gains)]
         if gray:  # the camera's Y: the luma of its encoded channels (kYuvColorSpace)
             encoded = [sum(w * part for w, part in zip(_LUMA, encoded))]
-        levels = tuple(level.copy() for level in _encoded_room(self.width, self.height, tuple(gains), self.camera_gamma,
-                                                           gray))
-        for level, part in zip(levels, encoded):
-            level[y0:y1, x0:x1] = part
-        for level in levels:
-            level.setflags(write=False)
+        for part in encoded:
+            part.setflags(write=False)
+        lit_box = (x0, y0, x1, y1), tuple(encoded)
         if key is not None:
-            with _SCREENS_LOCK:
-                if len(_LEVELS) >= _LEVELS_KEPT:
-                    del _LEVELS[next(iter(_LEVELS))]
-                _LEVELS[key] = (frame, levels)
-        return levels
+            _LEVELS.put(key, frame, lit_box, sum(part.nbytes for part in encoded))
+        return lit_box
 
     def _nominal_size(self, frame: np.ndarray) -> tuple[int, int]:
         """The pixels (width, height) the picture covers on the sensor at the nominal distance:
@@ -398,9 +403,34 @@ def _warp_into(
 # -- the picture --------------------------------------------------------------------
 
 
-_SCREENS: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
-_SCREENS_LOCK = threading.Lock()
-_LEVELS: dict[tuple, tuple[np.ndarray, tuple[np.ndarray, ...]]] = {}
+class _Kept:
+    """What was worked out for a read-only frame, by a key naming the frame by its id, up to a
+    budget of bytes (the oldest dropped first). An entry holds its frame, so that the id is not
+    reused meanwhile."""
+
+    def __init__(self, budget: int) -> None:
+        self.budget = budget
+        self._entries: dict[tuple, tuple[np.ndarray, Any, int]] = {}
+        self._bytes = 0
+        self._lock = threading.Lock()
+
+    def get(self, key: tuple) -> Any:
+        kept = self._entries.get(key)
+        return None if kept is None else kept[1]
+
+    def put(self, key: tuple, frame: np.ndarray, value: Any, nbytes: int) -> None:
+        with self._lock:
+            if key in self._entries or nbytes > self.budget:
+                return
+            while self._bytes + nbytes > self.budget:
+                _, _, dropped = self._entries.pop(next(iter(self._entries)))
+                self._bytes -= dropped
+            self._entries[key] = (frame, value, nbytes)
+            self._bytes += nbytes
+
+
+_SCREENS = _Kept(_SCREENS_BYTES)
+_LEVELS = _Kept(_LEVELS_BYTES)
 
 
 def _screen_luminance(frame: np.ndarray, gray: bool, gamma: float, black: float, width: int,
@@ -412,8 +442,8 @@ def _screen_luminance(frame: np.ndarray, gray: bool, gamma: float, black: float,
         raise ValueError("frame must be a uint8 numpy image")
     key = (id(frame), gray, gamma, black, width, height)
     kept = _SCREENS.get(key)
-    if kept is not None:  # the entry holds the frame, so its id is not reused meanwhile
-        return kept[1]
+    if kept is not None:
+        return kept
     image = frame[:, :, 0] if frame.ndim == 3 and frame.shape[2] == 1 else frame
     if not (image.ndim == 2 or (image.ndim == 3 and image.shape[2] == 3)):
         raise ValueError(f"frame must be gray (H, W) or BGR (H, W, 3), got shape {frame.shape}")
@@ -425,10 +455,7 @@ def _screen_luminance(frame: np.ndarray, gray: bool, gamma: float, black: float,
     screen = cv2.resize(light, (width, height), interpolation=cv2.INTER_AREA)
     screen.setflags(write=False)
     if not frame.flags.writeable:
-        with _SCREENS_LOCK:
-            if len(_SCREENS) >= _SCREENS_KEPT:
-                del _SCREENS[next(iter(_SCREENS))]
-            _SCREENS[key] = (frame, screen)
+        _SCREENS.put(key, frame, screen, screen.nbytes)
     return screen
 
 

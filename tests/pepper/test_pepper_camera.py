@@ -185,3 +185,39 @@ def test_refuses_nonsense_settings(kwargs):
 def test_refuses_an_unknown_colour_saying_which_it_knows():
     with pytest.raises(ValueError, match="'gray'.*'bgr'.*got 'yuv'"):
         CameraModel(color="yuv")
+
+
+def test_every_cell_of_a_protocols_runs_is_kept_and_filmed_as_a_fresh_copy_would_be(monkeypatch):
+    # the agent films the protocol's 15 runs together, each run's camera every cell: all of
+    # them kept, and a look worked out from what was kept the bytes of one worked out afresh
+    from clients.pepper import camera as module
+    from clients.pepper.profiles import profile
+
+    kept = module._Kept(module._LEVELS_BYTES)
+    monkeypatch.setattr(module, "_LEVELS", kept)  # (empty: what other tests filmed aside)
+    frames = [image.copy() for image in SCENE.images]
+    for frame in frames:
+        frame.setflags(write=False)
+    cameras = [profile("sim").camera.for_run(np.random.default_rng(run)) for run in range(15)]
+    for camera in cameras:
+        for frame in frames:
+            camera.film(frame, np.random.default_rng(0))
+    assert len(kept._entries) == len(cameras) * len(frames)
+    for k, camera in enumerate(cameras):
+        for frame in frames[k % 4 :: 5]:
+            again = camera.film(frame, np.random.default_rng(k + 1))
+            fresh = camera.film(frame.copy(), np.random.default_rng(k + 1))  # writeable: nothing kept
+            assert np.array_equal(again, fresh)
+    assert len(kept._entries) == len(cameras) * len(frames) and kept._bytes <= kept.budget
+
+
+def test_what_is_kept_stays_within_its_bytes_the_oldest_dropped_first():
+    from clients.pepper.camera import _Kept
+
+    kept = _Kept(100)
+    frames = [np.zeros(1, np.uint8) for _ in range(4)]
+    for k, frame in enumerate(frames):
+        kept.put((k,), frame, f"value {k}", 40)
+    assert [kept.get((k,)) for k in range(4)] == [None, None, "value 2", "value 3"]
+    kept.put(("big",), frames[0], "too big", 101)  # larger than the budget: not kept, nothing dropped
+    assert kept.get(("big",)) is None and kept.get((3,)) == "value 3" and kept._bytes == 80
