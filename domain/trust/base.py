@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import Any, ClassVar
 
 import numpy as np
-from scipy.special import betaincinv
 
 #: the level of every trust interval
 LEVEL = 0.95
@@ -42,6 +41,8 @@ class Trust:
 
 def beta_trust(a: float, b: float) -> Trust:
     """The mean and central interval of Beta(a, b) (a, b > 0)."""
+    from scipy.special import betaincinv  # (0.3-0.4 s to import: paid by the models that use it)
+
     low, high = betaincinv(a, b, [_TAIL, 1.0 - _TAIL])
     return Trust(float(a / (a + b)), float(low), float(high))
 

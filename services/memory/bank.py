@@ -72,12 +72,12 @@ class MemoryBank:
                 "energy": mem.energy, "window": mem.window, "perception": self.perception}
 
     def warm_up(self) -> None:
-        """Load the compiled kernels (the recall's and the screen search's) now, not in the
-        first recalls: ~0.5 s from numba's cache, seconds when it is not yet cached."""
+        """Load the compiled kernels (the recall's, and the screen search's unless a fixed crop
+        stands in for it) now, not in the first recalls: ~0.5 s from numba's cache, seconds when
+        it is not yet cached."""
         camera = np.full((480, 640), 40, np.uint8)
         camera[120:360, 160:480] = 220  # a bright screen in a dark room
         to_bipolar(camera, self.prep)
-        to_bipolar(camera, replace(self.prep, crop=None))
         self.recall(self.memory.patterns[0].copy())  # writable, as a perceived vector is
 
     def vector_from_image(self, data: bytes) -> np.ndarray:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import signal
 import subprocess
@@ -17,7 +18,7 @@ import pytest
 
 from domain.errors import Invalid
 from domain.records import RunRecord
-from trustlab.trust.compare import CompareOptions, run_compare
+from trustlab.trust.compare import CompareError, CompareOptions, run_compare
 from trustlab.trust.metrics import calibration, false_switches, identified_at, true_rates
 from trustlab.trust.offline import DATASETS, SHARED, load_dataset, outcomes
 from trustlab.trust.report import LIVE_KEYS, OFFLINE_KEYS
@@ -153,7 +154,7 @@ def test_bad_options_are_refused_naming_the_problem(tmp_path):
 
 
 @pytest.fixture
-def ray_head(tmp_path):
+def ray_head(tmp_path, monkeypatch):
     """A Ray cluster of this machine, started as a user would: `ray start --head` (in the foreground,
     its own process group, ended by the test)."""
     ray = shutil.which("ray", path=str(Path(sys.executable).parent))
@@ -165,7 +166,10 @@ def ray_head(tmp_path):
 
     port = free_port()
     temp = tempfile.mkdtemp(prefix="ray-", dir="/tmp")  # short: Ray's socket paths must fit AF_UNIX's 107 bytes
-    env = os.environ | {"RAY_USAGE_STATS_ENABLED": "0"}
+    # Ray 2.61 on authenticates every cluster by a token that the head and its clients share
+    token = secrets.token_hex(32)
+    monkeypatch.setenv("RAY_AUTH_TOKEN", token)  # (this test's process is the cluster's client)
+    env = os.environ | {"RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN": token}
     head = subprocess.Popen([ray, "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
                              "--node-ip-address=127.0.0.1", "--include-dashboard=false",
                              f"--temp-dir={temp}"],
@@ -197,9 +201,15 @@ def ray_head(tmp_path):
         shutil.rmtree(temp, ignore_errors=True)
 
 
-def test_the_compare_runs_on_a_ray_cluster_and_gives_the_local_results(tmp_path, ray_head):
+def test_the_compare_runs_on_a_ray_cluster_and_gives_the_local_results(tmp_path, ray_head, monkeypatch):
     opts = small(tmp_path / "ray", scenarios=("swap",), offline=False)
     opts.address = ray_head
+    token = os.environ["RAY_AUTH_TOKEN"]
+    monkeypatch.delenv("RAY_AUTH_TOKEN")
+    monkeypatch.setenv("HOME", str(tmp_path))  # (no ~/.ray/auth_token either)
+    with pytest.raises(CompareError, match=f"cannot join the Ray cluster at {ray_head}: .*token"):
+        run_compare(opts)
+    monkeypatch.setenv("RAY_AUTH_TOKEN", token)
     on_ray = run_compare(opts)
     local = run_compare(small(tmp_path / "local", scenarios=("swap",), offline=False))
     assert on_ray == local
