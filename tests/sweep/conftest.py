@@ -1,11 +1,12 @@
-"""One local Ray instance for the sweep tests that run trials (started on first use)."""
+"""One local Ray instance for the sweep tests that run trials (started on first use, shut down after
+the last of them: a later test that joins a Ray cluster must not find this one initialized)."""
 
 from __future__ import annotations
 
 import pytest
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="package")
 def local_ray():
     import ray
 

@@ -18,7 +18,7 @@ import pytest
 
 from domain.errors import Invalid
 from domain.records import RunRecord
-from trustlab.trust.compare import CompareError, CompareOptions, run_compare
+from trustlab.trust.compare import CompareOptions, run_compare
 from trustlab.trust.metrics import calibration, false_switches, identified_at, true_rates
 from trustlab.trust.offline import DATASETS, SHARED, load_dataset, outcomes
 from trustlab.trust.report import LIVE_KEYS, OFFLINE_KEYS
@@ -201,16 +201,24 @@ def ray_head(tmp_path, monkeypatch):
         shutil.rmtree(temp, ignore_errors=True)
 
 
-def test_the_compare_runs_on_a_ray_cluster_and_gives_the_local_results(tmp_path, ray_head, monkeypatch):
+def test_the_compare_runs_on_a_ray_cluster_and_gives_the_local_results(tmp_path, ray_head):
     opts = small(tmp_path / "ray", scenarios=("swap",), offline=False)
     opts.address = ray_head
-    token = os.environ["RAY_AUTH_TOKEN"]
-    monkeypatch.delenv("RAY_AUTH_TOKEN")
-    monkeypatch.setenv("HOME", str(tmp_path))  # (no ~/.ray/auth_token either)
-    with pytest.raises(CompareError, match=f"cannot join the Ray cluster at {ray_head}: .*token"):
-        run_compare(opts)
-    monkeypatch.setenv("RAY_AUTH_TOKEN", token)
     on_ray = run_compare(opts)
     local = run_compare(small(tmp_path / "local", scenarios=("swap",), offline=False))
     assert on_ray == local
     assert json.loads((tmp_path / "ray" / "metrics.json").read_text())["options"]["address"] == ray_head
+
+
+def test_a_client_without_the_clusters_token_is_refused_naming_it(tmp_path, ray_head):
+    """The command in a fresh process, as a user runs it on a machine that has not the token (Ray keeps
+    the token it loaded for the rest of a process, so this test's own would not do)."""
+    env = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_TOKEN"} | {"HOME": str(tmp_path)}
+    cli = Path(sys.executable).parent / "trustlab"
+    done = subprocess.run([str(cli), "trust", "compare", "--address", ray_head, "--scenarios", "swap",
+                           "--models", "cumulative", "--runs", "1", "--iterations", "20", "--no-offline",
+                           "--out", str(tmp_path / "out")],
+                          env=env, capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0
+    said = " ".join((done.stdout + done.stderr).split())
+    assert f"cannot join the Ray cluster at {ray_head}" in said and "token" in said
