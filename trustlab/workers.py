@@ -14,11 +14,14 @@ import asyncio
 import contextlib
 import json
 import multiprocessing
+import os
 import queue
 import signal
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from multiprocessing.connection import wait
 from multiprocessing.process import BaseProcess
 from multiprocessing.queues import Queue
 from multiprocessing.synchronize import Event
@@ -97,7 +100,8 @@ class Watch:
                 for p in self.procs:
                     p.terminate()
                 deadline = None
-            await asyncio.sleep(self.opts.poll)
+            await asyncio.to_thread(wait, [p.sentinel for p in self.procs if p.exitcode is None],
+                                    self.opts.poll)  # (woken at once by a worker's exit)
         for p in self.procs:
             p.join()
 
@@ -157,6 +161,18 @@ def work(opts: ExperimentOptions, out: Path, worker: int, workers: int, reports:
     except BaseException as exc:  # noqa: BLE001 - told to the parent, which names the runs
         reports.put(Report(worker, error=f"{type(exc).__name__}: {exc}"))
         raise SystemExit(1) from None
+    _exit_at_once(reports)
+
+
+def _exit_at_once(reports: Queue) -> None:
+    """End a worker whose runs are written and whose store is closed without the interpreter's
+    teardown, which frees its kernels, caches and modules one by one: the parent waited for that
+    (~0.8 s, docs/performance.md) before its analysis could begin."""
+    reports.close()
+    reports.join_thread()  # the last reports into the pipe first
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 async def _work(opts: ExperimentOptions, out: Path, worker: int, workers: int, reports: Queue, stop: Event) -> None:
