@@ -200,3 +200,16 @@ def test_analyze_on_a_scaffold_folder_gives_its_summary_again(first, tmp_path):
     assert {k: again[k] for k in ("conditions", "best", "statistics", "trust")} == \
         {k: before[k] for k in ("conditions", "best", "statistics", "trust")}
     assert (tmp_path / "again" / "figures" / "tom_matrix.png").is_file()
+
+
+def test_one_run_each_gives_a_summary_and_report(tmp_path):
+    """One run of each condition and one trust session: a std of one run (ddof 1) is 0, as a
+    condition's, not a NaN that the report cannot print."""
+    out = tmp_path / "one"
+    code, output = scaffold("--runs", "1", "--iterations", "20", "--trust-runs", "1", "--trust-iterations", "30",
+                            "--out", str(out))
+    assert code == 0, output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["instructors"]["reliable"]["runs"] == 1 and summary["instructors"]["reliable"]["std"] == 0.0
+    assert all(s["std"] == 0.0 for s in summary["conditions"].values())
+    assert (out / "report.md").is_file()
