@@ -141,7 +141,8 @@ def summarize(
             "final_rewards": finals.tolist(),
             "min": float(finals.min()),
             "max": float(finals.max()),
-            "std": float(finals.std(ddof=ddof)) if finals.size > ddof else 0.0,  # (one run, ddof 1: as a condition's)
+            # (a sample std of one run is undefined: 0, as trustlab.analysis.scaffolding has a condition's)
+            "std": float(finals.std(ddof=ddof)) if finals.size > ddof else 0.0,
             "std_ddof": ddof,
             "avg": float(finals.mean()),
             "ci95": [lo, hi],

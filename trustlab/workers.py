@@ -166,8 +166,8 @@ def work(opts: ExperimentOptions, out: Path, worker: int, workers: int, reports:
 
 def _exit_at_once(reports: Queue) -> None:
     """End a worker whose runs are written and whose store is closed without the interpreter's
-    teardown, which frees its kernels, caches and modules one by one: the parent waited for that
-    (~0.8 s, docs/performance.md) before its analysis could begin."""
+    teardown, which frees its kernels, caches and modules one by one while the parent waits to
+    begin its analysis (docs/performance.md, "24-25 December")."""
     reports.close()
     reports.join_thread()  # the last reports into the pipe first
     sys.stdout.flush()

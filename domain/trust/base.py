@@ -41,7 +41,7 @@ class Trust:
 
 def beta_trust(a: float, b: float) -> Trust:
     """The mean and central interval of Beta(a, b) (a, b > 0)."""
-    from scipy.special import betaincinv  # (0.3-0.4 s to import: paid by the models that use it)
+    from scipy.special import betaincinv  # (here: its import is paid by the models that use it only)
 
     low, high = betaincinv(a, b, [_TAIL, 1.0 - _TAIL])
     return Trust(float(a / (a + b)), float(low), float(high))

@@ -73,8 +73,8 @@ class MemoryBank:
 
     def warm_up(self) -> None:
         """Load the compiled kernels (the recall's, and the screen search's unless a fixed crop
-        stands in for it) now, not in the first recalls: ~0.5 s from numba's cache, seconds when
-        it is not yet cached."""
+        stands in for it) now, not in the first recalls (docs/performance.md, "Kernels loaded at
+        start-up")."""
         camera = np.full((480, 640), 40, np.uint8)
         camera[120:360, 160:480] = 220  # a bright screen in a dark room
         to_bipolar(camera, self.prep)

@@ -147,9 +147,10 @@ camera.screen_fraction = [0.55, 0.15]
 
 def test_camera_and_reliability_reach_the_experiment(tmp_path, local_ray):
     """A camera that sees the monitor from farther away (fewer, noisier pixels per cell) costs the
-    memory more energy under the clean perception, which finds the screen wherever it is (the study's
-    fixed crop takes what the camera gives: docs/sweeps.md); reliability reaches mixed alone (reliable and random refuse parameters they
-    do not take, which would fail the trial), and the trial still decides between three instructors."""
+    memory more energy under the clean perception, which finds the screen wherever it is (the
+    study's fixed crop takes what the camera gives: docs/sweeps.md); reliability reaches mixed alone
+    (reliable and random refuse parameters they do not take, which would fail the trial), and the
+    trial still decides between three instructors."""
     config = tmp_path / "camera.toml"
     config.write_text(CAMERA_SWEEP)
     result = run_sweep(load_sweep(config), tmp_path / "out", console=quiet())

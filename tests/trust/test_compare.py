@@ -169,7 +169,7 @@ def ray_head(tmp_path, monkeypatch):
     # Ray 2.61 on authenticates every cluster by a token that the head and its clients share
     token = secrets.token_hex(32)
     monkeypatch.setenv("RAY_AUTH_TOKEN", token)  # (this test's process is the cluster's client)
-    env = os.environ | {"RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_TOKEN": token}
+    env = os.environ | {"RAY_USAGE_STATS_ENABLED": "0"}
     head = subprocess.Popen([ray, "start", "--head", "--block", f"--port={port}", "--num-cpus=2",
                              "--node-ip-address=127.0.0.1", "--include-dashboard=false",
                              f"--temp-dir={temp}"],
