@@ -299,12 +299,13 @@ def failure(s: SessionInfo) -> str:
 
 
 async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptions, console: Console,
-                 gone: Callable[[], str | None] = lambda: None) -> ExperimentInfo:
+                 gone: Callable[[], str | None] | None = None) -> ExperimentInfo:
     """Progress bars until every session has finished (or one failed, or was cancelled).
 
     An agent that stops answering is waited for, up to ``opts.agent_wait`` seconds, the wait on
     the progress display; back (restarted on its database), it has resumed the sessions itself.
-    An agent this command started is not waited for once ``gone()`` says its process exited.
+    An agent this command started (``gone`` given) is not waited for once ``gone()`` says its
+    process exited.
     """
     from services.common.client import ServiceError
 
@@ -316,7 +317,7 @@ async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptio
             except ServiceError as exc:
                 if not exc.unreachable:
                     raise
-                exited = gone()
+                exited = None if gone is None else await exit_of(gone, grace=2.0 if lost_at is None else 0.0)
                 if exited is not None:
                     raise ExperimentError(f"{exited}\nexperiment {info.id} stopped with it") from exc
                 now = time.monotonic()
@@ -344,6 +345,15 @@ async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptio
             if info.status in ("done", "failed", "cancelled"):
                 return info
             await asyncio.sleep(opts.poll)
+
+
+async def exit_of(gone: Callable[[], str | None], grace: float) -> str | None:
+    """What ``gone()`` tells of a process that stopped answering, looked at again for up to
+    ``grace`` seconds: a killed process closes its sockets before its parent can reap it."""
+    deadline = time.monotonic() + grace
+    while (exited := gone()) is None and time.monotonic() < deadline:
+        await asyncio.sleep(0.05)
+    return exited
 
 
 async def collect(agent: AgentClient, screen: ScreenClient, info: ExperimentInfo, out: Path,
@@ -389,7 +399,7 @@ async def run_here(opts: ExperimentOptions, out: Path, console: Console,
         done = None  # the experiment as its last poll saw it finished: not asked for again
         try:
             info = await follow(agent, info, opts, console,
-                                gone=lambda: launched[0].exited("agent") if launched else None)
+                                gone=(lambda: launched[0].exited("agent")) if launched else None)
             done = info if info.status == "done" else None
         except (asyncio.CancelledError, KeyboardInterrupt):  # Ctrl-C: the agent stops it too
             await cancel_posted(agent, info.id, console)
