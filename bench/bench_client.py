@@ -3,11 +3,11 @@ in one run.
 
 A variant is a tree, and with it the client its services and the command use: a git
 revision (checked out into a temporary git worktree; `.` is this tree), optionally with a
-transport under every ServiceClient made for the network: `+aiohttp` httpx-aiohttp's,
-`+httpcore` httpx's own (set by a sitecustomize module put on the variant's path). The
-defaults: this tree (httpx.AsyncClient over httpx-aiohttp's transport); the hand-written
-DirectClient, which sent its plain requests straight to aiohttp's pool (eba2f8b, its last
-commit); and this tree on httpx's own pool (httpcore).
+transport under every ServiceClient made for the network, which then goes through an
+`httpx.AsyncClient` on it: `+aiohttp` httpx-aiohttp's, `+httpcore` httpx's own (set by a
+sitecustomize module put on the variant's path). The defaults: this tree (aiohttp's own API over
+its pool); this tree with httpx's API over the same pool (httpx-aiohttp, the clients before
+25 December); and this tree on httpx's own pool (httpcore).
 
 Rounds run the variants in turn (A B C, A B C, ...), each a `trustlab experiment --transport
 http` in a fresh process with its services started by its launcher, as
@@ -31,7 +31,7 @@ from pathlib import Path
 
 from bench_protocol import REPO, run  # bench/ is on the path when run as a script
 
-VARIANTS = ["httpx+aiohttp=.", "DirectClient=eba2f8b", "httpx=.+httpcore"]
+VARIANTS = ["aiohttp=.", "httpx+aiohttp=.+aiohttp", "httpx=.+httpcore"]
 
 #: a variant's network transport: (module, class)
 TRANSPORTS = {"aiohttp": ("httpx_aiohttp", "AiohttpTransport"), "httpcore": ("httpx", "AsyncHTTPTransport")}

@@ -290,7 +290,8 @@ class SessionManager:
             # a simulated robot looks at a monitor of its own (concurrent sessions never see
             # each other's frames); a real robot looks at the physical, main monitor
             monitor = f"/monitors/{session_id}" if is_simulated(config.robot) else ""
-            screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http)
+            screen = ScreenClient(self.settings.screen_url + monitor, http=self.screen.http,
+                                  timeout=self.screen.timeout)
             if is_simulated(config.robot):  # it films the frames of its monitor, fetched by the screen's client
                 options = {"camera": session_camera(config), "frames": screen.frame_png,
                            "where": f"{screen.base_url}/frame.png"}

@@ -1,4 +1,4 @@
-"""ServiceClient, over the network on httpx-aiohttp's transport and in-process: our errors
+"""ServiceClient, over the network on aiohttp's pool and in-process on httpx's: our errors
 for error answers and for nothing answering, the client's and a call's timeouts, the shared
 token on every request, one kept-alive connection reused."""
 
@@ -69,7 +69,8 @@ async def test_client_timeout_and_a_calls_own(url):
         with pytest.raises(ServiceError) as timed_out:
             await client.request("GET", "/slow")
         assert timed_out.value.unreachable
-        assert isinstance(timed_out.value.__cause__, httpx.TimeoutException)
+        assert isinstance(timed_out.value.__cause__, TimeoutError)
+        assert "unreachable: timed out" in str(timed_out.value)
         # a per-call timeout overrides the client's
         assert (await client.request("GET", "/slow", timeout=5)).status_code == 200
 
