@@ -10,7 +10,8 @@ Modes (``--transports``, comma-separated):
 - ``inprocess``: the services' apps in the command's processes (``--transport inprocess``);
 - ``core``: their core modules in the command's processes (``--transport core``).
 
-Each timing runs `trustlab experiment` in a fresh process with the tree's defaults (in-process and
+Each timing runs `trustlab experiment` in a fresh process, as the console script `trustlab` runs it
+(a script that imports the tree's CLI), with the tree's defaults (in-process and
 core: a worker per core). The protocol is read from the agent's database (its experiment's first
 session created to its last step written: what the protocol targets are about); the whole command
 is the process' wall time, and the rest the difference. Where the rest goes is read from outside
@@ -52,6 +53,13 @@ TARGETS = {"http-running": 20.0, "http": 25.0, "core": 6.0}
 #: the protocol's own figures on the idle machine before the whole command was worked on (seconds)
 PROTOCOL_BEFORE = {"http-running": 21.7, "http": 21.7, "inprocess": 12.1, "core": 3.5}
 SERVICES = ("memory", "instructors", "screen", "agent")
+#: the command as a user runs it: the console script pip writes for ``trustlab`` (run as a script,
+#: not ``-m``: spawned children treat the two differently), the tree's package from PYTHONPATH
+CONSOLE_SCRIPT = """import sys
+from trustlab.cli import app
+if __name__ == "__main__":
+    sys.exit(app())
+"""
 #: what the command prints once the services it started answer
 POSTED = "experiment "
 LAUNCHING = "no services answer"
@@ -134,7 +142,10 @@ class Tree:
     def run(self, mode: str, args, out: Path) -> Timing:
         env = self.up_env if mode == "http-running" else self.env | urls_env()
         transport = "http" if mode.startswith("http") else mode
-        cmd = [sys.executable, "-m", "trustlab", "experiment", "--runs", str(args.runs), "--iterations",
+        script = self.tmp / "trustlab-script.py"
+        if not script.exists():
+            script.write_text(CONSOLE_SCRIPT)
+        cmd = [sys.executable, str(script), "experiment", "--runs", str(args.runs), "--iterations",
                str(args.iterations), "--transport", transport, "--seed", str(getattr(args, "seed", 1)),
                "--out", str(out)]
         lines: list[tuple[float, str]] = []

@@ -31,6 +31,7 @@ from rich.console import Console
 
 from services.agent.schemas import ExperimentInfo, shard_positions
 from trustlab.experiment import ExperimentOptions, RunsProgress, collect, connected, failure, runs_failed
+from trustlab.spawning import spawning
 
 #: seconds the workers have, once told to stop, to write their files before they are terminated
 STOP_GRACE = 60.0
@@ -58,7 +59,7 @@ async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, conso
     reports, stop = ctx.Queue(), ctx.Event()
     procs = [ctx.Process(target=work, args=(opts, out, w, workers, reports, stop), name=f"trustlab-worker-{w}")
              for w in range(workers)]
-    with _sigint_ignored():  # inherited: the parent alone answers Ctrl-C, and tells the workers
+    with _sigint_ignored(), spawning():  # inherited: the parent alone answers Ctrl-C, and tells the workers
         for p in procs:
             p.start()
     console.print(f"experiment: {opts.total_runs} runs x {opts.iterations} steps in {workers} worker "

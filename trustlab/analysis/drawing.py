@@ -19,6 +19,7 @@ from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from pathlib import Path
 
 from domain.records import RunRecord
+from trustlab.spawning import spawning
 
 #: the kinds of figure (``trustlab.analysis.figures.KINDS``), the longest to draw first (measured on
 #: the study's protocol): the order a pool takes them in
@@ -75,8 +76,9 @@ class FigurePool:
         try:
             self.executor = ProcessPoolExecutor(self.processes, mp_context=multiprocessing.get_context("spawn"),
                                                 initializer=_warm_up)
-            for _ in range(self.processes):  # a process is spawned per task submitted, up to the pool's size
-                self.executor.submit(_started)
+            with spawning():
+                for _ in range(self.processes):  # a process is spawned per task submitted, up to the pool's size
+                    self.executor.submit(_started)
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)

@@ -20,6 +20,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 from domain.errors import Invalid, Unavailable
 from domain.trust import MODELS, parse_spec
+from trustlab.spawning import spawning
 from trustlab.trust.live import ORACLE, LiveJob, run_live
 from trustlab.trust.metrics import WINDOW, live_metrics, true_rates
 from trustlab.trust.offline import DATASETS, SHARED, feed, load_dataset, offline_metrics
@@ -77,7 +78,9 @@ def _local(job_list: list[LiveJob], workers: int) -> Iterator[dict[str, Any]]:
         yield from map(run_live, job_list)
         return
     ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(workers) as pool:
+    with spawning():  # (a Pool starts its processes as it is made)
+        pool = ctx.Pool(workers)
+    with pool:
         yield from pool.imap_unordered(run_live, job_list, chunksize=1)
 
 
