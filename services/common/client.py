@@ -32,6 +32,9 @@ if TYPE_CHECKING:
 DEFAULT_TIMEOUT = httpx.Timeout(10.0, connect=3.0)
 #: connections kept per pool (the agent runs up to 16 sessions, each with a call in flight)
 POOL_LIMIT = 100
+#: seconds an idle connection is kept: under uvicorn's keep-alive (5 s), so that the client lets
+#: a connection go before the server closes it under a request (aiohttp's own default is 15 s)
+KEEPALIVE = 4.0
 
 
 @dataclass(frozen=True)
@@ -139,8 +142,8 @@ class ServiceClient:
         if self._http is None:
             import aiohttp
 
-            self._http = aiohttp.ClientSession(connector=aiohttp.TCPConnector(limit=POOL_LIMIT),
-                                               cookie_jar=aiohttp.DummyCookieJar())
+            connector = aiohttp.TCPConnector(limit=POOL_LIMIT, keepalive_timeout=KEEPALIVE)
+            self._http = aiohttp.ClientSession(connector=connector, cookie_jar=aiohttp.DummyCookieJar())
         return self._http
 
     async def request(self, method: str, path: str, *, params: Mapping[str, Any] | None = None,

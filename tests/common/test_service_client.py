@@ -106,3 +106,13 @@ async def test_inprocess_transport_and_a_shared_client():
         assert missing.value.status == 404
         await client.aclose()  # a shared client is not closed by its ServiceClient
         assert not http.is_closed
+
+
+async def test_an_idle_connection_is_let_go_before_the_server_would_close_it(url):
+    from services.common.client import KEEPALIVE
+
+    async with ServiceClient(url) as client:
+        first = tuple((await client.get_json("/echo"))["peer"])
+        await asyncio.sleep(KEEPALIVE + 0.5)  # still under uvicorn's keep-alive (5 s): the client's choice
+        again = tuple((await client.get_json("/echo"))["peer"])
+    assert again != first  # a new connection, not one the server may be closing
