@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from domain.records import AnalysisError, RunRecord
-from domain.stats import bootstrap_ci, permutation_test
+from domain.stats import bootstrap_ci, permutation_test, std
 
 #: the study's three instructors, in the order its protocol runs them (the CLI's, the agent's
 #: and the benchmarks' default experiment)
@@ -141,8 +141,7 @@ def summarize(
             "final_rewards": finals.tolist(),
             "min": float(finals.min()),
             "max": float(finals.max()),
-            # (a sample std of one run is undefined: 0, as trustlab.analysis.scaffolding has a condition's)
-            "std": float(finals.std(ddof=ddof)) if finals.size > ddof else 0.0,
+            "std": std(finals, ddof),
             "std_ddof": ddof,
             "avg": float(finals.mean()),
             "ci95": [lo, hi],

@@ -12,6 +12,12 @@ import numpy as np
 MAX_EXACT_SPLITS = 100_000
 
 
+def std(values: np.ndarray, ddof: int) -> float:
+    """The standard deviation of ``values`` with ``ddof``; 0 where there are too few values to
+    have one (a sample std of one run), not a NaN that a report cannot print."""
+    return float(values.std(ddof=ddof)) if values.size > ddof else 0.0
+
+
 def bootstrap_ci(
     values: np.ndarray, rng: np.random.Generator, *, level: float = 0.95, resamples: int = 10_000
 ) -> tuple[float, float]:

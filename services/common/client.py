@@ -158,7 +158,7 @@ class ServiceClient:
                 response = await http.request(method, url, params=params, json=json, content=content,
                                               headers=headers, **extra)
             except httpx.TransportError as exc:
-                raise self.unreachable(url, exc) from exc
+                raise self._unreachable(url, exc) from exc
             reply = Reply(response.status_code, response.headers, response.content)
         else:
             reply = await self._over_aiohttp(http, method, url, params, json, content, headers, timeout)
@@ -191,9 +191,9 @@ class ServiceClient:
                                     timeout=client_timeout, allow_redirects=False) as response:
                 return Reply(response.status, response.headers, await response.read())
         except (aiohttp.ClientError, asyncio.TimeoutError) as exc:
-            raise self.unreachable(url, exc) from exc
+            raise self._unreachable(url, exc) from exc
 
-    def unreachable(self, url: str, exc: BaseException) -> ServiceError:
+    def _unreachable(self, url: str, exc: BaseException) -> ServiceError:
         return ServiceError(f"{self.service} at {self.base_url} unreachable: {transport_failure(exc)}", url=url)
 
     async def get_json(self, path: str, **kwargs) -> Any:

@@ -12,7 +12,7 @@ from fastapi import FastAPI, Request
 from servers import running_server
 
 from services.common.auth import TOKEN_ENV
-from services.common.client import ServiceClient, ServiceError
+from services.common.client import KEEPALIVE, ServiceClient, ServiceError
 
 
 def echo_app() -> FastAPI:
@@ -109,8 +109,6 @@ async def test_inprocess_transport_and_a_shared_client():
 
 
 async def test_an_idle_connection_is_let_go_before_the_server_would_close_it(url):
-    from services.common.client import KEEPALIVE
-
     async with ServiceClient(url) as client:
         first = tuple((await client.get_json("/echo"))["peer"])
         await asyncio.sleep(KEEPALIVE + 0.5)  # still under uvicorn's keep-alive (5 s): the client's choice

@@ -27,7 +27,7 @@ import numpy as np
 
 from domain.metrics import SIGNIFICANCE, summarize
 from domain.records import AnalysisError, DataNotFound, RecordError, RunRecord
-from domain.stats import bootstrap_ci, permutation_test
+from domain.stats import bootstrap_ci, permutation_test, std
 from trustlab.analysis.study import STUDY_STORED_CELLS, load_instructor_runs, load_run_files
 
 #: the conditions in report order: caregivers with a theory of mind, the trust component, memory
@@ -193,7 +193,7 @@ def final_reward_stats(finals: Sequence[float]) -> dict[str, Any]:
     return {
         "final_rewards": finals.tolist(),
         "avg": float(finals.mean()),
-        "std": float(finals.std(ddof=1)) if finals.size > 1 else 0.0,
+        "std": std(finals, ddof=1),
         "min": float(finals.min()),
         "max": float(finals.max()),
     }
