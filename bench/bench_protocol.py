@@ -11,8 +11,8 @@ Modes (``--transports``, comma-separated):
 - ``core``: their core modules in the command's processes (``--transport core``).
 
 Each timing runs `trustlab experiment` in a fresh process, as the console script `trustlab` runs it
-(a script that imports the tree's CLI), with the tree's defaults (in-process and
-core: a worker per core). The protocol is read from the agent's database (its experiment's first
+(a script that imports the tree's CLI), with the tree's defaults (in-process and core: its
+default workers). The protocol is read from the agent's database (its experiment's first
 session created to its last step written: what the protocol targets are about); the whole command
 is the process' wall time, and the rest the difference. Where the rest goes is read from outside
 the command: the time of its first line (start-up: imports), of the line announcing the services

@@ -466,16 +466,17 @@ Calls = Callable[..., Awaitable[Any]]
 OnStep = Callable[[StepRecord], Awaitable[None] | None]
 
 
-async def step(place: Place, learner: LearnerState, draws: StepDraws, calls: Calls = direct) -> StepRecord:
+async def step(place: Place, learner: LearnerState, draws: StepDraws, calls: Calls = direct,
+               chooser: Chooser | None = None) -> StepRecord:
     """The learner's next step in ``place`` (not yet applied: see :meth:`LearnerState.apply`):
     it looks at its action, asks the instructor when the outcome says so (of several, the one
-    the place's :class:`Chooser` names), and records."""
+    ``chooser`` names: the place's instructor when it is a :class:`Chooser`), and records."""
     outcome = learner.outcome(await calls("a perception", place.perceive, learner.action, draws),
                               alone=place.instructor is None)
     instructor, chosen = place.instructor, None
-    if isinstance(instructor, Chooser):
-        chosen = instructor.consult(draws.step, outcome.reward, outcome.asks, draws)
-        instructor = instructor.instructor(chosen[0]) if chosen[0] is not None else None
+    if chooser is not None:
+        chosen = chooser.consult(draws.step, outcome.reward, outcome.asks, draws)
+        instructor = chooser.instructor(chosen[0]) if chosen[0] is not None else None
     advice = None
     if outcome.asks:
         advice = await calls("the instructor", instructor.suggest, learner.action, **_advice_kwargs(instructor, draws))
@@ -488,9 +489,11 @@ async def run_learner(place: Place, learner: LearnerState, iterations: int, *, c
     made ``iterations`` steps (a learner rebuilt from its records continues where it stopped).
     Each step is taken (:func:`step`), learnt (:meth:`LearnerState.apply`), handed to ``on_step``
     and then told to the instructor if it learns alongside (a :class:`Follower`)."""
+    # what the instructor is, once a run (a Protocol's isinstance costs more than a step's choice)
+    chooser = place.instructor if isinstance(place.instructor, Chooser) else None
     follower = place.instructor if isinstance(place.instructor, Follower) else None
     while learner.steps_done < iterations:
-        record = await step(place, learner, learner.draws(learner.steps_done + 1), calls)
+        record = await step(place, learner, learner.draws(learner.steps_done + 1), calls, chooser)
         learner.apply(record)
         if on_step is not None:
             result = on_step(record)

@@ -17,6 +17,7 @@ from domain.sarsa import learner_fields
 from domain.trust import MODELS
 from services.common.serve import DEFAULT_HOST, SERVICES
 from trustlab.calibration import DEFAULT_TRIALS
+from trustlab.transports import LOCAL_TRANSPORTS, TRANSPORTS
 from trustlab.trust import DEFAULT_SCENARIOS
 
 #: the exit code of an error whose kind is Invalid (what was given is wrong: an option, a file or an
@@ -195,7 +196,8 @@ def experiment(
     gamma: float = _learner_option("gamma"),
     reliability: float = typer.Option(None, min=0, max=1, help="for the 'mixed' instructor"),
     workers: int = typer.Option(None, min=1, help="processes sharing the runs, each with an in-process system "
-                                "of its own (inprocess and core only; default: min(cores, runs))"),
+                                "of its own (inprocess and core only; default: a core each, or a few more "
+                                "that share the runs out evenly: 3 for 15 runs on 2 cores)"),
     detach: bool = typer.Option(False, "--detach", help="post the experiment to the running agent, print its id "
                                 "and return (follow it with `trustlab attach`, stop it with `trustlab cancel`)"),
     agent_wait: float = typer.Option(120.0, min=0, help="seconds to wait for an agent that stops answering "
@@ -216,11 +218,15 @@ def experiment(
 
     Ctrl-C cancels the experiment in the agent and writes the runs' steps so far (exit code 130).
     """
+    if transport in LOCAL_TRANSPORTS and workers != 1 and not detach:
+        from trustlab.spawning import start_warm_server
+
+        start_warm_server()  # its imports beside this process' own: the workers are forked from it
     from rich.console import Console
 
     from domain.sarsa import LearnerParams
     from services.agent.schemas import Learner
-    from trustlab.experiment import TRANSPORTS, ExperimentOptions, print_decision
+    from trustlab.experiment import ExperimentOptions, print_decision
     from trustlab.protocol import run_experiment
 
     if transport not in TRANSPORTS:

@@ -34,16 +34,13 @@ from domain.perception import PERCEPTIONS
 from domain.records import RunRecord, run_path
 from services.agent.schemas import ExperimentCreate, ExperimentInfo, Learner, SessionInfo
 from services.common.serve import URL_ENV, default_url
+from trustlab.spawning import warm_children
+from trustlab.transports import LOCAL_TRANSPORTS, TRANSPORTS
 
 if TYPE_CHECKING:  # the clients (httpx, aiohttp) are imported where a transport needs them: not on the core
     from services.agent.client import AgentClient
     from services.screen.client import ScreenClient
 
-#: how the sessions reach the services: over HTTP (loopback or remote), in this process through
-#: the apps (ASGI, no sockets), or in this process through their core modules (no ASGI either)
-TRANSPORTS = ("http", "inprocess", "core")
-#: the transports whose systems live in this process, so that worker processes can share the runs
-LOCAL_TRANSPORTS = ("inprocess", "core")
 #: steps asked of the agent at a time when a run's steps are written
 STEPS_PAGE = 10_000
 
@@ -123,7 +120,7 @@ class ExperimentOptions:
                 raise OptionsError(f"--workers is for the simulated robot: the sessions of {self.robot} take "
                                    "turns before its one monitor, in one agent")
             return 1
-        return min(self.workers or os.cpu_count() or 1, self.total_runs)
+        return min(self.workers or default_workers(self.total_runs), self.total_runs)
 
     def run_label(self, k: int) -> str:
         """The run at position k of the (instructor, run) order, as the progress bars name it."""
@@ -134,6 +131,19 @@ class ExperimentOptions:
                                 seed=self.seed, robot=self.robot, learner=self.learner,
                                 instructor_params=self.instructor_params, shard=shard,
                                 camera=dict(self.camera), trust_model=self.trust_model)
+
+
+def default_workers(runs: int, cores: int | None = None, warm: bool | None = None) -> int:
+    """How many worker processes share ``runs`` on ``cores`` (default: this machine's): a core each,
+    or, where workers start warm (forked: trustlab/spawning.py) and a few more share the runs out
+    evenly, the fewest that do, up to two a core (15 runs on 2 cores: 3 workers of 5, not 8 and 7,
+    the last of which would run on alone while a core waits)."""
+    cores = cores or os.cpu_count() or 1
+    if (warm_children() if warm is None else warm) and runs % cores:
+        for count in range(cores + 1, 2 * cores + 1):
+            if runs % count == 0:
+                return count
+    return cores
 
 
 def configured_urls() -> dict[str, str]:

@@ -24,6 +24,7 @@ from services.agent.schemas import ExperimentInfo
 from trustlab.analysis.drawing import FigurePool
 from trustlab.analysis.folder import analyze
 from trustlab.experiment import ExperimentError, ExperimentOptions, attach, run_here
+from trustlab.spawning import warm_context
 from trustlab.workers import run_in_workers
 
 
@@ -42,7 +43,9 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
     out = opts.out_dir()
     workers = opts.processes()
     writable(out)
-    with FigurePool() as pool, contextlib.ExitStack() as stopped:  # (the services stopped, then the pool)
+    # over workers, the pool's processes come from where the workers do (forked warm, where they can be)
+    with FigurePool(context=warm_context() if workers > 1 else None) as pool, \
+            contextlib.ExitStack() as stopped:  # (the services stopped, then the pool)
         if workers > 1:
             await run_in_workers(opts, out, workers, console, on_first_done=pool.start)
         else:

@@ -1,4 +1,5 @@
-"""An in-process experiment split over worker processes: one core each.
+"""An in-process experiment split over worker processes (a core each, or a few more where that
+shares the runs out evenly: :func:`trustlab.experiment.default_workers`).
 
 Worker w of N runs an in-process system of its own (its agent's database ``agent-w.sqlite``),
 posts the experiment with shard [w, N] (the runs at the positions k = w, w + N, ... of the
@@ -11,12 +12,10 @@ Ctrl-C or when a run fails (each writes the steps it has first) and reports what
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 import multiprocessing
 import os
 import queue
-import signal
 import sys
 import time
 from collections.abc import Callable
@@ -31,7 +30,7 @@ from rich.console import Console
 
 from services.agent.schemas import ExperimentInfo, shard_positions
 from trustlab.experiment import ExperimentOptions, RunsProgress, collect, connected, failure, runs_failed
-from trustlab.spawning import spawning
+from trustlab.spawning import Surroundings, sigint_ignored, spawning, warm_context
 
 #: seconds the workers have, once told to stop, to write their files before they are terminated
 STOP_GRACE = 60.0
@@ -55,11 +54,12 @@ async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, conso
                          on_first_done: Callable[[], None] | None = None) -> None:
     """Run the experiment in ``workers`` processes; every run's files in ``out``. ``on_first_done``
     is called when the first worker has finished its runs (a core is free from then on)."""
-    ctx = multiprocessing.get_context("spawn")
+    ctx = warm_context()
     reports, stop = ctx.Queue(), ctx.Event()
-    procs = [ctx.Process(target=work, args=(opts, out, w, workers, reports, stop), name=f"trustlab-worker-{w}")
+    here = Surroundings.here()
+    procs = [ctx.Process(target=work, args=(opts, out, w, workers, reports, stop, here), name=f"trustlab-worker-{w}")
              for w in range(workers)]
-    with _sigint_ignored(), spawning():  # inherited: the parent alone answers Ctrl-C, and tells the workers
+    with sigint_ignored(), spawning():  # the parent alone answers Ctrl-C, and tells the workers
         for p in procs:
             p.start()
     console.print(f"experiment: {opts.total_runs} runs x {opts.iterations} steps in {workers} worker "
@@ -152,10 +152,12 @@ class Watch:
         return sum(r.written or 0 for r in self.last.values())
 
 
-def work(opts: ExperimentOptions, out: Path, worker: int, workers: int, reports: Queue, stop: Event) -> None:
+def work(opts: ExperimentOptions, out: Path, worker: int, workers: int, reports: Queue, stop: Event,
+         surroundings: Surroundings) -> None:
     """A worker process: its shard of the experiment, in a system of its own."""
     import cv2
 
+    surroundings.enter()
     cv2.setNumThreads(1)  # one worker, one core
     try:
         asyncio.run(_work(opts, out, worker, workers, reports, stop))
@@ -189,12 +191,3 @@ async def _work(opts: ExperimentOptions, out: Path, worker: int, workers: int, r
             info = await agent.cancel_experiment(info.id)
         written = await collect(agent, screen, info, out, scene=worker == 0)
         reports.put(Report(worker, info, written=written))
-
-
-@contextlib.contextmanager
-def _sigint_ignored():
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)

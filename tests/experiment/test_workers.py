@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from trustlab.experiment import ExperimentError, ExperimentOptions
+from trustlab.experiment import ExperimentError, ExperimentOptions, default_workers
 from trustlab.protocol import run_experiment
 
 PROTOCOL = {"runs": 2, "iterations": 40, "seed": 9, "transport": "inprocess"}  # 3 instructors x 2 runs
@@ -27,16 +27,22 @@ def cli(*args: str) -> list[str]:
     return [sys.executable, "-m", "trustlab", "experiment", "--transport", "inprocess", *args]
 
 
-def children(pid: int) -> set[int]:
-    """The processes whose parent is ``pid`` (from /proc)."""
-    found = set()
+def descendants(pid: int) -> set[int]:
+    """The processes ``pid`` started, and those they started, ... (from /proc): the workers are
+    forked from a server the command started, where they can be."""
+    parents = {}
     for entry in Path("/proc").iterdir():
         try:
-            status = (entry / "status").read_text()
-        except (OSError, ValueError):
+            status = (entry / "status").read_text() if entry.name.isdigit() else ""
+        except OSError:
             continue
-        if f"\nPPid:\t{pid}\n" in status:
-            found.add(int(entry.name))
+        if status:
+            parents[int(entry.name)] = int(status.split("\nPPid:\t", 1)[1].split("\n", 1)[0])
+    found, grown = set(), True
+    while grown:
+        more = {p for p, parent in parents.items() if (parent == pid or parent in found) and p not in found}
+        found |= more
+        grown = bool(more)
     return found
 
 
@@ -115,14 +121,25 @@ def test_workers_are_for_the_inprocess_transport_only(tmp_path):
     assert ExperimentOptions(transport="inprocess", robot="tcp://127.0.0.1:9559", workers=None).processes() == 1
     # the default: as many as useful, never more processes than runs
     assert ExperimentOptions(workers=None).processes() == 1
-    assert ExperimentOptions(transport="inprocess", workers=None).processes() == min(os.cpu_count(), 15)
+    assert ExperimentOptions(transport="inprocess", workers=None).processes() == default_workers(15)
     assert ExperimentOptions(transport="inprocess", workers=8, runs=1, instructors=("reliable",)).processes() == 1
     # the core runs in this process too, with the simulated robot only
-    assert ExperimentOptions(transport="core", workers=None).processes() == min(os.cpu_count(), 15)
+    assert ExperimentOptions(transport="core", workers=None).processes() == default_workers(15)
     with pytest.raises(ExperimentError, match="core runs the simulated robot only"):
         ExperimentOptions(transport="core", robot="tcp://127.0.0.1:9559").processes()
     with pytest.raises(ExperimentError, match="transport must be one of http, inprocess, core"):
         ExperimentOptions(transport="carrier-pigeon").processes()
+
+
+def test_the_default_workers_share_the_runs_out_evenly_where_they_start_warm():
+    assert default_workers(15, cores=2, warm=True) == 3  # 5 runs each, not 8 and 7
+    assert default_workers(15, cores=4, warm=True) == 5
+    assert default_workers(15, cores=8, warm=True) == 15
+    assert default_workers(15, cores=16, warm=True) == 16  # then as many as there are runs (processes())
+    assert default_workers(7, cores=2, warm=True) == 2  # no even share within two a core: a core each
+    assert default_workers(6, cores=2, warm=True) == default_workers(6, cores=2, warm=False) == 2
+    assert default_workers(15, cores=2, warm=False) == 2  # spawned workers cost a second each: a core each
+    assert default_workers(15, cores=1, warm=True) == 1
 
 
 def test_ctrl_c_stops_every_worker_and_keeps_their_steps(tmp_path):
@@ -132,7 +149,7 @@ def test_ctrl_c_stops_every_worker_and_keeps_their_steps(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wait_for(out / "experiment.json", proc)  # both workers have posted their shard
     time.sleep(3)  # let them learn for a while
-    workers = children(proc.pid)
+    workers = descendants(proc.pid)
     assert len(workers) >= 2
     proc.send_signal(signal.SIGINT)  # to the parent alone: it tells the workers
     output, _ = proc.communicate(timeout=120)
@@ -153,7 +170,7 @@ def test_a_failing_worker_is_named_with_its_runs(tmp_path):
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     wait_for(out / "experiment.json", proc)
     time.sleep(1)
-    workers = children(proc.pid)
+    workers = descendants(proc.pid)
     victim = [p for p in workers if holding(p, "agent-0.sqlite")]  # worker 0: its shard is the reliable run
     assert len(victim) == 1
     os.kill(victim[0], signal.SIGKILL)

@@ -1,8 +1,9 @@
 """The figures of a results folder drawn in a pool of processes, while this one does the rest.
 
 Drawing is most of an analysis' time, and each kind of figure (``figures.KINDS``) is drawn
-on its own: :class:`FigurePool` starts a few processes (spawned: a clean matplotlib each) that
-import matplotlib and draw a first text ahead (:func:`trustlab.analysis.figures.warm_up`),
+on its own: :class:`FigurePool` starts a few processes (spawned, or forked from the server that
+forked an experiment's workers: trustlab/spawning.py) that import matplotlib and draw a first
+text ahead (:func:`trustlab.analysis.figures.warm_up`),
 so that a caller can start it while the protocol still runs, and :func:`submit_all` hands
 them the kinds, the longest first. This module imports no matplotlib: a process that only
 hands the figures out never pays for it.
@@ -12,14 +13,13 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-import signal
-import threading
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from multiprocessing.context import BaseContext
 from pathlib import Path
 
 from domain.records import RunRecord
-from trustlab.spawning import spawning
+from trustlab.spawning import Surroundings, sigint_ignored, spawning
 
 #: the kinds of figure (``trustlab.analysis.figures.KINDS``), the longest to draw first (measured on
 #: the study's protocol): the order a pool takes them in
@@ -46,7 +46,8 @@ def _draw(kind: str, runs: Mapping[str, Sequence[RunRecord]], out_dir: Path, sce
     return draw(kind, runs, out_dir, scene_png)
 
 
-def _warm_up() -> None:
+def _warm_up(surroundings: Surroundings) -> None:
+    surroundings.enter()
     from trustlab.analysis.figures import warm_up
 
     warm_up()
@@ -59,29 +60,25 @@ def _started() -> int:
 class FigurePool:
     """Processes to draw the figures in, started by :meth:`start` (at most once; again is a no-op)
     and stopped on leaving the ``with`` block. Before it is started, :attr:`executor` is None
-    (and the caller draws in its own process)."""
+    (and the caller draws in its own process). ``context``: where the processes come from
+    (default: spawned; an experiment's workers' :func:`~trustlab.spawning.warm_context` forks
+    them from the server that forked the workers, which has its imports done)."""
 
-    def __init__(self, processes: int | None = None) -> None:
+    def __init__(self, processes: int | None = None, context: BaseContext | None = None) -> None:
         self.processes = processes or max(1, min(os.cpu_count() or 1, MOST_PROCESSES))
+        self.context = context or multiprocessing.get_context("spawn")
         self.executor: ProcessPoolExecutor | None = None
 
     def start(self) -> None:
         """Start the processes now; each imports matplotlib and draws a first text."""
         if self.executor is not None:
             return
-        # ignored in the children (an ignored signal stays ignored across exec): Ctrl-C is the
-        # caller's to handle, and must not break the pool halfway through a figure
-        main = threading.current_thread() is threading.main_thread()  # (only it may set handlers)
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
-        try:
-            self.executor = ProcessPoolExecutor(self.processes, mp_context=multiprocessing.get_context("spawn"),
-                                                initializer=_warm_up)
-            with spawning():
-                for _ in range(self.processes):  # a process is spawned per task submitted, up to the pool's size
-                    self.executor.submit(_started)
-        finally:
-            if main:
-                signal.signal(signal.SIGINT, previous)
+        # Ctrl-C is the caller's to handle, and must not break the pool halfway through a figure
+        with sigint_ignored(), spawning():
+            self.executor = ProcessPoolExecutor(self.processes, mp_context=self.context, initializer=_warm_up,
+                                                initargs=(Surroundings.here(),))
+            for _ in range(self.processes):  # a process is started per task submitted, up to the pool's size
+                self.executor.submit(_started)
 
     def close(self) -> None:
         if self.executor is not None:

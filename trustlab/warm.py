@@ -1,0 +1,28 @@
+"""What the server that TrustLab's children are forked from imports once (trustlab/spawning.py):
+the experiment's worker and the core with their modules, the memory's compiled kernels loaded,
+the built-in scene drawn; each child forked from it has them from its first instruction."""
+
+from __future__ import annotations
+
+import logging
+
+import cv2
+
+import trustlab.core  # noqa: F401 - imported for the children
+import trustlab.workers  # noqa: F401
+
+cv2.setNumThreads(1)  # a child, a core (and no pool of threads in the server, which a fork would not carry)
+
+
+def _warm_up() -> None:
+    from services.common.scene import default_scene
+    from services.memory.bank import MemoryBank
+    from services.memory.settings import MemorySettings
+
+    MemoryBank.from_settings(default_scene(), MemorySettings()).warm_up()
+
+
+try:
+    _warm_up()
+except Exception:  # noqa: BLE001 - a child that needs it meets the same problem, and reports it
+    logging.getLogger("trustlab.warm").debug("warming up failed", exc_info=True)
