@@ -4,7 +4,9 @@ the built-in scene drawn; each child forked from it has them from its first inst
 
 from __future__ import annotations
 
+import atexit
 import logging
+import os
 
 import cv2
 
@@ -22,6 +24,14 @@ def _warm_up() -> None:
     MemoryBank.from_settings(default_scene(), MemorySettings()).warm_up()
 
 
+def _end_at_once() -> None:
+    """The server's end, once its starter has gone, without the interpreter's teardown of all it
+    imported, which would hold the starter's output open half a second longer (for a pipe or a
+    terminal's reader that waits for its end). Its children end at once anyway (``os._exit``)."""
+    os._exit(0)
+
+
+atexit.register(_end_at_once)
 try:
     _warm_up()
 except Exception:  # noqa: BLE001 - a child that needs it meets the same problem, and reports it
