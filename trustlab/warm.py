@@ -7,6 +7,7 @@ from __future__ import annotations
 import atexit
 import logging
 import os
+import sys
 
 import cv2
 
@@ -24,6 +25,12 @@ def _warm_up() -> None:
     MemoryBank.from_settings(default_scene(), MemorySettings()).warm_up()
 
 
+def _in_the_server() -> bool:
+    """Whether this process is the server (which imports this module to preload it; a test or a
+    tool importing it is not, and must exit with its own status)."""
+    return any("from multiprocessing.forkserver import main" in arg for arg in sys.orig_argv)
+
+
 def _end_at_once() -> None:
     """The server's end, once its starter has gone, without the interpreter's teardown of all it
     imported, which would hold the starter's output open half a second longer (for a pipe or a
@@ -31,7 +38,8 @@ def _end_at_once() -> None:
     os._exit(0)
 
 
-atexit.register(_end_at_once)
+if _in_the_server():
+    atexit.register(_end_at_once)
 try:
     _warm_up()
 except Exception:  # noqa: BLE001 - a child that needs it meets the same problem, and reports it

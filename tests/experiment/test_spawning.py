@@ -98,3 +98,11 @@ def test_forked_workers_take_on_their_starters_folder_and_environment(tmp_path):
     with sqlite3.connect(out / "agent-0.sqlite") as db:
         (config,) = db.execute("SELECT config FROM sessions").fetchone()
     assert json.loads(config)["memory"]["profile"] == "clean", config
+
+
+def test_a_process_that_imports_the_preload_keeps_its_exit_status():
+    """Only the server ends at once: anything else that imports what it preloads (a test, a tool)
+    exits with its own status."""
+    done = subprocess.run([sys.executable, "-c", "import trustlab.warm, sys; sys.exit(3)"],
+                          env=os.environ | {"PYTHONPATH": str(REPO)}, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 3, done.stderr
