@@ -31,6 +31,16 @@ def free_port() -> int:
 
 
 @contextlib.contextmanager
+def refused_url() -> Iterator[str]:
+    """The URL of a service that is down: a loopback port held, bound but not listening, for the
+    block, so that a connection to it is refused and no server started meanwhile (on
+    :func:`free_port`'s next port, say) answers there instead."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        yield f"http://127.0.0.1:{s.getsockname()[1]}"
+
+
+@contextlib.contextmanager
 def running_server(app, port: int | None = None, timeout: float = 30.0) -> Iterator[str]:
     """Serve ``app`` on 127.0.0.1 and yield its base URL; stop it on exit."""
     port = port or free_port()

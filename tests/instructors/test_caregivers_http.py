@@ -13,7 +13,7 @@ import contextlib
 import httpx
 import numpy as np
 import pytest
-from servers import free_port, running_server
+from servers import refused_url, running_server
 
 from domain.sarsa import LearnerParams
 from services.instructors.app import create_app
@@ -132,15 +132,15 @@ def test_a_caregiver_whose_memory_is_down_answers_503_and_the_service_keeps_serv
     db = tmp_path / "db.sqlite"
     with instructors(screen_url, memory_url, db) as http:
         assert _create(http, name="caregiver-base").status_code == 201
-    down = f"http://127.0.0.1:{free_port()}"
-    with instructors(screen_url, down, tmp_path / "fresh.sqlite") as http:
-        made = _create(http, name="caregiver-base")
-        assert made.status_code == 503 and "memory service" in made.json()["detail"], made.text
-    # a caregiver rebuilt from the database needs its robot's memory too: 503, not a crash
-    with instructors(screen_url, down, db) as http:
-        for answer in (http.get("/instructors/caregiver-base/sessions/s1"),
-                       http.get("/instructors/caregiver-base/suggest", params={"state": 3, "session": "s1"})):
-            assert answer.status_code == 503 and "unreachable" in answer.json()["detail"], answer.text
-        assert http.get("/healthz").status_code == 200
+    with refused_url() as down:
+        with instructors(screen_url, down, tmp_path / "fresh.sqlite") as http:
+            made = _create(http, name="caregiver-base")
+            assert made.status_code == 503 and "memory service" in made.json()["detail"], made.text
+        # a caregiver rebuilt from the database needs its robot's memory too: 503, not a crash
+        with instructors(screen_url, down, db) as http:
+            for answer in (http.get("/instructors/caregiver-base/sessions/s1"),
+                           http.get("/instructors/caregiver-base/suggest", params={"state": 3, "session": "s1"})):
+                assert answer.status_code == 503 and "unreachable" in answer.json()["detail"], answer.text
+            assert http.get("/healthz").status_code == 200
     with instructors(screen_url, memory_url, db) as http:  # the memory back: the same caregiver
         assert http.get("/instructors/caregiver-base/sessions/s1").json()["steps"] == 0

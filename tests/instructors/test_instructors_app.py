@@ -5,7 +5,7 @@ import asyncio
 import httpx
 import pytest
 from instructor_scenes import DEFAULT, STORED, rotated_scene
-from servers import free_port, running_server
+from servers import free_port, refused_url, running_server
 
 from services.common.client import ServiceError
 from services.common.scene import save_scene
@@ -181,8 +181,7 @@ async def test_a_scene_changed_under_a_running_service_changes_its_advice(tmp_pa
 
 
 async def test_an_unreachable_screen_is_503_not_500():
-    settings = InstructorSettings(screen_url=f"http://127.0.0.1:{free_port()}")
-    with running_server(create_app(settings)) as url:
+    with refused_url() as down, running_server(create_app(InstructorSettings(screen_url=down))) as url:
         async with httpx.AsyncClient(base_url=url, timeout=10) as http:
             answer = await http.get("/instructors/reliable/suggest", params={"state": 1})
             pending = await http.get("/console/pending")
