@@ -51,7 +51,7 @@ def start_warm_server() -> None:
     """Start the server now, if there is one to start, and return: its imports go on beside the
     caller's, and its first child waits only for what is left of them."""
     if warm_children():
-        warm_context()
+        warm_context()  # (which sets what the server preloads, before it starts)
         with sigint_ignored():  # (children take on the server's handling, which it takes on from here)
             multiprocessing.forkserver.ensure_running()
 
