@@ -34,6 +34,7 @@ import argparse
 import contextlib
 import json
 import os
+import re
 import signal
 import sqlite3
 import statistics
@@ -53,13 +54,17 @@ TARGETS = {"http-running": 20.0, "http": 25.0, "core": 6.0}
 #: the protocol's own figures on the idle machine before the whole command was worked on (seconds)
 PROTOCOL_BEFORE = {"http-running": 21.7, "http": 21.7, "inprocess": 12.1, "core": 3.5}
 SERVICES = ("memory", "instructors", "screen", "agent")
-#: the command as a user runs it: the console script pip writes for ``trustlab`` (run as a script,
-#: not ``-m``: spawned children treat the two differently), the tree's package from PYTHONPATH
-CONSOLE_SCRIPT = """import sys
-from trustlab.cli import app
-if __name__ == "__main__":
-    sys.exit(app())
-"""
+
+
+def console_script(tree: Path) -> str:
+    """The command as a user runs it: the console script pip writes for ``trustlab`` from the entry
+    the tree declares (pyproject.toml), run as a script (not ``-m``: spawned children treat the two
+    differently), the tree's package from PYTHONPATH."""
+    entry = re.search(r'^trustlab\s*=\s*"([\w.]+):(\w+)"', (tree / "pyproject.toml").read_text(), re.MULTILINE)
+    module, function = entry.groups()
+    return f"import sys\nfrom {module} import {function}\nif __name__ == '__main__':\n    sys.exit({function}())\n"
+
+
 #: what the command prints once the services it started answer
 POSTED = "experiment "
 LAUNCHING = "no services answer"
@@ -142,9 +147,9 @@ class Tree:
     def run(self, mode: str, args, out: Path) -> Timing:
         env = self.up_env if mode == "http-running" else self.env | urls_env()
         transport = "http" if mode.startswith("http") else mode
-        script = self.tmp / "trustlab-script.py"
+        script = self.tmp / f"{self.label}-trustlab-script.py"
         if not script.exists():
-            script.write_text(CONSOLE_SCRIPT)
+            script.write_text(console_script(self.path))
         cmd = [sys.executable, str(script), "experiment", "--runs", str(args.runs), "--iterations",
                str(args.iterations), "--transport", transport, "--seed", str(getattr(args, "seed", 1)),
                "--out", str(out)]

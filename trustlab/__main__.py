@@ -1,3 +1,3 @@
-from trustlab.cli import app
+from trustlab.launch import main
 
-app()
+main()

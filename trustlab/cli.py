@@ -17,7 +17,7 @@ from domain.sarsa import learner_fields
 from domain.trust import MODELS
 from services.common.serve import DEFAULT_HOST, SERVICES
 from trustlab.calibration import DEFAULT_TRIALS
-from trustlab.transports import LOCAL_TRANSPORTS, TRANSPORTS
+from trustlab.transports import TRANSPORTS, forks_workers
 from trustlab.trust import DEFAULT_SCENARIOS
 
 #: the exit code of an error whose kind is Invalid (what was given is wrong: an option, a file or an
@@ -218,7 +218,7 @@ def experiment(
 
     Ctrl-C cancels the experiment in the agent and writes the runs' steps so far (exit code 130).
     """
-    if transport in LOCAL_TRANSPORTS and workers != 1 and not detach:
+    if forks_workers(transport, workers, detach):  # (started already by the command's entry, as a rule)
         from trustlab.spawning import start_warm_server
 
         start_warm_server()  # its imports beside this process' own: the workers are forked from it

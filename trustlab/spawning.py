@@ -10,10 +10,11 @@ started a child: a child takes on its starter's (:class:`Surroundings`).
 
 Elsewhere children are spawned. A spawned child imports the parent's ``__main__`` before it
 runs its target: for a module run with ``python -m`` multiprocessing skips a package's
-``__main__`` module, but for the console script (``.venv/bin/trustlab``, which has no
-``__spec__``) it runs the script again in every child, and with it the whole CLI (~0.3 s of
-imports): :func:`spawning` prevents it. The targets handed to children here live in TrustLab's
-own modules and need nothing of ``__main__``.
+``__main__`` module, but a script (which has no ``__spec__``) it runs again in every child: a
+user's script that runs an experiment, or one that imports the CLI (``from trustlab.cli import
+app``, ~0.3 s of imports; the console script imports only its entry, trustlab/launch.py).
+:func:`spawning` prevents it. The targets handed to children here live in TrustLab's own
+modules and need nothing of ``__main__``.
 """
 
 from __future__ import annotations

@@ -8,3 +8,10 @@ from __future__ import annotations
 TRANSPORTS = ("http", "inprocess", "core")
 #: the transports whose systems live in this process, so that worker processes can share the runs
 LOCAL_TRANSPORTS = ("inprocess", "core")
+
+
+def forks_workers(transport: str, workers: int | None, detach: bool) -> bool:
+    """Whether ``trustlab experiment`` with these options runs in worker processes forked from the
+    server of trustlab/spawning.py (a local transport, not ``--workers 1``, not ``--detach``): then
+    it starts the server (and the command's entry, trustlab/launch.py, before the CLI's imports)."""
+    return transport in LOCAL_TRANSPORTS and workers != 1 and not detach
