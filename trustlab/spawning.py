@@ -62,6 +62,16 @@ def warm_children() -> bool:
     return "forkserver" in multiprocessing.get_all_start_methods()
 
 
+def end_at_once() -> None:
+    """End this process now, its output flushed, without the interpreter's teardown (which frees
+    every module and object it imported one by one: a few tenths of a second with matplotlib or
+    the kernels loaded) while its starter waits for its end. For a child whose work is done; it
+    ends with status 0."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
+
+
 @dataclass(frozen=True)
 class Surroundings:
     """The environment of the process that starts a child, for the child to take on: one forked

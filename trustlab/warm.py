@@ -6,13 +6,13 @@ from __future__ import annotations
 
 import atexit
 import logging
-import os
 import sys
 
 import cv2
 
 import trustlab.core  # noqa: F401 - imported for the children
 import trustlab.workers  # noqa: F401
+from trustlab.spawning import end_at_once
 
 cv2.setNumThreads(1)  # a child, a core (and no pool of threads in the server, which a fork would not carry)
 
@@ -31,15 +31,11 @@ def _in_the_server() -> bool:
     return any("from multiprocessing.forkserver import main" in arg for arg in sys.orig_argv)
 
 
-def _end_at_once() -> None:
-    """The server's end, once its starter has gone, without the interpreter's teardown of all it
-    imported, which would hold the starter's output open half a second longer (for a pipe or a
-    terminal's reader that waits for its end). Its children end at once anyway (``os._exit``)."""
-    os._exit(0)
-
-
 if _in_the_server():
-    atexit.register(_end_at_once)
+    # its end, once its starter has gone, without the teardown of all it imported, which would hold
+    # the starter's output open half a second longer (for a pipe's or a terminal's reader that waits
+    # for its end); its children end at once anyway (``os._exit``)
+    atexit.register(end_at_once)
 try:
     _warm_up()
 except Exception:  # noqa: BLE001 - a child that needs it meets the same problem, and reports it

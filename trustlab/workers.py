@@ -14,9 +14,7 @@ from __future__ import annotations
 import asyncio
 import json
 import multiprocessing
-import os
 import queue
-import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -30,7 +28,7 @@ from rich.console import Console
 
 from services.agent.schemas import ExperimentInfo, shard_positions
 from trustlab.experiment import ExperimentOptions, RunsProgress, collect, connected, failure, runs_failed
-from trustlab.spawning import Surroundings, sigint_ignored, spawning, warm_context
+from trustlab.spawning import Surroundings, end_at_once, sigint_ignored, spawning, warm_context
 
 #: seconds the workers have, once told to stop, to write their files before they are terminated
 STOP_GRACE = 60.0
@@ -173,9 +171,7 @@ def _exit_at_once(reports: Queue) -> None:
     begin its analysis (docs/performance.md, "24-25 December")."""
     reports.close()
     reports.join_thread()  # the last reports into the pipe first
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(0)
+    end_at_once()
 
 
 async def _work(opts: ExperimentOptions, out: Path, worker: int, workers: int, reports: Queue, stop: Event) -> None:

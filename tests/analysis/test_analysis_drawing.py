@@ -49,3 +49,32 @@ def test_handing_the_figures_out_imports_no_matplotlib():
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
     assert done.returncode == 0, done.stderr
     assert [m for m in json.loads(done.stdout) if m.startswith("matplotlib") or m.startswith("scipy.stats")] == []
+
+
+class _OnTeardown:
+    """Writes its file when the interpreter's teardown frees it (its write bound beforehand: the
+    teardown clears the modules' names first)."""
+
+    def __init__(self, path: str) -> None:
+        self._write = Path(path).write_text
+
+    def __del__(self) -> None:
+        self._write("torn down")
+
+
+_KEPT: list[_OnTeardown] = []
+
+
+def _keep_till_teardown(path: str) -> int:
+    _KEPT.append(_OnTeardown(path))
+    return os.getpid()
+
+
+def test_the_pools_processes_end_without_the_interpreters_teardown(tmp_path):
+    """What the pool's close waits for is a process' end: spawned, it skips the teardown of all it
+    imported (a forked one does anyway)."""
+    mark = tmp_path / "torn-down"
+    with drawing.FigurePool(processes=1) as pool:
+        pool.start()
+        assert pool.executor.submit(_keep_till_teardown, str(mark)).result() != os.getpid()
+    assert not mark.exists()

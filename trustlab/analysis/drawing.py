@@ -11,6 +11,7 @@ hands the figures out never pays for it.
 
 from __future__ import annotations
 
+import atexit
 import multiprocessing
 import os
 from collections.abc import Mapping, Sequence
@@ -19,7 +20,7 @@ from multiprocessing.context import BaseContext
 from pathlib import Path
 
 from domain.records import RunRecord
-from trustlab.spawning import Surroundings, sigint_ignored, spawning
+from trustlab.spawning import Surroundings, end_at_once, sigint_ignored, spawning
 
 #: the kinds of figure (``trustlab.analysis.figures.KINDS``), the longest to draw first (measured on
 #: the study's protocol): the order a pool takes them in
@@ -51,6 +52,9 @@ def _warm_up(surroundings: Surroundings) -> None:
     from trustlab.analysis.figures import warm_up
 
     warm_up()
+    # a spawned process' end without the teardown of matplotlib and the rest, which the pool's
+    # close waits for (a forked one ends so anyway); the pool reads a process' end, not its status
+    atexit.register(end_at_once)
 
 
 def _started() -> int:
