@@ -6,7 +6,8 @@ scene (trustlab/spawning.py). Started here, from the command line as given, the 
 that beside the CLI's imports (typer, pydantic, the domain's declarations) instead of after
 them, on the core they leave idle. It is a head start only: ``trustlab experiment`` starts the
 server itself from the options as Typer read them (``transports.forks_workers``, the one rule), and a
-server started for a command line that then fails ends with the command.
+server started for a command line that then fails ends when it finds the command gone (once its
+preload is done).
 
 This module imports only what reading the command line takes.
 """
