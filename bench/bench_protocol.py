@@ -11,13 +11,13 @@ Modes (``--transports``, comma-separated):
 - ``core``: their core modules in the command's processes (``--transport core``).
 
 Each timing runs `trustlab experiment` in a fresh process, as the console script `trustlab` runs it
-(a script that imports the tree's CLI), with the tree's defaults (in-process and core: its
-default workers). The protocol is read from the agent's database (its experiment's first
-session created to its last step written: what the protocol targets are about); the whole command
-is the process' wall time, and the rest the difference. Where the rest goes is read from outside
-the command: the time of its first line (start-up: imports), of the line announcing the services
-started (``http``), the protocol's bounds, and after its last step, the times the run records,
-summary.json, the last figure and report.md were written, then the exit.
+(a script that calls the entry the tree declares, :func:`console_script`), with the tree's defaults
+(in-process and core: its default workers). The protocol is read from the agent's database (its
+experiment's first session created to its last step written: what the protocol targets are about);
+the whole command is the process' wall time, and the rest the difference. Where the rest goes is
+read from outside the command: the time of its first line (start-up: imports), of the line
+announcing the services started (``http``), the protocol's bounds, and after its last step, the
+times the run records, summary.json, the last figure and report.md were written, then the exit.
 
 ``--baseline REV`` times another tree too (checked out into a temporary git worktree and run with
 the same virtual environment), the two alternated within each round (the order flipped from one
@@ -61,6 +61,8 @@ def console_script(tree: Path) -> str:
     the tree declares (pyproject.toml), run as a script (not ``-m``: spawned children treat the two
     differently), the tree's package from PYTHONPATH."""
     entry = re.search(r'^trustlab\s*=\s*"([\w.]+):(\w+)"', (tree / "pyproject.toml").read_text(), re.MULTILINE)
+    if entry is None:
+        raise SystemExit(f"{tree / 'pyproject.toml'}: no `trustlab` console script declared")
     module, function = entry.groups()
     return f"import sys\nfrom {module} import {function}\nif __name__ == '__main__':\n    sys.exit({function}())\n"
 
