@@ -24,7 +24,6 @@ from services.agent.schemas import ExperimentInfo
 from trustlab.analysis.drawing import FigurePool
 from trustlab.analysis.folder import analyze
 from trustlab.experiment import ExperimentError, ExperimentOptions, attach, run_here
-from trustlab.spawning import warm_context
 from trustlab.workers import run_in_workers
 
 
@@ -43,11 +42,10 @@ async def run_experiment(opts: ExperimentOptions, console: Console | None = None
     out = opts.out_dir()
     workers = opts.processes()
     writable(out)
-    # over workers, the pool's processes come from where the workers do (forked warm, where they can be)
-    with FigurePool(context=warm_context() if workers > 1 else None) as pool, \
-            contextlib.ExitStack() as stopped:  # (the services stopped, then the pool)
+    with FigurePool() as pool, contextlib.ExitStack() as stopped:  # (the services stopped, then the pool)
         if workers > 1:
-            await run_in_workers(opts, out, workers, console, on_first_done=pool.start)
+            pool.start()  # its imports on the core the workers' server leaves idle as it starts
+            await run_in_workers(opts, out, workers, console)
         else:
             await run_here(opts, out, console, on_start=pool.start, defer=stopped.callback)
         pool.start()  # (started already, unless the experiment had nothing to run)

@@ -16,7 +16,6 @@ import json
 import multiprocessing
 import queue
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import wait
 from multiprocessing.process import BaseProcess
@@ -48,10 +47,8 @@ class Report:
         return self.written is not None or self.error is not None
 
 
-async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, console: Console,
-                         on_first_done: Callable[[], None] | None = None) -> None:
-    """Run the experiment in ``workers`` processes; every run's files in ``out``. ``on_first_done``
-    is called when the first worker has finished its runs (a core is free from then on)."""
+async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, console: Console) -> None:
+    """Run the experiment in ``workers`` processes; every run's files in ``out``."""
     ctx = warm_context()
     reports, stop = ctx.Queue(), ctx.Event()
     here = Surroundings.here()
@@ -62,7 +59,7 @@ async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, conso
             p.start()
     console.print(f"experiment: {opts.total_runs} runs x {opts.iterations} steps in {workers} worker "
                   f"processes -> {out}")
-    watch = Watch(opts, procs, reports, stop, on_first_done)
+    watch = Watch(opts, procs, reports, stop)
     with RunsProgress(opts, console) as progress:
         try:
             await watch.until_ended(progress, out)
@@ -78,10 +75,8 @@ async def run_in_workers(opts: ExperimentOptions, out: Path, workers: int, conso
 class Watch:
     """The parent's view of its workers, from their reports."""
 
-    def __init__(self, opts: ExperimentOptions, procs: list[BaseProcess], reports: Queue, stop: Event,
-                 on_first_done: Callable[[], None] | None = None) -> None:
+    def __init__(self, opts: ExperimentOptions, procs: list[BaseProcess], reports: Queue, stop: Event) -> None:
         self.opts, self.procs, self.reports, self.stop = opts, procs, reports, stop
-        self.on_first_done = on_first_done
         self.last: dict[int, Report] = {}  #: by worker
         self.ids: dict[int, str] = {}  #: each worker's experiment, in its own agent
 
@@ -119,9 +114,6 @@ class Watch:
                     if len(self.ids) == len(self.procs):  # every worker has posted its shard
                         self.note(out)
             self.last[report.worker] = report
-            if report.ended and self.on_first_done is not None:
-                self.on_first_done()
-                self.on_first_done = None
             if report.error or (report.info is not None and report.info.status == "failed"):
                 self.stop.set()  # as in one process: a failed run ends the experiment
 

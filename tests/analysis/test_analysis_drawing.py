@@ -1,5 +1,5 @@
 """The figures drawn by a pool of processes: the same files as drawn in one process, and the
-analysis beside them unchanged."""
+analysis beside them unchanged; the pool's errors reach its caller, and it ends with its caller."""
 
 from __future__ import annotations
 
@@ -7,10 +7,14 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
+
+import pytest
 
 from trustlab.analysis import drawing, figures
 from trustlab.analysis.folder import analyze
+from trustlab.spawning import warm_children
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -71,10 +75,68 @@ def _keep_till_teardown(path: str) -> int:
 
 
 def test_the_pools_processes_end_without_the_interpreters_teardown(tmp_path):
-    """What the pool's close waits for is a process' end: spawned, it skips the teardown of all it
+    """What the pool's close waits for is a process' end: a spawned one skips the teardown of all it
     imported (a forked one does anyway)."""
     mark = tmp_path / "torn-down"
     with drawing.FigurePool(processes=1) as pool:
         pool.start()
         assert pool.executor.submit(_keep_till_teardown, str(mark)).result() != os.getpid()
     assert not mark.exists()
+
+
+def _drawers_view() -> tuple[int, bool]:
+    return os.getppid(), "matplotlib" in sys.modules
+
+
+def _fails() -> None:
+    raise ValueError("no such figure")
+
+
+def _unsendable() -> object:
+    return lambda: None  # (a lambda cannot be pickled)
+
+
+@pytest.mark.skipif(not warm_children(), reason="drawers are forked where the platform forks")
+def test_the_drawers_are_forked_from_the_figures_process_with_matplotlib_imported():
+    with drawing.FigurePool(processes=2) as pool:
+        pool.start()
+        views = {pool.executor.submit(_drawers_view).result(timeout=120) for _ in range(4)}
+    (parent, imported), = views  # one parent for both drawers: the figures' process, not this one
+    assert parent != os.getpid() and imported
+
+
+def test_a_calls_error_or_unsendable_answer_reaches_its_caller_and_the_pool_keeps_drawing(tmp_path):
+    with drawing.FigurePool(processes=1) as pool:
+        pool.start()
+        with pytest.raises(ValueError, match="no such figure"):
+            pool.executor.submit(_fails).result(timeout=120)
+        with pytest.raises(Exception, match="pickle"):  # (the drawer's or the figures' process' refusal)
+            pool.executor.submit(_unsendable).result(timeout=120)
+        assert pool.executor.submit(os.getpid).result(timeout=120) != os.getpid()
+        executor = pool.executor
+    with pytest.raises(RuntimeError, match="shut down"):
+        executor.submit(os.getpid)
+
+
+def _ended(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+    return state in ("Z", "X")
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads processes from /proc")
+def test_the_figures_process_and_its_drawers_end_when_their_caller_dies():
+    """A command killed while its figures' process waits leaves nothing behind."""
+    probe = ("import os, sys; from trustlab.analysis.drawing import FigurePool; pool = FigurePool(processes=2); "
+             "pool.start(); print(pool.executor.submit(os.getppid).result(timeout=120), "
+             "pool.executor.submit(os.getpid).result(timeout=120), flush=True); os._exit(0)")
+    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
+    assert done.returncode == 0, done.stderr
+    server, drawer = map(int, done.stdout.split())
+    deadline = time.monotonic() + 60
+    while not (_ended(server) and _ended(drawer)) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert _ended(server) and _ended(drawer)

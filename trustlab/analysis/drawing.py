@@ -1,26 +1,33 @@
 """The figures of a results folder drawn in a pool of processes, while this one does the rest.
 
 Drawing is most of an analysis' time, and each kind of figure (``figures.KINDS``) is drawn
-on its own: :class:`FigurePool` starts a few processes (spawned, or forked from the server that
-forked an experiment's workers: trustlab/spawning.py) that import matplotlib and draw a first
-text ahead (:func:`trustlab.analysis.figures.warm_up`),
-so that a caller can start it while the protocol still runs, and :func:`submit_all` hands
-them the kinds, the longest first. This module imports no matplotlib: a process that only
-hands the figures out never pays for it.
+on its own: :class:`FigurePool` spawns one process that imports matplotlib and draws a first
+text (:func:`trustlab.analysis.figures.warm_up`), then forks its drawers from itself (where the
+platform forks: elsewhere they are spawned, and import it each), so that matplotlib is imported
+once, by a process a caller can start as its own work begins, on a core that is idle then.
+:func:`submit_all` hands the drawers the kinds, the longest first, through that process
+(:class:`FigureServer`, an ``Executor``). This module imports no matplotlib: a process that
+only hands the figures out never pays for it.
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
+import functools
+import itertools
 import multiprocessing
 import os
+import pickle
+import threading
 from collections.abc import Mapping, Sequence
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
-from multiprocessing.context import BaseContext
+from concurrent.futures.process import BrokenProcessPool
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 from domain.records import RunRecord
-from trustlab.spawning import Surroundings, end_at_once, sigint_ignored, spawning
+from trustlab.spawning import Surroundings, end_at_once, sigint_ignored, spawning, warm_children
 
 #: the kinds of figure (``trustlab.analysis.figures.KINDS``), the longest to draw first (measured on
 #: the study's protocol): the order a pool takes them in
@@ -64,25 +71,16 @@ def _started() -> int:
 class FigurePool:
     """Processes to draw the figures in, started by :meth:`start` (at most once; again is a no-op)
     and stopped on leaving the ``with`` block. Before it is started, :attr:`executor` is None
-    (and the caller draws in its own process). ``context``: where the processes come from
-    (default: spawned; an experiment's workers' :func:`~trustlab.spawning.warm_context` forks
-    them from the server that forked the workers, which has its imports done)."""
+    (and the caller draws in its own process)."""
 
-    def __init__(self, processes: int | None = None, context: BaseContext | None = None) -> None:
+    def __init__(self, processes: int | None = None) -> None:
         self.processes = processes or max(1, min(os.cpu_count() or 1, MOST_PROCESSES))
-        self.context = context or multiprocessing.get_context("spawn")
-        self.executor: ProcessPoolExecutor | None = None
+        self.executor: FigureServer | None = None
 
     def start(self) -> None:
-        """Start the processes now; each imports matplotlib and draws a first text."""
-        if self.executor is not None:
-            return
-        # Ctrl-C is the caller's to handle, and must not break the pool halfway through a figure
-        with sigint_ignored(), spawning():
-            self.executor = ProcessPoolExecutor(self.processes, mp_context=self.context, initializer=_warm_up,
-                                                initargs=(Surroundings.here(),))
-            for _ in range(self.processes):  # a process is started per task submitted, up to the pool's size
-                self.executor.submit(_started)
+        """Start the figures' process now; it imports matplotlib and starts its drawers."""
+        if self.executor is None:
+            self.executor = FigureServer(self.processes)
 
     def close(self) -> None:
         if self.executor is not None:
@@ -94,3 +92,112 @@ class FigurePool:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class FigureServer(Executor):
+    """The caller's end of the figures' process: each call submitted is run by one of its drawers,
+    its answer (or its exception) that call's future's."""
+
+    def __init__(self, processes: int) -> None:
+        spawn = multiprocessing.get_context("spawn")
+        self._conn, theirs = spawn.Pipe()
+        # Ctrl-C is the caller's to handle, and must not break the pool halfway through a figure
+        with sigint_ignored(), spawning():
+            self._process = spawn.Process(target=_serve, args=(theirs, processes, Surroundings.here()),
+                                          name="trustlab-figures")
+            self._process.start()
+        theirs.close()
+        self._futures: dict[int, Future] = {}
+        self._ids = itertools.count()
+        self._lock = threading.Lock()
+        self._closed = False
+        self._reader = threading.Thread(target=self._read, name="trustlab-figures-answers", daemon=True)
+        self._reader.start()
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        future: Future = Future()
+        with self._lock:
+            if self._closed:
+                raise RuntimeError("cannot draw after the figures' process was shut down")
+            call_id = next(self._ids)
+            self._futures[call_id] = future
+            try:
+                self._conn.send((call_id, fn, args, kwargs))
+            except OSError:  # the process has gone: the reader fails the futures it leaves
+                pass
+        return future
+
+    def _read(self) -> None:
+        while True:
+            try:
+                call_id, ok, value = self._conn.recv()
+            except (EOFError, OSError):
+                break
+            with self._lock:
+                future = self._futures.pop(call_id)
+            if not future.set_running_or_notify_cancel():
+                continue  # (cancelled by a shutdown)
+            if ok:
+                future.set_result(value)
+            else:
+                future.set_exception(value)
+        with self._lock:
+            left, self._futures = list(self._futures.values()), {}
+        ended = BrokenProcessPool(f"the figures' process ended (exit code {self._process.exitcode}) "
+                                  "before it drew every figure")
+        for future in left:
+            if future.set_running_or_notify_cancel():
+                future.set_exception(ended)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        """The process told to end (after the figures it is drawing; those not begun are not drawn
+        if ``cancel_futures``)."""
+        with self._lock:
+            if not self._closed:
+                self._closed = True
+                with contextlib.suppress(OSError):
+                    self._conn.send(("end", cancel_futures))
+            if cancel_futures:
+                for future in self._futures.values():
+                    future.cancel()
+        if wait:
+            self._process.join()
+            self._reader.join()
+            self._conn.close()
+
+
+def _serve(conn: Connection, processes: int, surroundings: Surroundings) -> None:
+    """The figures' process: matplotlib imported, its drawers started from it, then the calls it
+    is sent run by them until it is told to end or its caller has gone."""
+    _warm_up(surroundings)
+    forks = warm_children()  # (where there is a forkserver, this process can fork too)
+    drawers = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("fork" if forks else "spawn"),
+                                  initializer=None if forks else _warm_up, initargs=() if forks else (surroundings,))
+    for _ in range(processes):  # forked now, while nothing else runs here (a pool forks its processes at once)
+        drawers.submit(_started)
+    sending = threading.Lock()
+
+    def answer(call_id: int, future: Future) -> None:
+        if future.cancelled():
+            return
+        error = future.exception()
+        with sending, contextlib.suppress(OSError):
+            try:
+                conn.send((call_id, error is None, future.result() if error is None else error))
+            except (pickle.PicklingError, TypeError, AttributeError) as exc:  # an answer that cannot be sent
+                conn.send((call_id, False, RuntimeError(f"a figure's answer could not be sent back: {exc!r}")))
+
+    cancel = True
+    while True:
+        try:
+            message = conn.recv()
+        except (EOFError, OSError):  # the caller has gone
+            break
+        if message[0] == "end":
+            cancel = message[1]
+            break
+        call_id, fn, args, kwargs = message
+        drawers.submit(fn, *args, **kwargs).add_done_callback(functools.partial(answer, call_id))
+    drawers.shutdown(wait=True, cancel_futures=cancel)
+    conn.close()
+    end_at_once()
