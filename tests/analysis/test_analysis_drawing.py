@@ -5,18 +5,16 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import pytest
+from probes import run_python
 
 from trustlab.analysis import drawing, figures
 from trustlab.analysis.folder import analyze
 from trustlab.spawning import warm_children
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _files(folder: Path) -> dict[str, bytes]:
@@ -49,10 +47,7 @@ def test_handing_the_figures_out_imports_no_matplotlib():
     """The process that runs the protocol and makes the summary never pays matplotlib's import."""
     probe = ("import json, sys; import trustlab.protocol, trustlab.analysis.drawing, trustlab.analysis.report; "
              "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in ('matplotlib', 'scipy'))))")
-    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
-    assert done.returncode == 0, done.stderr
-    assert [m for m in json.loads(done.stdout) if m.startswith("matplotlib") or m.startswith("scipy.stats")] == []
+    assert [m for m in json.loads(run_python(probe)) if m.startswith("matplotlib") or m.startswith("scipy.stats")] == []
 
 
 class _OnTeardown:
@@ -132,10 +127,7 @@ def test_the_figures_process_and_its_drawers_end_when_their_caller_dies():
     probe = ("import os, sys; from trustlab.analysis.drawing import FigurePool; pool = FigurePool(processes=2); "
              "pool.start(); print(pool.executor.submit(os.getppid).result(timeout=120), "
              "pool.executor.submit(os.getpid).result(timeout=120), flush=True); os._exit(0)")
-    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
-    assert done.returncode == 0, done.stderr
-    server, drawer = map(int, done.stdout.split())
+    server, drawer = map(int, run_python(probe).split())
     deadline = time.monotonic() + 60
     while not (_ended(server) and _ended(drawer)) and time.monotonic() < deadline:
         time.sleep(0.05)

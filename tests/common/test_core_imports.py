@@ -4,12 +4,9 @@ look at what came with it."""
 from __future__ import annotations
 
 import json
-import os
-import subprocess
-import sys
-from pathlib import Path
 
 import pytest
+from probes import run_python
 
 FRAMEWORK = ("fastapi", "starlette", "httpx")
 
@@ -36,7 +33,6 @@ CORE = [
     "clients.pepper.sim",
 ]
 
-ROOT = Path(__file__).resolve().parents[2]
 PROBE = """
 import importlib, json, sys
 importlib.import_module(sys.argv[1])
@@ -46,11 +42,7 @@ print(json.dumps(sorted(m for m in sys.modules if m.split(".")[0] in {framework!
 
 def framework_after_import(module: str) -> list[str]:
     """The framework's modules loaded once ``module`` is imported in a fresh interpreter of this tree."""
-    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    probe = subprocess.run([sys.executable, "-c", PROBE.format(framework=set(FRAMEWORK)), module],
-                           capture_output=True, text=True, timeout=120, env=env)
-    assert probe.returncode == 0, probe.stderr
-    return json.loads(probe.stdout)
+    return json.loads(run_python(PROBE.format(framework=set(FRAMEWORK)), module))
 
 
 @pytest.mark.parametrize("module", CORE)
@@ -68,7 +60,4 @@ def test_the_core_transport_loads_no_web_stack():
     probe = ("import json, sys; import trustlab.workers, trustlab.core; "
              "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
              "('fastapi', 'starlette', 'aiohttp', 'uvicorn', 'matplotlib'))))")
-    env = os.environ | {"PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120, env=env)
-    assert done.returncode == 0, done.stderr
-    assert json.loads(done.stdout) == []
+    assert json.loads(run_python(probe)) == []
