@@ -5,10 +5,11 @@ processes with an in-process system each (trustlab/workers.py); either writes th
 folder that `trustlab analyze` reads, and this adds summary.json, report.md and the figures;
 `trustlab attach` writes the same folder of an experiment posted earlier (``--detach``).
 
-The figures are drawn by a pool of processes (trustlab/analysis/drawing.py) started while the
-protocol runs, so that their matplotlib is imported by then: from this process, once the
-experiment is posted (the steps run in the services, or on one core of this process); over
-worker processes, which use every core, once the first of them has finished its runs. The
+The figures are drawn by a pool of processes (trustlab/analysis/drawing.py: one spawned process
+that imports matplotlib and forks its drawers) started while the protocol runs, so that its
+matplotlib is imported by then: from this process, once the experiment is posted (the steps run
+in the services, or on one core of this process); over worker processes at once, beside the
+start of the workers' server, which leaves a core idle while it preloads. The
 services an experiment started for itself are stopped while the analysis runs.
 """
 
