@@ -1,11 +1,12 @@
 """Child processes started warm, and without the command's script run again in each.
 
 Where the platform can fork (POSIX), the experiment's workers are forked from a server
-(multiprocessing's ``forkserver``) that has imported once what every one of them needs (:mod:`trustlab.warm`: the modules, the compiled kernels, the built-in scene), so
-that each child starts in milliseconds rather than the second and a half of a fresh
-interpreter's imports; more workers than cores then cost little (docs/performance.md). The
-server keeps the environment of the moment it started, the first time a process of TrustLab
-started a child: a child takes on its starter's (:class:`Surroundings`).
+(multiprocessing's ``forkserver``) that has imported once what every one of them needs
+(:mod:`trustlab.warm`: the modules, the compiled kernels, the built-in scene), so that each child
+starts in milliseconds rather than the second and a half of a fresh interpreter's imports; more
+workers than cores then cost little (docs/performance.md). The server keeps the environment of
+the moment it started, the first time a process of TrustLab started a child: a child takes on
+its starter's (:class:`Surroundings`).
 
 Elsewhere children are spawned. A spawned child imports the parent's ``__main__`` before it
 runs its target: for a module run with ``python -m`` multiprocessing skips a package's

@@ -7,6 +7,7 @@ import json
 import os
 import sys
 import time
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pytest
@@ -107,10 +108,22 @@ def test_a_calls_error_or_unsendable_answer_reaches_its_caller_and_the_pool_keep
             pool.executor.submit(_fails).result(timeout=120)
         with pytest.raises(Exception, match="pickle"):  # (the drawer's or the figures' process' refusal)
             pool.executor.submit(_unsendable).result(timeout=120)
+        with pytest.raises(Exception, match="pickle"):
+            pool.executor.submit(lambda: None)  # (a call that cannot be sent fails as it is submitted)
         assert pool.executor.submit(os.getpid).result(timeout=120) != os.getpid()
         executor = pool.executor
     with pytest.raises(RuntimeError, match="shut down"):
         executor.submit(os.getpid)
+
+
+def test_a_drawer_that_dies_fails_its_call_and_every_later_one_without_a_hang(capfd):
+    with drawing.FigurePool(processes=1) as pool:
+        pool.start()
+        with pytest.raises(BrokenProcessPool):
+            pool.executor.submit(os._exit, 1).result(timeout=120)
+        with pytest.raises(BrokenProcessPool):
+            pool.executor.submit(os.getpid).result(timeout=120)
+    assert "Traceback" not in capfd.readouterr().err  # the figures' process answered, and ended as told
 
 
 def _ended(pid: int) -> bool:

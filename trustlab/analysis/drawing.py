@@ -125,6 +125,9 @@ class FigureServer(Executor):
                 self._conn.send((call_id, fn, args, kwargs))
             except OSError:  # the process has gone: the reader fails the futures it leaves
                 pass
+            except Exception:  # a call that cannot be sent (pickled): the caller's own error
+                del self._futures[call_id]
+                raise
         return future
 
     def _read(self) -> None:
@@ -143,6 +146,7 @@ class FigureServer(Executor):
                 future.set_exception(value)
         with self._lock:
             left, self._futures = list(self._futures.values()), {}
+        self._process.join(timeout=5)  # (its exit code, for the message)
         ended = BrokenProcessPool(f"the figures' process ended (exit code {self._process.exitcode}) "
                                   "before it drew every figure")
         for future in left:
@@ -197,7 +201,12 @@ def _serve(conn: Connection, processes: int, surroundings: Surroundings) -> None
             cancel = message[1]
             break
         call_id, fn, args, kwargs = message
-        drawers.submit(fn, *args, **kwargs).add_done_callback(functools.partial(answer, call_id))
+        try:
+            drawing = drawers.submit(fn, *args, **kwargs)
+        except BrokenProcessPool as exc:  # a drawer died: every call from then on is answered so
+            drawing = Future()
+            drawing.set_exception(exc)
+        drawing.add_done_callback(functools.partial(answer, call_id))
     drawers.shutdown(wait=True, cancel_futures=cancel)
     conn.close()
     end_at_once()
