@@ -32,7 +32,8 @@ from workload import free_port  # bench/ is on the path when run as a script
 
 from clients.pepper.sim import SimulatedPepper
 from domain.step import LearnerState, StepDraws, StepRecord, World, perceive, run_learner
-from services.agent.session import SessionConfig, client_world, encode_camera_image
+from services.agent.session import SessionConfig, encode_camera_image
+from services.agent.world import client_world
 from services.instructors.client import InstructorsClient
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient

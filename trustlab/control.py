@@ -9,7 +9,7 @@ from __future__ import annotations
 from domain.errors import Unavailable, UpstreamError
 from services.agent.client import AgentClient
 from services.agent.schemas import SessionInfo
-from services.common.client import ServiceError
+from services.common.errors import ServiceError
 from trustlab.experiment import configured_urls
 
 

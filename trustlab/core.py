@@ -29,7 +29,7 @@ from domain.command import parse_command
 from domain.errors import Invalid, NotFound
 from domain.step import Instructor, World
 from domain.trust.panel import build_panel
-from services.agent.manager import UNFINISHED, experiment_configs, session_camera
+from services.agent.configs import UNFINISHED, experiment_configs, session_camera
 from services.agent.results import experiment_info, run_record
 from services.agent.schemas import ExperimentCreate, ExperimentInfo
 from services.agent.session import SessionConfig, SessionRunner, encode_camera_image

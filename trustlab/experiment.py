@@ -317,7 +317,7 @@ async def follow(agent: AgentClient, info: ExperimentInfo, opts: ExperimentOptio
     An agent this command started (``gone`` given) is not waited for once ``gone()`` says its
     process exited.
     """
-    from services.common.client import ServiceError
+    from services.common.errors import ServiceError
 
     lost_at = None
     with RunsProgress(opts, console) as progress:
@@ -424,7 +424,7 @@ async def run_here(opts: ExperimentOptions, out: Path, console: Console,
 
 
 async def cancel_posted(agent: AgentClient, experiment_id: str, console: Console) -> None:
-    from services.common.client import ServiceError
+    from services.common.errors import ServiceError
 
     try:
         info = await agent.cancel_experiment(experiment_id)
@@ -440,7 +440,7 @@ async def collect_what_there_is(agent: AgentClient, screen: ScreenClient, experi
                                 console: Console, info: ExperimentInfo | None = None) -> int:
     """:func:`collect` (of ``info``, else of the experiment as the agent has it now), unless the
     agent is gone (then nothing is written, and it says so)."""
-    from services.common.client import ServiceError
+    from services.common.errors import ServiceError
 
     try:
         return await collect(agent, screen, info or await agent.experiment(experiment_id), out)
@@ -488,7 +488,7 @@ async def attach(experiment_id: str, out: Path, console: Console, agent_wait: fl
     the agent at TRUSTLAB_AGENT_URL with :func:`follow`'s display, then write its runs into
     ``out`` with :func:`collect`, as :func:`run_here` does. Ctrl-C detaches: the experiment goes on."""
     from services.agent.client import AgentClient
-    from services.common.client import ServiceError
+    from services.common.errors import ServiceError
     from services.screen.client import ScreenClient
     from trustlab.launcher import healthy
 

@@ -21,16 +21,11 @@ import numpy as np
 from tenacity import AsyncRetrying, retry_if_exception, stop_after_delay, wait_random_exponential
 
 from clients.pepper.robot import RobotError
-from domain.caregiver import CAREGIVERS
 from domain.imaging import encode_jpeg, encode_png, encode_pnm, pnm_media_type
 from domain.sarsa import LearnerParams
-from domain.step import Follower, LearnerState, Perception, Robot, StepRecord, World, perceive, run_learner
-from domain.trust.panel import Panel, build_panel
-from services.common.client import ServiceError
-from services.instructors.client import InstructorsClient
-from services.memory.client import MemoryClient
-from services.memory.schemas import RecallResponse
-from services.screen.client import ScreenClient
+from domain.step import Follower, LearnerState, Perception, StepRecord, World, perceive, run_learner
+from domain.trust.panel import Panel
+from services.common.errors import ServiceError
 
 from .store import Store
 
@@ -87,71 +82,6 @@ def encode_camera_image(image: np.ndarray, image_format: str) -> tuple[bytes, st
     if image_format == "jpeg":
         return encode_jpeg(image, 95), "image/jpeg"
     return encode_png(image), "image/png"
-
-
-class ClientScreen:
-    """The step's screen over the screen service (a session's monitor)."""
-
-    def __init__(self, client: ScreenClient) -> None:
-        self.client = client
-
-    async def command(self, text: str) -> int:
-        return (await self.client.command(text)).frame
-
-
-class ClientMemory:
-    """The step's memory over the memory service: the camera image sent as ``image_format``."""
-
-    def __init__(self, client: MemoryClient, image_format: str = "pnm") -> None:
-        self.client, self.image_format = client, image_format
-
-    async def recall(self, image: np.ndarray, *, seed: int) -> RecallResponse:
-        data, media_type = encode_camera_image(image, self.image_format)
-        return await self.client.recall_image(data, media_type=media_type, seed=seed)
-
-
-class ClientInstructor:
-    """The step's instructor over the instructor service: one instructor with its params, told the
-    learner's step (``?step=``: advice on a schedule reads it, the others ignore it)."""
-
-    takes_step = True
-
-    def __init__(self, client: InstructorsClient, name: str, params: dict[str, Any]) -> None:
-        self.client, self.name, self.params = client, name, params
-
-    async def suggest(self, state: int, *, seed: int, step: int | None = None) -> int:
-        extra = {} if step is None else {"step": step}
-        return (await self.client.suggest(self.name, state, seed=seed, **self.params, **extra)).next_state
-
-
-class ClientCaregiver:
-    """The step's instructor when it is a caregiver robot of the instructor service: it advises this
-    session (``session=ID``) and is told the session's start and each step (a :class:`Follower`)."""
-
-    def __init__(self, client: InstructorsClient, name: str, session_id: str) -> None:
-        self.client, self.name, self.session_id = client, name, session_id
-
-    async def suggest(self, state: int, *, seed: int) -> int:
-        return (await self.client.suggest(self.name, state, session=self.session_id)).next_state
-
-    async def begin(self, state: int, seed: int) -> None:
-        await self.client.create_caregiver(self.name, self.session_id, seed=seed, state=state)
-
-    async def observe(self, record: StepRecord) -> None:
-        await self.client.report_step(self.name, self.session_id, record.as_dict())
-
-
-def client_world(robot: Robot, screen: ScreenClient, memory: MemoryClient, instructors: InstructorsClient,
-                 config: SessionConfig, image_format: str = "pnm", session_id: str | None = None) -> World:
-    """A session's world over the services' clients (``session_id``: the session a caregiver advises)."""
-    if config.choosing:
-        instructor = build_panel(config.instructors, config.trust_model,
-                                 lambda name, params: ClientInstructor(instructors, name, params))
-    elif config.instructor in CAREGIVERS and session_id is not None:
-        instructor = ClientCaregiver(instructors, config.instructor, session_id)
-    else:
-        instructor = ClientInstructor(instructors, config.instructor, config.instructor_params)
-    return World(robot, ClientScreen(screen), ClientMemory(memory, image_format), instructor)
 
 
 def _transient(exc: BaseException) -> bool:

@@ -38,7 +38,7 @@ from domain.errors import Conflict, Invalid, NotFound, Unavailable, UpstreamErro
 from domain.imaging import encode_pnm, pnm_media_type
 from domain.sarsa import LearnerParams
 from domain.step import Perception, World
-from services.common.client import ServiceError
+from services.common.errors import ServiceError
 from services.memory.client import MemoryClient
 from services.screen.client import ScreenClient
 

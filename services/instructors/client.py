@@ -4,7 +4,7 @@
         advice = await instructors.suggest("mixed", 4, seed=7, reliability=0.7)
         advice.next_state
 
-Failures are :class:`~services.common.client.ServiceError` (``status`` None when the
+Failures are :class:`~services.common.errors.ServiceError` (``status`` None when the
 service could not be reached).
 """
 

@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 
 from domain.errors import Unavailable, UpstreamError
-from services.common.client import ServiceError
+from services.common.errors import ServiceError
 from services.instructors.strategies import SceneView
 from services.screen.client import ScreenClient
 from services.screen.schemas import SceneLayout

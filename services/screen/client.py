@@ -4,7 +4,7 @@
         frame = await screen.command("Open 13")
         png, number = await screen.frame_png()
 
-Failures are :class:`~services.common.client.ServiceError` (``status`` None when the
+Failures are :class:`~services.common.errors.ServiceError` (``status`` None when the
 service could not be reached).
 """
 

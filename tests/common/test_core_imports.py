@@ -31,6 +31,10 @@ CORE = [
     "clients.pepper.camera",
     "clients.pepper.robot",
     "clients.pepper.sim",
+    "services.common.errors",
+    "services.agent.configs",
+    "services.agent.session",
+    "trustlab.core",
 ]
 
 PROBE = """
@@ -56,8 +60,9 @@ def test_the_probe_sees_the_framework_where_it_is():
 
 
 def test_the_core_transport_loads_no_web_stack():
-    """A worker of `--transport core` imports its system without FastAPI or aiohttp (docs/performance.md)."""
-    probe = ("import json, sys; import trustlab.workers, trustlab.core; "
+    """A worker of `--transport core` imports its system without FastAPI, an HTTP client or matplotlib
+    (docs/performance.md): what the server its workers are forked from preloads (trustlab/warm.py)."""
+    probe = ("import json, sys; import trustlab.warm; "
              "print(json.dumps(sorted(m for m in sys.modules if m.split('.')[0] in "
-             "('fastapi', 'starlette', 'aiohttp', 'uvicorn', 'matplotlib'))))")
+             "('fastapi', 'starlette', 'aiohttp', 'httpx', 'uvicorn', 'matplotlib'))))")
     assert json.loads(run_python(probe)) == []

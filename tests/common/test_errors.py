@@ -71,7 +71,7 @@ def _exception_classes() -> list[tuple[str, type]]:
 
 def test_every_project_exception_is_of_one_kind_under_the_one_root():
     classes = _exception_classes()
-    assert {"services.common.client.ServiceError", "trustlab.experiment.ExperimentError",
+    assert {"services.common.errors.ServiceError", "trustlab.experiment.ExperimentError",
             "clients.pepper.robot.RobotError", "trustlab.sweep.config.SweepConfigError"} <= {n for n, _ in classes}
     strays = [name for name, cls in classes if name not in FRAMEWORK_OWN | ROOTS
               and not (issubclass(cls, errors.DomainError) and any(issubclass(cls, k) for k in errors.KINDS))]
@@ -81,7 +81,7 @@ def test_every_project_exception_is_of_one_kind_under_the_one_root():
 def test_a_service_error_is_of_the_kind_of_its_failure():
     import pickle
 
-    from services.common.client import ServiceError, ServiceUnreachable
+    from services.common.errors import ServiceError, ServiceUnreachable
 
     down = ServiceError("memory at http://127.0.0.1:8001 unreachable", url="http://127.0.0.1:8001/recall")
     refused = ServiceError("memory answered 404", url="http://127.0.0.1:8001/x", status=404, detail="no x")

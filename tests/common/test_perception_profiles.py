@@ -63,7 +63,7 @@ from typer.testing import CliRunner
 
 from clients.pepper.camera import CameraModel
 from clients.pepper.profiles import camera_model
-from services.agent.manager import session_camera
+from services.agent.configs import session_camera
 from services.agent.session import SessionConfig
 from services.memory.app import create_app
 from services.memory.schemas import PerceptionInfo

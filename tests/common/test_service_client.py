@@ -12,7 +12,8 @@ from fastapi import FastAPI, Request
 from servers import running_server
 
 from services.common.auth import TOKEN_ENV
-from services.common.client import KEEPALIVE, ServiceClient, ServiceError
+from services.common.client import KEEPALIVE, ServiceClient
+from services.common.errors import ServiceError
 
 
 def echo_app() -> FastAPI:

@@ -7,7 +7,7 @@ import pytest
 from instructor_scenes import DEFAULT, STORED, rotated_scene
 from servers import free_port, refused_url, running_server
 
-from services.common.client import ServiceError
+from services.common.errors import ServiceError
 from services.common.scene import save_scene
 from services.instructors.app import create_app
 from services.instructors.client import InstructorsClient

@@ -8,7 +8,7 @@ import pytest
 from servers import inprocess_client, running_server
 
 from domain.imaging import encode_png
-from services.common.client import ServiceError
+from services.common.errors import ServiceError
 from services.common.scene import default_scene
 from services.memory.app import create_app
 from services.memory.client import MemoryClient

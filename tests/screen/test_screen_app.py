@@ -9,7 +9,7 @@ import pytest
 from servers import running_server
 
 from domain.imaging import decode_image
-from services.common.client import ServiceError
+from services.common.errors import ServiceError
 from services.common.scene import Scene, default_scene, save_scene
 from services.screen.app import create_app
 from services.screen.client import ScreenClient
