@@ -65,7 +65,7 @@ _WHITE_BALANCE = (0.93, 1.0, 1.06)
 _LUMA = (0.114, 0.587, 0.299)
 # Extra room around the noise bank so a random shift gives a fresh noise window.
 _NOISE_PAD = 61
-# The noise bank is stored as uint8 around this bias (room for +-127, ~3 sigma of 40).
+# The noise bank holds uint8 levels around this bias (room for +-127, ~3 sigma of 40).
 _NOISE_BIAS = 128
 _MAX_NOISE_SIGMA = 40.0
 #: the largest image Pepper's cameras give (k4VGA): also bounds what one simulated film costs
@@ -511,7 +511,9 @@ def _encoded_room(width: int, height: int, gains: tuple[float, ...], gamma: floa
 @functools.lru_cache(maxsize=8)
 def _noise_bank(width: int, height: int, sigma: float, channels: int) -> np.ndarray:
     """Gaussian sensor noise a little larger than the image, one plane per channel, as
-    uint8 around ``_NOISE_BIAS`` (all ``_NOISE_BIAS`` for no noise).
+    uint8 levels around ``_NOISE_BIAS`` (all ``_NOISE_BIAS`` for no noise), held as float32:
+    ``addWeighted`` adds it to the float32 levels in their type, where a uint8 bank would be
+    converted on every film (the same sums, in half the time: docs/performance.md).
 
     Drawing fresh normal noise for every value of every film would cost more than the rest
     of the film; a randomly shifted window of one fixed bank gives a different noise image
@@ -522,6 +524,6 @@ def _noise_bank(width: int, height: int, sigma: float, channels: int) -> np.ndar
     """
     rng = np.random.default_rng(_NOISE_BANK_SEED)
     shape = (channels, height + _NOISE_PAD, width + _NOISE_PAD)
-    bank = np.clip(np.round(rng.normal(_NOISE_BIAS, sigma, shape)), 0, 255).astype(np.uint8)
+    bank = np.clip(np.round(rng.normal(_NOISE_BIAS, sigma, shape)), 0, 255).astype(np.uint8).astype(np.float32)
     bank.setflags(write=False)
     return bank

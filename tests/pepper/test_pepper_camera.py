@@ -221,3 +221,23 @@ def test_what_is_kept_stays_within_its_bytes_the_oldest_dropped_first():
     assert [kept.get((k,)) for k in range(4)] == [None, None, "value 2", "value 3"]
     kept.put(("big",), frames[0], "too big", 101)  # larger than the budget: not kept, nothing dropped
     assert kept.get(("big",)) is None and kept.get((3,)) == "value 3" and kept._bytes == 80
+
+
+@pytest.mark.parametrize("color", ["gray", "bgr"])
+def test_the_noise_bank_adds_as_its_uint8_levels_would(color):
+    # the bank is held in float32 so that addWeighted adds it without converting it each
+    # film: the films are those of the uint8 bank it holds, bit for bit
+    from clients.pepper import camera as module
+
+    camera = CameraModel(color=color)
+    bank = module._noise_bank(camera.width, camera.height, camera.noise_sigma, 3 if color == "bgr" else 1)
+    assert bank.dtype == np.float32 and np.array_equal(bank, bank.astype(np.uint8))
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        level = (rng.random((camera.height, camera.width)) * 300 - 20).astype(np.float32)
+        bias = float(rng.uniform(-30, 30)) - module._NOISE_BIAS
+        y, x = rng.integers(0, module._NOISE_PAD, 2)
+        noise = bank[0][y : y + camera.height, x : x + camera.width]
+        held = cv2.addWeighted(level, 1.0, noise, 1.0, bias, dtype=cv2.CV_8U)
+        as_uint8 = cv2.addWeighted(level, 1.0, noise.astype(np.uint8), 1.0, bias, dtype=cv2.CV_8U)
+        assert np.array_equal(held, as_uint8)
