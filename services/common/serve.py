@@ -30,8 +30,12 @@ def app_factory(name: str):
 
 
 def serve(name: str, host: str = DEFAULT_HOST, port: int | None = None, log_level: str = "info") -> None:
+    import cv2
     import uvicorn
 
+    # one service, one event loop, one core: OpenCV's own threads on each film or image would
+    # contend with the other services for the cores (docs/performance.md, "25 December (afternoon)")
+    cv2.setNumThreads(1)
     factory = app_factory(name)
     uvicorn.run(
         factory(),
