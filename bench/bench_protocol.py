@@ -24,6 +24,12 @@ the same virtual environment), the two alternated within each round (the order f
 round to the next) so that both see the same machine; ``--rounds N`` repeats everything and prints
 medians (and the range). A tree without ``--transport core`` has no core figure.
 
+Before each command the benchmark reads the machine's pace on one core (:func:`machine_pace`: a
+fixed pure-Python loop and a fixed memory-bound image sum, best of 3 each) and prints it beside the
+command: on a shared host the same work's time drifts from minute to minute and from one machine to
+the next, and a bar missed at a slow pace is read against that, not against the code (the trees
+alternate, so both see the same paces).
+
     .venv/bin/python bench/bench_protocol.py [--transports http-running,http,inprocess,core] [--rounds 3]
         [--baseline REV] [--iterations 500] [--runs 5]
 """
@@ -81,10 +87,41 @@ class Timing:
     protocol: tuple[float, float]  #: first session created, last step written
     launched: tuple[float, float] | None  #: services started by the command: asked, answering
     written: dict[str, float] = field(default_factory=dict)  #: runs, summary, figures, report
+    pace: Pace | None = None  #: the machine's pace just before it
 
     @property
     def protocol_seconds(self) -> float:
         return self.protocol[1] - self.protocol[0]
+
+
+@dataclass(frozen=True)
+class Pace:
+    """The machine's speed this minute, read on one core: a fixed pure-Python loop and a fixed
+    memory-bound sum of two 640x480 float32 images into uint8 (what the film does), best of 3."""
+
+    python: float  #: seconds of the loop
+    memory: float  #: milliseconds of the sum
+
+    def __str__(self) -> str:
+        return f"pace {self.python:.3f} s / {self.memory:.3f} ms"
+
+
+def machine_pace() -> Pace:
+    """A :class:`Pace` read now (about 0.3 s)."""
+    import cv2  # only here: the bench's own timings need no OpenCV
+    import numpy as np
+
+    a, b = (np.random.default_rng(k).uniform(0, 255, (480, 640)).astype(np.float32) for k in (1, 2))
+    python = memory = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        sum(range(3_000_000))
+        python = min(python, time.perf_counter() - start)
+        start = time.perf_counter()
+        for _ in range(100):
+            cv2.addWeighted(a, 1.0, b, 1.0, -128.0, dtype=cv2.CV_8U)
+        memory = min(memory, (time.perf_counter() - start) * 10.0)
+    return Pace(python, memory)
 
 
 def protocol_span(dbs: list[Path], experiments: set[str] | None) -> tuple[float, float]:
@@ -186,13 +223,13 @@ def run(tree: Path, transport: str, args, out: Path, path: tuple[str, ...] = ())
     return timing.protocol_seconds, timing.wall
 
 
-def median(values: list[float]) -> str:
+def median(values: list[float], digits: int = 1) -> str:
     """The median, with the range when there is more than one value."""
     if not values:
         return "-"
     if len(values) == 1:
-        return f"{values[0]:.1f}"
-    return f"{statistics.median(values):.1f} ({min(values):.1f}-{max(values):.1f})"
+        return f"{values[0]:.{digits}f}"
+    return f"{statistics.median(values):.{digits}f} ({min(values):.{digits}f}-{max(values):.{digits}f})"
 
 
 def report(mode: str, label: str, timings: list[Timing], steps: int) -> list[str]:
@@ -203,6 +240,10 @@ def report(mode: str, label: str, timings: list[Timing], steps: int) -> list[str
     lines = [f"{mode:>12} {label:>8}: whole command {median(whole)} s, protocol {median(proto)} s "
              f"({steps / statistics.median(proto):.0f} steps/s), the rest {median(rest)} s, "
              f"whole / protocol {median(ratio)}"]
+    paces = [t.pace for t in timings if t.pace is not None]
+    if paces:
+        lines[0] += (f", the machine's pace {median([p.python for p in paces], 3)} s / "
+                     f"{median([p.memory for p in paces], 3)} ms")
     before = [t.protocol[0] for t in timings]
     parts = [f"first line {median([t.first_line for t in timings])}"]
     launched = [t.launched[1] - t.launched[0] for t in timings if t.launched]
@@ -266,11 +307,13 @@ def main() -> None:
                         if mode == "core" and not tree.has_core():
                             continue
                         out = tmp / f"{tree.label}-{mode}-{r}"
+                        pace = machine_pace()
                         t = tree.run(mode, args, out)
+                        t.pace = pace
                         timings.setdefault((mode, tree.label), []).append(t)
                         print(f"  round {r + 1} {mode:>12} {tree.label:>8}: whole command {t.wall:6.1f} s, "
-                              f"protocol {t.protocol_seconds:6.1f} s, the rest {t.wall - t.protocol_seconds:5.1f} s",
-                              flush=True)
+                              f"protocol {t.protocol_seconds:6.1f} s, the rest {t.wall - t.protocol_seconds:5.1f} s "
+                              f"({pace})", flush=True)
         finally:
             for tree in trees:
                 tree.stop_services()
