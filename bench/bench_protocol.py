@@ -25,10 +25,11 @@ round to the next) so that both see the same machine; ``--rounds N`` repeats eve
 medians (and the range). A tree without ``--transport core`` has no core figure.
 
 Before each command the benchmark reads the machine's pace on one core (:func:`machine_pace`: a
-fixed pure-Python loop and a fixed memory-bound image sum, best of 3 each) and prints it beside the
-command: on a shared host the same work's time drifts from minute to minute and from one machine to
-the next, and a bar missed at a slow pace is read against that, not against the code (the trees
-alternate, so both see the same paces).
+fixed pure-Python loop, and 200 steps of this tree's core as ``bench_step.py`` times them) and
+prints it beside the command: on a shared host the same work's time drifts from minute to minute
+and from one machine to the next, and a bar missed at a slow pace is read against that, not against
+the code (the trees alternate, so both see the same paces). The core step is the yardstick of the
+work itself: the loop tells the interpreter's speed only.
 
     .venv/bin/python bench/bench_protocol.py [--transports http-running,http,inprocess,core] [--rounds 3]
         [--baseline REV] [--iterations 500] [--runs 5]
@@ -96,32 +97,29 @@ class Timing:
 
 @dataclass(frozen=True)
 class Pace:
-    """The machine's speed this minute, read on one core: a fixed pure-Python loop and a fixed
-    memory-bound sum of two 640x480 float32 images into uint8 (what the film does), best of 3."""
+    """The machine's speed this minute, read on one core in this process: a fixed pure-Python loop
+    (best of 3) and the median of 200 steps of this tree's core (``bench_step``'s), which both trees'
+    rounds share as their yardstick."""
 
     python: float  #: seconds of the loop
-    memory: float  #: milliseconds of the sum
+    step: float  #: milliseconds of a core step
 
     def __str__(self) -> str:
-        return f"pace {self.python:.3f} s / {self.memory:.3f} ms"
+        return f"pace {self.python:.3f} s / {self.step:.3f} ms a core step"
 
 
 def machine_pace() -> Pace:
-    """A :class:`Pace` read now (about 0.3 s)."""
-    import cv2  # only here: the bench's own timings need no OpenCV
-    import numpy as np
+    """A :class:`Pace` read now (about 0.4 s; the first also loads the core, about 1.5 s)."""
+    import asyncio
 
-    a, b = (np.random.default_rng(k).uniform(0, 255, (480, 640)).astype(np.float32) for k in (1, 2))
-    python = memory = float("inf")
+    import bench_step  # only here: the bench's own timings need none of the tree
+
+    python = float("inf")
     for _ in range(3):
         start = time.perf_counter()
         sum(range(3_000_000))
         python = min(python, time.perf_counter() - start)
-        start = time.perf_counter()
-        for _ in range(100):
-            cv2.addWeighted(a, 1.0, b, 1.0, -128.0, dtype=cv2.CV_8U)
-        memory = min(memory, (time.perf_counter() - start) * 10.0)
-    return Pace(python, memory)
+    return Pace(python, asyncio.run(bench_step.core(200))["whole step"] * 1e3)
 
 
 def protocol_span(dbs: list[Path], experiments: set[str] | None) -> tuple[float, float]:
@@ -243,7 +241,7 @@ def report(mode: str, label: str, timings: list[Timing], steps: int) -> list[str
     paces = [t.pace for t in timings if t.pace is not None]
     if paces:
         lines[0] += (f", the machine's pace {median([p.python for p in paces], 3)} s / "
-                     f"{median([p.memory for p in paces], 3)} ms")
+                     f"{median([p.step for p in paces], 3)} ms a core step")
     before = [t.protocol[0] for t in timings]
     parts = [f"first line {median([t.first_line for t in timings])}"]
     launched = [t.launched[1] - t.launched[0] for t in timings if t.launched]
