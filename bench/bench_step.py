@@ -12,7 +12,8 @@ them; in-process they are the same apps over ASGI; the core calls their core mod
 (trustlab/core.py, `--transport core`).
 Last, the least a step can cost in-process: the film, the recall's own work and an empty
 FastAPI request, each repeated alone with warm caches, and what that means for 7500
-steps on two cores.
+steps on two cores; and a step's usual draws, numpy's ``SeedSequence`` made for each against
+the seed tree held once a run (domain.seeds), side by side.
 
     .venv/bin/python bench/bench_step.py [--steps 600]
 """
@@ -31,7 +32,7 @@ import numpy as np
 from workload import free_port  # bench/ is on the path when run as a script
 
 from clients.pepper.sim import SimulatedPepper
-from domain.step import LearnerState, StepDraws, StepRecord, World, perceive, run_learner
+from domain.step import DRAWS, LearnerState, StepDraws, StepRecord, World, perceive, run_learner
 from services.agent.session import SessionConfig, encode_camera_image
 from services.agent.world import client_world
 from services.instructors.client import InstructorsClient
@@ -160,6 +161,34 @@ async def floor(n: int) -> dict[str, float]:
     return out
 
 
+def step_draws(n: int, rounds: int = 7) -> dict[str, float]:
+    """Median seconds of one step's usual draws (its exploration, the recall's seed, the film's
+    generator), a numpy ``SeedSequence`` made for each against the seed tree's run part held once
+    (domain.seeds, what the step uses: the same values), alternated round by round."""
+    seed = 2026122514
+
+    def numpy_draws(k: int) -> tuple:
+        def child(what: str) -> np.random.SeedSequence:
+            return np.random.SeedSequence(seed, spawn_key=(k, DRAWS.index(what)))
+
+        return (int(child("explore").generate_state(1, np.uint64)[0]),
+                int(child("recall").generate_state(1, np.uint64)[0]),
+                np.random.Generator(np.random.PCG64(child("camera"))))
+
+    def held_draws(k: int) -> tuple:
+        draws = StepDraws(seed, k, 20)
+        return draws.explore, draws.recall_seed, draws.camera_rng()
+
+    samples: dict[str, list[float]] = defaultdict(list)
+    for _ in range(rounds):
+        for name, fn in (("numpy's SeedSequence", numpy_draws), ("the seed tree held", held_draws)):
+            start = time.perf_counter()
+            for k in range(n):
+                fn(k)
+            samples[name].append((time.perf_counter() - start) / n)
+    return {name: statistics.median(v) for name, v in samples.items()}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--steps", type=int, default=600)
@@ -182,6 +211,10 @@ def main() -> None:
         print(f"{part:>18} {v * 1e3:8.3f} ms")
     print(f"film + recall + {requests:.2f} empty requests = {per_step * 1e3:.3f} ms a step: 7500 steps on "
           f"two cores in perfect parallel >= {7500 * per_step / 2:.1f} s")
+    draws = step_draws(args.steps)
+    (slow, t_slow), (fast, t_fast) = draws.items()
+    print(f"a step's usual draws (exploration, recall seed, film generator): {slow} {t_slow * 1e6:.1f} us, "
+          f"{fast} {t_fast * 1e6:.1f} us ({t_slow / t_fast:.2f}x)")
 
 
 if __name__ == "__main__":

@@ -34,6 +34,7 @@ import numpy as np
 
 from domain.errors import UpstreamError
 from domain.sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error, td_error_after
+from domain.seeds import ChildSeed, child_pool, pool_word64
 
 T = TypeVar("T")
 
@@ -46,9 +47,10 @@ DRAWS = ("explore", "random_action", "instructor", "camera", "recall", "q", "sta
          "trust")
 
 
-def draw_seed(seed: int, step: int, what: str) -> np.random.SeedSequence:
-    """The SeedSequence of draw ``what`` of step ``step`` of the run seeded by ``seed``."""
-    return np.random.SeedSequence(seed, spawn_key=(step, DRAWS.index(what)))
+def draw_seed(seed: int, step: int, what: str) -> ChildSeed:
+    """The SeedSequence of draw ``what`` of step ``step`` of the run seeded by ``seed`` (numpy's
+    values, the run's part of the hashing held once a run: ``domain.seeds``)."""
+    return ChildSeed(seed, (step, DRAWS.index(what)))
 
 
 def run_seed(seed: int, instructor_index: int, run: int) -> int:
@@ -62,13 +64,13 @@ def draw_rng(seed: int, step: int, what: str) -> np.random.Generator:
 
 def _word(seed: int, step: int, what: str) -> int:
     """A uniform 64-bit word of draw ``what``."""
-    return int(draw_seed(seed, step, what).generate_state(1, np.uint64)[0])
+    return pool_word64(child_pool(seed, (step, DRAWS.index(what))))
 
 
 class StepDraws:
     """Everything random in one step, each from its child of the step's SeedSequence.
 
-    Each is drawn when first read (a SeedSequence and its word cost microseconds): a step that
+    Each is drawn when first read (a draw and its word cost microseconds): a step that
     asks the instructor never draws its exploration, one that does not ask never draws the
     instructor's seed, and the random action is drawn only when the learner explores.
     Drawn or not, each has its one value: a draw a step leaves out shifts no other.
@@ -99,7 +101,7 @@ class StepDraws:
         return _word(self.seed, self.step, "recall") >> 1
 
     @cached_property
-    def camera(self) -> np.random.SeedSequence:
+    def camera(self) -> ChildSeed:
         """The film's draws (pose, blur, light, noise window)."""
         return draw_seed(self.seed, self.step, "camera")
 
