@@ -79,6 +79,19 @@ POSTED = "experiment "
 LAUNCHING = "no services answer"
 
 
+@dataclass(frozen=True)
+class Pace:
+    """The machine's speed this minute, read on one core in this process: a fixed pure-Python loop
+    (best of 3) and the median of 200 steps of this tree's core (``bench_step``'s), which both trees'
+    rounds share as their yardstick."""
+
+    python: float  #: seconds of the loop
+    step: float  #: milliseconds of a core step
+
+    def __str__(self) -> str:
+        return f"pace {self.python:.3f} s / {self.step:.3f} ms a core step"
+
+
 @dataclass
 class Timing:
     """One command: its wall time and, in seconds from its start, when each part ended."""
@@ -93,19 +106,6 @@ class Timing:
     @property
     def protocol_seconds(self) -> float:
         return self.protocol[1] - self.protocol[0]
-
-
-@dataclass(frozen=True)
-class Pace:
-    """The machine's speed this minute, read on one core in this process: a fixed pure-Python loop
-    (best of 3) and the median of 200 steps of this tree's core (``bench_step``'s), which both trees'
-    rounds share as their yardstick."""
-
-    python: float  #: seconds of the loop
-    step: float  #: milliseconds of a core step
-
-    def __str__(self) -> str:
-        return f"pace {self.python:.3f} s / {self.step:.3f} ms a core step"
 
 
 def machine_pace() -> Pace:

@@ -37,8 +37,25 @@ def _uint32_words(n: int) -> list[int]:
     return words
 
 
+def _hashmix(value: int, h: int) -> tuple[int, int]:
+    """numpy's ``hashmix``: (the hashed value, the hash constant after)."""
+    value ^= h
+    h = (h * _MULT_A) & _MASK
+    value = (value * h) & _MASK
+    return value ^ (value >> 16), h
+
+
+def _mix(x: int, y: int) -> int:
+    """numpy's ``mix`` of two 32-bit words."""
+    mixed = (_MIX_L * x - _MIX_R * y) & _MASK
+    return mixed ^ (mixed >> 16)
+
+
 def _mix_in(pool: list[int], words: list[int], h: int) -> int:
-    """Mix each word into every pool word (numpy's last stage, in place); the hash constant after."""
+    """Mix each word into every pool word (numpy's last stage, in place); the hash constant after.
+
+    Every draw runs it: :func:`_hashmix` and :func:`_mix` are written out here, their calls being
+    a third of a draw's time."""
     for word in words:
         for dst in range(_POOL):
             value = word ^ h
@@ -58,19 +75,13 @@ def _seed_pool(seed: int) -> tuple[tuple[int, ...], int]:
     words += [0] * (_POOL - len(words))
     h, pool = _INIT_A, []
     for word in words[:_POOL]:
-        value = word ^ h
-        h = (h * _MULT_A) & _MASK
-        value = (value * h) & _MASK
-        pool.append(value ^ (value >> 16))
+        value, h = _hashmix(word, h)
+        pool.append(value)
     for src in range(_POOL):
         for dst in range(_POOL):
             if src != dst:
-                value = pool[src] ^ h
-                h = (h * _MULT_A) & _MASK
-                value = (value * h) & _MASK
-                value ^= value >> 16
-                mixed = (_MIX_L * pool[dst] - _MIX_R * value) & _MASK
-                pool[dst] = mixed ^ (mixed >> 16)
+                value, h = _hashmix(pool[src], h)
+                pool[dst] = _mix(pool[dst], value)
     h = _mix_in(pool, words[_POOL:], h)
     return tuple(pool), h
 
@@ -97,10 +108,10 @@ def pool_words32(pool: list[int], n: int) -> list[int]:
     return out
 
 
-def pool_word64(pool: list[int]) -> int:
-    """``generate_state(1, np.uint64)[0]`` of a sequence with this pool."""
-    low, high = pool_words32(pool, 2)
-    return low | high << 32
+def pool_words64(pool: list[int], n: int) -> list[int]:
+    """The first ``n`` words of ``generate_state(n, np.uint64)``: two 32-bit words each, the low first."""
+    words = pool_words32(pool, 2 * n)
+    return [low | high << 32 for low, high in zip(words[::2], words[1::2])]
 
 
 class ChildSeed(ISeedSequence):
@@ -114,6 +125,5 @@ class ChildSeed(ISeedSequence):
         if dtype == np.uint32:
             return np.array(pool_words32(self.pool, n_words), dtype=np.uint32)
         if dtype == np.uint64:
-            words = pool_words32(self.pool, 2 * n_words)
-            return np.array([lo | hi << 32 for lo, hi in zip(words[::2], words[1::2])], dtype=np.uint64)
+            return np.array(pool_words64(self.pool, n_words), dtype=np.uint64)
         raise ValueError(f"only uint32 and uint64 states, not {dtype}")

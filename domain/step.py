@@ -34,7 +34,7 @@ import numpy as np
 
 from domain.errors import UpstreamError
 from domain.sarsa import LearnerParams, epsilon_greedy, initial_q, reward, sarsa_update, td_error, td_error_after
-from domain.seeds import ChildSeed, child_pool, pool_word64
+from domain.seeds import ChildSeed, child_pool, pool_words64
 
 T = TypeVar("T")
 
@@ -64,7 +64,7 @@ def draw_rng(seed: int, step: int, what: str) -> np.random.Generator:
 
 def _word(seed: int, step: int, what: str) -> int:
     """A uniform 64-bit word of draw ``what``."""
-    return pool_word64(child_pool(seed, (step, DRAWS.index(what))))
+    return pool_words64(child_pool(seed, (step, DRAWS.index(what))), 1)[0]
 
 
 class StepDraws:

@@ -26,7 +26,7 @@ def test_a_childs_pool_and_state_are_numpys(key):
             assert child.generate_state(n).tolist() == reference.generate_state(n).tolist()
             assert (child.generate_state(n, np.uint64).tolist()
                     == reference.generate_state(n, np.uint64).tolist())
-        assert seeds.pool_word64(child.pool) == int(reference.generate_state(1, np.uint64)[0])
+        assert seeds.pool_words64(child.pool, 3) == reference.generate_state(3, np.uint64).tolist()
 
 
 def test_a_generator_seeded_by_a_child_draws_as_numpys():
@@ -51,7 +51,7 @@ def test_every_draw_of_a_step_is_the_seed_trees():
     assert draws.recall_seed == int(recall) >> 1
 
 
-def test_a_negative_seed_is_refused_as_numpy_refuses_it():
+def test_a_negative_seed_and_a_state_of_another_type_are_refused():
     with pytest.raises(ValueError, match="non-negative"):
         seeds.child_pool(-1, (0, 0))
     with pytest.raises(ValueError, match="only uint32 and uint64"):
